@@ -420,7 +420,10 @@ class MappingConfig(Strict):
     Corrections larger than ``max_correction_m`` / ``max_correction_deg`` or with an estimated
     overlap under ``min_overlap`` are rejected (odometry's increment is kept).
     ``heading_from_odometry``: keep the gyro's heading increment, take the registration's
-    translation.
+    translation. ``slip_prior``: ``online`` starts each registration from odometry scaled by an
+    estimated slip (the planner's, then moved by ``slip_prior_gain`` towards each accepted
+    registration's) and gates the along-track correction by the implied slip lying in
+    ``plausible_slip`` (``roversim.mapping.pipeline``); ``none`` = raw odometry.
     """
 
     obstacle_min_height_m: float = Field(0.05, ge=0.0, le=5.0)
@@ -431,6 +434,58 @@ class MappingConfig(Strict):
     max_correction_m: float = Field(0.3, gt=0.0, le=100.0)
     max_correction_deg: float = Field(3.0, gt=0.0, le=180.0)
     heading_from_odometry: bool = True
+    slip_prior: Literal["none", "online"] = "none"
+    slip_prior_gain: float = Field(0.5, gt=0.0, le=1.0)
+    plausible_slip: tuple[float, float] = (-0.2, 0.9)
+
+    @field_validator("plausible_slip")
+    @classmethod
+    def _slip_range(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if not -1.0 <= v[0] < v[1] < 1.0:
+            raise ValueError("need -1 <= low < high < 1")
+        return v
+
+
+class TraversalStudyConfig(Strict):
+    """A traversal sweep (``study.kind: traversal``, ``roversim.experiments.traversal_trials``).
+
+    ``axes``: scenario keys swept, each with its list of values; every combination (the first
+    axis outermost) is driven with ``seeds`` seeds. Keys: any field of ``slip`` (e.g.
+    ``slip.ratio`` for constant slip, ``slip.slope_a`` / ``slip.slope_c`` for the slope model),
+    of ``odometry`` (``odometry.encoder_scale_error``, ``odometry.gyro_bias_rad_s``,
+    ``odometry.gyro_noise_rad_s_rthz``), ``terrain.site`` and ``terrain.shape`` (one rock shape
+    per field). Seed k is the same field, start and sensor noise for every combination (a
+    paired comparison). ``methods``: ``none`` (odometry only), ``default`` (the scenario's
+    ``registration`` section), ``study``, or a registration method with an optional
+    initialiser (``gicp``, ``overlap_icp+grid``); all register the same drive.
+    ``distance_m`` overrides ``drive.distance_m``. ``strip_width_m``: draw rocks only on a strip
+    this wide along the path (the drive starts heading +x; the strip runs the drive's length
+    plus margins and 1.5 ``camera.max_range_m`` ahead), so a field takes milliseconds instead of a
+    100 m x 100 m one; null keeps ``terrain.area_m`` and a drawn heading.
+    """
+
+    axes: dict[str, list[Any]] = Field(default_factory=dict)
+    seeds: int = Field(20, ge=1, le=100000)
+    methods: list[str] = Field(default_factory=lambda: ["none", "default"], min_length=1)
+    distance_m: Optional[float] = Field(None, gt=0.0, le=10000.0)
+    strip_width_m: Optional[float] = Field(14.0, gt=2.0, le=10000.0)
+
+    @field_validator("axes")
+    @classmethod
+    def _axes(cls, v: dict[str, list[Any]]) -> dict[str, list[Any]]:
+        for k, vals in v.items():
+            if not vals:
+                raise ValueError(f"axis {k!r} has no values")
+            if len(set(map(repr, vals))) != len(vals):
+                raise ValueError(f"axis {k!r} repeats a value")
+        return v
+
+    @field_validator("methods")
+    @classmethod
+    def _methods(cls, v: list[str]) -> list[str]:
+        if len(set(v)) != len(v):
+            raise ValueError("a method is listed twice")
+        return v
 
 
 class Scenario(Strict):
@@ -442,6 +497,7 @@ class Scenario(Strict):
     seed: int = Field(0, ge=0, lt=2**63)
     terrain: TerrainConfig = Field(default_factory=TerrainConfig)
     world: WorldConfig = Field(default_factory=WorldConfig)
+    traversal_study: TraversalStudyConfig = Field(default_factory=TraversalStudyConfig)
     registration: RegistrationConfig = Field(default_factory=RegistrationConfig)
     gridmap: GridMapConfig = Field(default_factory=GridMapConfig)
     mapping: MappingConfig = Field(default_factory=MappingConfig)

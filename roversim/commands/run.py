@@ -30,9 +30,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from roversim.commands.drive import _overrides, write_drive_outputs
-    from roversim.experiments.traversal import drive, final_errors, register_maps
+    from roversim.experiments.traversal import drive, final_errors, map_rmse, register_maps
     from roversim.io import atomic_writer, write_json, write_npz
-    from roversim.mapping.gridmap import map_error
     from roversim.report.run_figs import plot_global_map
 
     t0 = time.perf_counter()
@@ -45,10 +44,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"roversim run: {len(trav.capture.maps)} local maps; registering ...", flush=True)
     pipe = register_maps(trav)
     t_map = time.perf_counter()
-    grid = pipe.global_map(scen.gridmap, "corrected")
-    grid_odom = pipe.global_map(scen.gridmap, "odom")
-    err = map_error(grid, trav.scene, scen.gridmap.truth_samples)
-    err_odom = map_error(grid_odom, trav.scene, scen.gridmap.truth_samples)
+    grid, err = map_rmse(trav, pipe, "corrected")
+    _, err_odom = map_rmse(trav, pipe, "odom")
     trav.timings_s["global_map"] = time.perf_counter() - t_map
     pairs = [p.to_dict() for p in pipe.pairs]
     n_ok = sum(p["error_after_m"] < scen.registration.success_error_m for p in pairs)

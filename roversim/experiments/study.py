@@ -10,6 +10,12 @@ count and either executor.
 Trials that share (shape, terrain, station) form one *task*: the pair of local maps is captured
 once and registered from every initial error by every method. A task is the unit of work sent to
 a worker, so a killed sweep loses at most the tasks in flight.
+
+That is the registration kind's enumeration. Another kind enumerates its own trials by giving
+its module ``trial_count(scen)``, ``trial_spec(scen, trial_id)``, ``task_key(spec)`` (trials
+with equal keys share a task) and ``make_task(scenario_dict, spec)``, and optionally
+``columns(scen)`` (the trials.csv header, instead of ``COLUMNS``); see
+``roversim.experiments.traversal_trials``.
 """
 
 from __future__ import annotations
@@ -62,6 +68,9 @@ class Task:
 
 
 def trial_count(scen: Scenario) -> int:
+    mod = kind_module(scen)
+    if hasattr(mod, "trial_count"):
+        return int(mod.trial_count(scen))
     s = scen.study
     return (len(s.shapes) * s.terrains * s.stations_per_terrain * s.errors_per_station
             * len(s.methods))
@@ -73,6 +82,9 @@ def trial_spec(scen: Scenario, trial_id: int) -> TrialSpec:
     if not 0 <= trial_id < trial_count(scen):
         raise ConfigError("no such trial", key="--id", value=trial_id,
                           allowed=f"0 .. {trial_count(scen) - 1}")
+    mod = kind_module(scen)
+    if hasattr(mod, "trial_spec"):
+        return mod.trial_spec(scen, trial_id)
     rest, m = divmod(trial_id, len(s.methods))
     rest, e = divmod(rest, s.errors_per_station)
     rest, st = divmod(rest, s.stations_per_terrain)
@@ -88,14 +100,17 @@ def build_tasks(scen: Scenario, max_trials: int | None = None,
         n = min(n, max_trials)
     skip = skip or set()
     dumped = scen.model_dump(mode="json")
-    tasks: dict[tuple[str, int, int], Task] = {}
+    mod = kind_module(scen)
+    task_key = getattr(mod, "task_key", lambda sp: (sp.shape, sp.terrain_id, sp.station_id))
+    make_task = getattr(mod, "make_task", lambda d, sp: Task(d, *task_key(sp)))
+    tasks: dict[Any, Any] = {}
     for tid in range(n):
         if tid in skip:
             continue
         spec = trial_spec(scen, tid)
-        key = (spec.shape, spec.terrain_id, spec.station_id)
+        key = task_key(spec)
         if key not in tasks:
-            tasks[key] = Task(dumped, *key)
+            tasks[key] = make_task(dumped, spec)
         tasks[key].trials.append(spec)
     return list(tasks.values())
 
@@ -145,7 +160,8 @@ def run_study(scen: Scenario, out: Path, *, workers: int | None = None, executor
     mod.validate(scen)
     out.mkdir(parents=True, exist_ok=True)
     _write_scenario(scen, out)
-    store = TrialStore(out / "trials.csv", mod.COLUMNS).open()
+    columns = mod.columns(scen) if hasattr(mod, "columns") else mod.COLUMNS
+    store = TrialStore(out / "trials.csv", columns).open()
     try:
         tasks = build_tasks(scen, max_trials, store.done)
         n_before = len(store.done)

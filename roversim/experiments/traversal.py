@@ -93,12 +93,38 @@ def register_maps(trav: Traversal, reg_cfg=None) -> MappingPipeline:  # noqa: AN
         raise ValueError("the traversal captured no local maps")
     cfg = trav.scen.registration if reg_cfg is None else reg_cfg
     t0 = time.perf_counter()
-    pipe = MappingPipeline.from_config(cfg, trav.scen.mapping, seed=trav.scen.seed)
+    lm = trav.scen.localmap
+    planned = lm.planning_slip if lm.planning_slip is not None else nominal_slip(trav.scen.slip)
+    pipe = MappingPipeline.from_config(cfg, trav.scen.mapping, seed=trav.scen.seed,
+                                       expected_slip=planned)
     for lm in trav.capture.maps:
         pipe.add(lm)
     trav.pipeline = pipe
     trav.timings_s["registration"] = time.perf_counter() - t0
     return pipe
+
+
+def odometry_only(trav: Traversal) -> MappingPipeline:
+    """The traversal's local maps placed by odometry alone (no registration): its corrected
+    poses are the odometry poses, for a paired "no registration" baseline of the same drive."""
+    from roversim.mapping.pipeline import level_pose
+
+    if trav.capture is None:
+        raise ValueError("the traversal captured no local maps")
+    pipe = MappingPipeline(reg_cfg=None, seed=trav.scen.seed)
+    for lm in trav.capture.maps:
+        pipe.maps.append(lm)
+        pipe.corrected_level.append(level_pose(lm, "odom"))
+    return pipe
+
+
+def map_rmse(trav: Traversal, pipe: MappingPipeline, which: str = "corrected"):  # noqa: ANN201
+    """(global map, its error against the true scene) with the ``which`` poses
+    (``roversim.mapping.gridmap.map_error``: RMSE over observed cells)."""
+    from roversim.mapping.gridmap import map_error
+
+    grid = pipe.global_map(trav.scen.gridmap, which)
+    return grid, map_error(grid, trav.scene, trav.scen.gridmap.truth_samples)
 
 
 def final_errors(pipe: MappingPipeline) -> dict[str, float]:

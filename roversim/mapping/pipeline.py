@@ -81,18 +81,34 @@ class MappingPipeline:
     ground_cell_m: float = 1.0
     ground_quantile: float = 0.2
     min_points: int = 30
+    slip_prior: str = "none"
+    slip_estimate: float = 0.0
+    slip_prior_gain: float = 0.5
+    plausible_slip: tuple[float, float] = (-0.2, 0.9)
     maps: list[LocalMap] = field(default_factory=list)
     corrected_level: list[np.ndarray] = field(default_factory=list)
     pairs: list[PairRecord] = field(default_factory=list)
     _reg_points: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
 
     @classmethod
-    def from_config(cls, reg_cfg, mapping_cfg, seed: int = 0) -> "MappingPipeline":  # noqa: ANN001
-        """From the scenario's ``registration`` and ``mapping`` sections."""
+    def from_config(cls, reg_cfg, mapping_cfg, seed: int = 0,  # noqa: ANN001
+                    expected_slip: float = 0.0) -> "MappingPipeline":
+        """From the scenario's ``registration`` and ``mapping`` sections; ``expected_slip`` is
+        the planner's slip (the slip prior's start)."""
         m = mapping_cfg
         return cls(reg_cfg, seed, m.min_overlap, m.max_correction_m, m.max_correction_deg,
                    m.heading_from_odometry, m.obstacle_min_height_m, m.ground_cell_m,
-                   m.ground_quantile, m.min_points)
+                   m.ground_quantile, m.min_points, m.slip_prior, float(expected_slip),
+                   m.slip_prior_gain, tuple(m.plausible_slip))
+
+    def prior_increment(self, odom_inc: np.ndarray) -> np.ndarray:
+        """The registration's start: odometry's increment, its horizontal translation scaled
+        by (1 - s_hat) with the online slip prior (unchanged without it)."""
+        if self.slip_prior != "online":
+            return odom_inc
+        T = np.array(odom_inc, float)
+        T[:2, 3] *= 1.0 - self.slip_estimate
+        return T
 
     def registration_points(self, lm: LocalMap) -> np.ndarray:
         """The level-frame points a map is registered with (obstacles only, if so set); kept
@@ -116,7 +132,8 @@ class MappingPipeline:
             self.corrected_level.append(level_pose(lm, "odom"))
             return None
         prev = self.maps[-1]
-        init = invert(level_pose(prev, "odom")) @ level_pose(lm, "odom")
+        odom_inc = invert(level_pose(prev, "odom")) @ level_pose(lm, "odom")
+        init = self.prior_increment(odom_inc)
         truth = invert(level_pose(prev, "true")) @ level_pose(lm, "true")
         tgt, src = self.registration_points(prev), self.registration_points(lm)
         if min(len(src), len(tgt)) < self.min_points:  # nothing to register on: odometry
@@ -127,14 +144,28 @@ class MappingPipeline:
         corr = invert(init) @ T
         jump = math.hypot(corr[0, 3], corr[1, 3])
         turn = abs(math.degrees(math.atan2(corr[1, 0], corr[0, 0])))
+        slip_measured = math.nan
+        if self.slip_prior == "online":  # along-track: a plausible slip; across: the gate
+            d = odom_inc[:2, 3]
+            L = float(np.hypot(*d))
+            u = d / L if L > 1e-9 else np.array([1.0, 0.0])
+            c = corr[:2, 3] if L <= 1e-9 else T[:2, 3] - init[:2, 3]
+            jump = abs(float(u[0] * c[1] - u[1] * c[0]))
+            if L > 1e-9:
+                slip_measured = 1.0 - float(u @ T[:2, 3]) / L
+                lo, hi = self.plausible_slip
+                if not lo <= slip_measured <= hi:
+                    jump = math.inf
         accepted = (res is not None and np.all(np.isfinite(T))
                     and res.overlap_ratio >= self.min_overlap
                     and jump <= self.max_correction_m and turn <= self.max_correction_deg)
+        if accepted and math.isfinite(slip_measured):
+            self.slip_estimate += self.slip_prior_gain * (slip_measured - self.slip_estimate)
         T_used = T if accepted else init
         if accepted and self.heading_from_odometry:
             T_used = T.copy()
             T_used[:3, :3] = init[:3, :3]
-        before, after = pose_error(init, truth), pose_error(T_used, truth)
+        before, after = pose_error(odom_inc, truth), pose_error(T_used, truth)
         nan = float("nan")
         rec = PairRecord(lm.index, before.error_m, after.error_m, before.yaw_error_deg,
                          after.yaw_error_deg, nan if res is None else float(res.overlap_ratio),

@@ -1,0 +1,320 @@
+"""Traversal trials: whole drives in the sweep machinery (``study.kind: traversal``).
+
+A trial is one (axis combination, seed, method). The combinations are the cross product of
+``traversal_study.axes`` (first axis outermost); trials are numbered combination x seed x method,
+method innermost. Trials sharing (combination, seed) form one task: the field is built, the
+rover drives with physics and slip and captures its local maps once (``roversim.experiments.
+traversal.drive``), and every method places the same maps: ``none`` with odometry alone, the
+others by registering each map onto the previous one (``register_maps``). So the comparison with
+and without registration is paired, one row per (drive, method).
+
+Random inputs: the trial's scenario takes the seed ``derive_seed(study seed, "traversal",
+seed_id)``, from which the field, the start pose, the slip and gyro streams and the camera noise
+derive (``roversim.rng``). The seed depends on the seed index only, so seed k is the same field
+and noise for every axis value (common random numbers: the curves against an axis differ by the
+axis, not by the draw), and no result depends on the worker count or the executor.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import time
+from dataclasses import dataclass, field
+from functools import reduce
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+
+from roversim.config import Scenario, set_dotted
+from roversim.errors import ConfigError
+from roversim.rng import derive_seed
+
+AXIS_SECTIONS = ("slip", "odometry")
+AXIS_TERRAIN = ("terrain.site", "terrain.shape")
+BASE_COLUMNS = ["trial_id", "combo_id", "seed_id", "method", "seed"]
+METRIC_COLUMNS = [
+    "end_reason", "distance_odometry_m", "distance_true_m", "measured_slip", "local_maps",
+    "pairs", "converged_fraction", "accepted_fraction", "success_fraction", "slip_estimate",
+    "final_position_error_odometry_m", "final_heading_error_odometry_deg",
+    "final_position_error_m", "final_heading_error_deg", "map_rmse_m", "map_rmse_odometry_m",
+    "drive_seconds", "registration_seconds", "map_seconds", "seconds", "error"]
+TIMING_COLUMNS = ("drive_seconds", "registration_seconds", "map_seconds", "seconds")
+COLUMNS = BASE_COLUMNS + METRIC_COLUMNS  # plus one column per axis (``columns``)
+NO_REGISTRATION = "none"
+
+
+@dataclass(frozen=True)
+class TraversalSpec:
+    """One trial's indices; ``values`` are its axis values in axis order."""
+
+    trial_id: int
+    combo_id: int
+    seed_id: int
+    method: str
+    values: tuple[tuple[str, Any], ...]
+
+
+@dataclass
+class TraversalTask:
+    """Trials sharing one drive (combination, seed): one unit of work for a worker."""
+
+    scenario: dict[str, Any]
+    combo_id: int
+    seed_id: int
+    trials: list[TraversalSpec] = field(default_factory=list)
+
+    @property
+    def study_seed(self) -> int:
+        return int(self.scenario["seed"])
+
+    def trial_seed(self, spec: TraversalSpec | None = None) -> int:
+        """The drive's scenario seed (shared by the task's methods)."""
+        return derive_seed(self.study_seed, "traversal", self.seed_id) % (2 ** 31)
+
+
+# ---------------------------------------------------------------------------------------------
+# enumeration (the protocol of roversim.experiments.study)
+
+
+def _axes(scen: Scenario) -> list[tuple[str, list[Any]]]:
+    return list(scen.traversal_study.axes.items())
+
+
+def combo_count(scen: Scenario) -> int:
+    return reduce(lambda a, b: a * b, (len(v) for _, v in _axes(scen)), 1)
+
+
+def trial_count(scen: Scenario) -> int:
+    ts = scen.traversal_study
+    return combo_count(scen) * ts.seeds * len(ts.methods)
+
+
+def combo_values(scen: Scenario, combo_id: int) -> tuple[tuple[str, Any], ...]:
+    """The axis values of combination ``combo_id`` (first axis outermost)."""
+    out = []
+    rest = combo_id
+    for key, vals in reversed(_axes(scen)):
+        rest, i = divmod(rest, len(vals))
+        out.append((key, vals[i]))
+    return tuple(reversed(out))
+
+
+def trial_spec(scen: Scenario, trial_id: int) -> TraversalSpec:
+    """Decode a trial id (range-checked by ``study.trial_spec``)."""
+    ts = scen.traversal_study
+    rest, m = divmod(trial_id, len(ts.methods))
+    combo, seed_id = divmod(rest, ts.seeds)
+    return TraversalSpec(trial_id, combo, seed_id, ts.methods[m], combo_values(scen, combo))
+
+
+def task_key(spec: TraversalSpec) -> tuple[int, int]:
+    return (spec.combo_id, spec.seed_id)
+
+
+def make_task(scenario: dict[str, Any], spec: TraversalSpec) -> TraversalTask:
+    return TraversalTask(scenario, spec.combo_id, spec.seed_id)
+
+
+def columns(scen: Scenario) -> list[str]:
+    """trials.csv header: indices, one column per axis (named by its key), metrics."""
+    return BASE_COLUMNS + [k for k, _ in _axes(scen)] + METRIC_COLUMNS
+
+
+# ---------------------------------------------------------------------------------------------
+# the trial's scenario
+
+
+def strip_area(scen: Scenario, distance_m: float) -> tuple[float, float]:
+    """A strip along +x holding the drive, its start margins and the view past its end."""
+    from roversim.rover.start import ROVER_HALF_LENGTH_M
+
+    lo = scen.drive.start_margin_m + ROVER_HALF_LENGTH_M
+    return (distance_m + 2.0 * lo + 1.5 * scen.camera.max_range_m,
+            float(scen.traversal_study.strip_width_m))
+
+
+def drive_scenario(scen: Scenario, values: tuple[tuple[str, Any], ...], seed: int) -> Scenario:
+    """The scenario one drive runs: the study's, with the axis values, the sweep's distance and
+    strip field, and the drive's seed."""
+    ts = scen.traversal_study
+    data = scen.model_dump(mode="json")
+    for key, value in values:
+        if key == "terrain.shape":
+            data["terrain"]["shapes"] = [value]
+        else:
+            set_dotted(data, key, value)
+    d = ts.distance_m if ts.distance_m is not None else scen.drive.distance_m
+    data["drive"]["distance_m"] = d
+    if ts.strip_width_m is not None:
+        data["terrain"]["area_m"] = list(strip_area(scen, d))
+        if data["drive"]["start_yaw_deg"] is None:
+            data["drive"]["start_yaw_deg"] = 0.0
+    data["seed"] = int(seed)
+    data["name"] = f"{scen.name}/" + ",".join(f"{k}={v}" for k, v in values)
+    try:
+        return Scenario.model_validate(data)
+    except ValidationError as e:
+        err = e.errors()[0]
+        loc = ".".join(str(p) for p in err.get("loc", ()))
+        axis = next((k for k, _ in values if loc.startswith(k.replace("terrain.shape", "terrain.shapes"))), None)
+        raise ConfigError(err.get("msg", "invalid value").removeprefix("Value error, "),
+                          key=f"traversal_study.axes.{axis}" if axis else loc,
+                          value=dict(values).get(axis) if axis else err.get("input")) from None
+
+
+def method_config(scen: Scenario, name: str):  # noqa: ANN201
+    """The registration configuration of a method name (None for ``none``)."""
+    if name == NO_REGISTRATION:
+        return None
+    from roversim.experiments.registration_trials import method_config as reg_method
+
+    try:
+        return reg_method(scen, name)
+    except ConfigError as e:
+        raise ConfigError(str(e).split(": ", 1)[-1].split(" (key", 1)[0], key="traversal_study.methods",
+                          value=name, allowed="none, " + (e.allowed or "")) from None
+
+
+def validate(scen: Scenario) -> None:
+    """Fail early, with one line, on a sweep the trials cannot run."""
+    for key, _ in _axes(scen):
+        section, _, name = key.partition(".")
+        ok = key in AXIS_TERRAIN or (section in AXIS_SECTIONS and name in
+                                      type(getattr(scen, section)).model_fields)
+        if not ok:
+            slip = ", ".join(f"slip.{k}" for k in type(scen.slip).model_fields)
+            odo = ", ".join(f"odometry.{k}" for k in type(scen.odometry).model_fields)
+            raise ConfigError("unknown axis", key="traversal_study.axes", value=key,
+                              allowed=f"{slip}, {odo}, {', '.join(AXIS_TERRAIN)}")
+    for c in range(combo_count(scen)):
+        drive_scenario(scen, combo_values(scen, c), 0)
+    for m in scen.traversal_study.methods:
+        method_config(scen, m)
+
+
+# ---------------------------------------------------------------------------------------------
+# running
+
+
+def _pair_fraction(pipe, attr: str) -> float:  # noqa: ANN001
+    return (sum(bool(getattr(p, attr)) for p in pipe.pairs) / len(pipe.pairs)) if pipe.pairs else math.nan
+
+
+def _base_row(task: TraversalTask, spec: TraversalSpec) -> dict[str, Any]:
+    return {"trial_id": spec.trial_id, "combo_id": spec.combo_id, "seed_id": spec.seed_id,
+            "method": spec.method, "seed": task.trial_seed(spec), **dict(spec.values), "error": ""}
+
+
+def run_drive(scen: Scenario, task: TraversalTask):  # noqa: ANN201
+    """The task's drive (world built, driven, local maps captured; world closed)."""
+    from roversim.experiments.traversal import drive
+
+    values = task.trials[0].values
+    return drive(drive_scenario(scen, values, task.trial_seed()), capture=True)
+
+
+def score(trav, spec: TraversalSpec, scen: Scenario, odom: dict[str, Any]) -> tuple[dict[str, Any], Any]:  # noqa: ANN001
+    """Place the drive's maps with one method and score it; returns (metrics, pipeline)."""
+    from roversim.experiments.traversal import final_errors, map_rmse, odometry_only, register_maps
+
+    t0 = time.perf_counter()
+    cfg = method_config(trav.scen, spec.method)
+    pipe = odometry_only(trav) if cfg is None else register_maps(trav, cfg)
+    t1 = time.perf_counter()
+    fe = final_errors(pipe)
+    rmse = odom["map_rmse_odometry_m"] if cfg is None else map_rmse(trav, pipe, "corrected")[1]["rmse_m"]
+    t2 = time.perf_counter()
+    m = {"pairs": len(pipe.pairs),
+         "converged_fraction": _pair_fraction(pipe, "converged"),
+         "accepted_fraction": _pair_fraction(pipe, "accepted"),
+         "success_fraction": _pair_fraction(pipe, "success"),
+         "slip_estimate": pipe.slip_estimate if cfg is not None and pipe.slip_prior == "online" else math.nan,
+         "final_position_error_m": fe.get("final_position_error_corrected_m", math.nan),
+         "final_heading_error_deg": fe.get("final_heading_error_corrected_deg", math.nan),
+         "map_rmse_m": rmse, "registration_seconds": t1 - t0, "map_seconds": t2 - t1}
+    return m, pipe
+
+
+def run_task(scen: Scenario, task: TraversalTask) -> list[dict[str, Any]]:
+    """Drive once, then place the maps by every method of the task."""
+    return drive_and_score(scen, task)[0]
+
+
+def drive_and_score(scen: Scenario, task: TraversalTask):  # noqa: ANN201
+    """(rows, traversal, pipeline per method) of one task."""
+    from roversim.experiments.traversal import final_errors, map_rmse, odometry_only
+
+    t0 = time.perf_counter()
+    trav = run_drive(scen, task)
+    base = odometry_only(trav)
+    fe = final_errors(base)
+    t1 = time.perf_counter()
+    rmse_odom = map_rmse(trav, base, "odom")[1]["rmse_m"]
+    map_odom_s = time.perf_counter() - t1
+    drive_s = t1 - t0
+    d = trav.summary["distance_m"]
+    odom = {"end_reason": trav.log.end_reason, "distance_odometry_m": d["odometry"],
+            "distance_true_m": d["true_path"], "measured_slip": trav.summary["slip"]["measured"],
+            "local_maps": len(trav.capture.maps),
+            "final_position_error_odometry_m": fe.get("final_position_error_odometry_m", math.nan),
+            "final_heading_error_odometry_deg": fe.get("final_heading_error_odometry_deg", math.nan),
+            "map_rmse_odometry_m": rmse_odom}
+    share = drive_s / len(task.trials)
+    rows, pipes = [], {}
+    for spec in task.trials:
+        row = {**_base_row(task, spec), **odom, "drive_seconds": share}
+        try:
+            m, pipes[spec.method] = score(trav, spec, scen, odom)
+            if spec.method == NO_REGISTRATION:
+                m["map_seconds"] += map_odom_s
+            row.update(m)
+            row["seconds"] = share + m["registration_seconds"] + m["map_seconds"]
+        except Exception as e:  # noqa: BLE001 - one failed method must not lose the others
+            row = {**failed_row(scen, task, spec, f"{type(e).__name__}: {e}", share), **odom}
+            row["error"] = f"{type(e).__name__}: {e}".replace("\n", " ")[:800]
+        rows.append(row)
+    return rows, trav, pipes
+
+
+def failed_row(scen: Scenario, task: TraversalTask, spec: TraversalSpec, message: str,
+               seconds: float) -> dict[str, Any]:
+    """A trial that raised: recorded with its error (its metrics NaN)."""
+    row = {c: math.nan for c in METRIC_COLUMNS}
+    row.update(_base_row(task, spec))
+    row.update({"end_reason": "", "local_maps": 0, "pairs": 0, "seconds": seconds,
+                "error": message.replace("\n", " ")[:800]})
+    return row
+
+
+def write_report(scen: Scenario, out: Path, rows: list[dict[str, str]]) -> dict[str, Any]:
+    from roversim.report.traversal_study import write_traversal_report
+
+    return write_traversal_report(scen, out, rows)
+
+
+def rerun_trial(scen: Scenario, spec: TraversalSpec, out: Path) -> dict[str, Any]:
+    """Rerun one trial alone: ``trial.json`` (its row and per-pair records) and
+    ``global_map.png`` (its global map with the true, odometry and method's poses)."""
+    from roversim.experiments.traversal import final_errors, map_rmse
+    from roversim.io import write_json
+    from roversim.report.run_figs import plot_global_map
+
+    task = make_task(scen.model_dump(mode="json"), spec)
+    task.trials.append(spec)
+    rows, trav, pipes = drive_and_score(scen, task)
+    row = rows[0]
+    if spec.method not in pipes:
+        raise RuntimeError(f"trial {spec.trial_id} failed: {row['error']}")
+    pipe = pipes[spec.method]
+    grid, err = map_rmse(trav, pipe, "corrected")
+    write_json(out / "trial.json", {**row, "pairs_detail": [p.to_dict() for p in pipe.pairs],
+                                    **final_errors(pipe)})
+    plot_global_map(grid, trav.log, {"true": pipe.poses("true"), "odom": pipe.poses("odom"),
+                                     "corrected": pipe.poses("corrected")},
+                    out / "global_map.png",
+                    f"trial {spec.trial_id} ({spec.method}, "
+                    + json.dumps(dict(spec.values)) + f"): map RMSE {100 * err['rmse_m']:.1f} cm")
+    row["final_error_m"] = row["final_position_error_m"]
+    return row

@@ -1,0 +1,209 @@
+"""Summaries and figures of a traversal sweep (``study.kind: traversal``).
+
+Every drive appears once per method in trials.csv; the odometry-only baseline (method ``none``)
+is read from the drive columns of each drive, so it is there whichever methods ran. Per axis
+combination and method: the mean across seeds with its 95 % interval (``stats.mean_interval``)
+of the final position and heading error, the global map's RMSE against the true scene and the
+fraction of registrations converged, plus the paired reduction of the final position error
+against odometry on the same drives (the interval of the mean difference, narrower than two
+separate intervals because seed k is the same drive for both).
+
+Outputs: ``summary.json``, ``summary.md`` (one table row per combination and method) and, per
+swept axis, ``position_error_vs_<axis>.png``, ``heading_error_vs_<axis>.png`` and
+``map_rmse_vs_<axis>.png``: the mean against the axis value with its 95 % band, one line per
+method (and per value of the other axes).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import matplotlib.pyplot as plt
+import numpy as np
+
+import roversim.report  # noqa: F401  (Agg backend)
+from roversim.io import atomic_writer, save_figure, write_json
+from roversim.stats import mean_interval
+
+BASELINE = "none"
+METRICS = {  # summary key: (method's column, odometry's column)
+    "final_position_error_m": ("final_position_error_m", "final_position_error_odometry_m"),
+    "final_heading_error_deg": ("final_heading_error_deg", "final_heading_error_odometry_deg"),
+    "map_rmse_m": ("map_rmse_m", "map_rmse_odometry_m"),
+    "converged_fraction": ("converged_fraction", None),
+    "accepted_fraction": ("accepted_fraction", None),
+    "measured_slip": ("measured_slip", "measured_slip"),
+    "seconds": ("seconds", None),
+}
+FIGURES = (("final_position_error_m", "final position error [m]", "position_error"),
+           ("final_heading_error_deg", "final heading error [deg]", "heading_error"),
+           ("map_rmse_m", "global map RMSE vs truth [m]", "map_rmse"))
+
+
+def _f(row: dict[str, str], key: str | None) -> float:
+    v = row.get(key, "") if key else ""
+    try:
+        return float(v) if v not in ("", None) else math.nan
+    except ValueError:
+        return math.nan
+
+
+def _interval(values: list[float]) -> dict[str, float | int]:
+    v = [x for x in values if math.isfinite(x)]
+    m, lo, hi = mean_interval(v)
+    return {"mean": m, "ci95_low": lo, "ci95_high": hi, "n": len(v)}
+
+
+def _axis_value(raw: str, declared: list[Any]) -> Any:
+    """The declared axis value a CSV cell stands for (CSV holds strings)."""
+    for d in declared:
+        if str(d) == raw or (isinstance(d, (int, float)) and _num(raw) == float(d)):
+            return d
+    return raw
+
+
+def _num(s: str) -> float:
+    try:
+        return float(s)
+    except ValueError:
+        return math.nan
+
+
+def summarize(scen, rows: list[dict[str, str]]) -> dict[str, Any]:  # noqa: ANN001
+    """Group rows by axis combination and method (see the module docstring)."""
+    from roversim.experiments.study import trial_count
+
+    ts = scen.traversal_study
+    axes = list(ts.axes.items())
+    ok = [r for r in rows if not r.get("error")]
+    by: dict[tuple[int, str], list[dict[str, str]]] = defaultdict(list)
+    drives: dict[int, dict[int, dict[str, str]]] = defaultdict(dict)
+    for r in ok:
+        c = int(r["combo_id"])
+        by[(c, r["method"])].append(r)
+        drives[c].setdefault(int(r["seed_id"]), r)
+    methods = [BASELINE] + [m for m in ts.methods if m != BASELINE]
+    groups = []
+    for c in sorted(drives):
+        some = next(iter(drives[c].values()))
+        values = {k: _axis_value(some[k], v) for k, v in axes}
+        base = drives[c]
+        for m in methods:
+            rs = list(base.values()) if m == BASELINE else by.get((c, m), [])
+            if not rs:
+                continue
+            g: dict[str, Any] = {"combo_id": c, "values": values, "method": m, "drives": len(rs)}
+            for key, (col, odo_col) in METRICS.items():
+                use = odo_col if m == BASELINE else col
+                if use is None:
+                    continue
+                g[key] = _interval([_f(r, use) for r in rs])
+            if m != BASELINE:
+                paired = [_f(base[int(r["seed_id"])], "final_position_error_odometry_m")
+                          - _f(r, "final_position_error_m") for r in rs if int(r["seed_id"]) in base]
+                g["position_error_reduction_m"] = _interval(paired)
+            groups.append(g)
+    return {
+        "study": scen.name, "seed": scen.seed, "kind": scen.study.kind,
+        "trials_total": trial_count(scen), "trials_done": len(rows),
+        "trials_failed": sum(1 for r in rows if r.get("error")),
+        "drives": sum(len(d) for d in drives.values()),
+        "axes": {k: v for k, v in axes}, "methods": methods, "seeds": ts.seeds,
+        "distance_m": ts.distance_m if ts.distance_m is not None else scen.drive.distance_m,
+        "interval": "mean across seeds, normal 95 % interval (roversim.stats.mean_interval)",
+        "groups": groups,
+    }
+
+
+def _ci(d: dict[str, Any] | None, scale: float = 1.0, digits: int = 3) -> str:
+    if not d or not math.isfinite(d.get("mean", math.nan)):
+        return "-"
+    if not math.isfinite(d["ci95_low"]):
+        return f"{scale * d['mean']:.{digits}f}"
+    return (f"{scale * d['mean']:.{digits}f} [{scale * d['ci95_low']:.{digits}f}, "
+            f"{scale * d['ci95_high']:.{digits}f}]")
+
+
+def summary_markdown(s: dict[str, Any]) -> str:
+    keys = list(s["axes"])
+    lines = [f"# {s['study']}: traversal sweep", "",
+             f"{s['trials_done']} of {s['trials_total']} trials ({s['drives']} drives of "
+             f"{s['distance_m']:g} m odometry, {s['seeds']} seeds per combination; "
+             f"{s['trials_failed']} failed with an error). Means across seeds with 95 % "
+             "intervals; `none` = odometry only; reduction = odometry minus method on the same "
+             "drives (paired).", "",
+             "| " + " | ".join(keys + ["method", "drives", "final position error [m]",
+                                       "reduction vs odometry [m]", "final heading error [deg]",
+                                       "map RMSE [cm]", "converged", "measured slip"]) + " |",
+             "|" + "---|" * (len(keys) + 8)]
+    for g in s["groups"]:
+        vals = [str(g["values"][k]) for k in keys]
+        lines.append("| " + " | ".join(vals + [
+            g["method"], str(g["drives"]), _ci(g.get("final_position_error_m")),
+            _ci(g.get("position_error_reduction_m")), _ci(g.get("final_heading_error_deg")),
+            _ci(g.get("map_rmse_m"), 100.0, 2), _ci(g.get("converged_fraction"), 1.0, 2),
+            _ci(g.get("measured_slip"), 1.0, 3)]) + " |")
+    return "\n".join(lines) + "\n"
+
+
+def _safe(name: str) -> str:
+    return "".join(ch if ch.isalnum() else "_" for ch in name).strip("_")
+
+
+def plot_axis(s: dict[str, Any], axis: str, metric: str, label: str, path: Path) -> None:
+    """Mean of ``metric`` against ``axis`` with 95 % bands: one line per method and per value
+    of the other axes (a categorical axis, e.g. a site, is spaced evenly)."""
+    declared = s["axes"][axis]
+    numeric = all(isinstance(v, (int, float)) for v in declared)
+    xpos = {json.dumps(v): (float(v) if numeric else i) for i, v in enumerate(declared)}
+    others = [k for k in s["axes"] if k != axis]
+    lines: dict[tuple[str, str], list[tuple[float, dict[str, Any]]]] = defaultdict(list)
+    for g in s["groups"]:
+        if metric not in g:
+            continue
+        rest = ", ".join(f"{k}={g['values'][k]}" for k in others)
+        lines[(g["method"], rest)].append((xpos[json.dumps(g["values"][axis])], g[metric]))
+    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    rests = list(dict.fromkeys(r for _, r in lines))
+    styles = {m: ls for m, ls in zip(s["methods"], ["--", "-", "-.", ":", (0, (5, 1)), (0, (1, 1))])}
+    for (method, rest), pts in lines.items():
+        pts.sort(key=lambda p: p[0])
+        x = np.array([p[0] for p in pts])
+        y = np.array([p[1]["mean"] for p in pts])
+        lo = np.array([p[1]["ci95_low"] for p in pts])
+        hi = np.array([p[1]["ci95_high"] for p in pts])
+        col = f"C{rests.index(rest) % 10}" if len(rests) > 1 else \
+            f"C{s['methods'].index(method) % 10}"
+        name = "odometry only (none)" if method == BASELINE else method
+        ax.plot(x, y, ls=styles.get(method, "-"), marker="o", ms=4, color=col,
+                label=name + (f" / {rest}" if rest else ""))
+        ax.fill_between(x, lo, hi, color=col, alpha=0.15, lw=0)
+    if not numeric:
+        ax.set_xticks(range(len(declared)), [str(v) for v in declared])
+    ax.set_xlabel(axis)
+    ax.set_ylabel(label + " (mean, 95 % band)")
+    ax.set_title(f"{s['study']}: {label} vs {axis}", fontsize=10)
+    ax.grid(alpha=0.3)
+    ax.set_ylim(bottom=0)
+    ax.legend(fontsize=7, ncol=1 if len(lines) <= 6 else 2)
+    save_figure(fig, path)
+
+
+def write_traversal_report(scen, out: Path, rows: list[dict[str, str]]) -> dict[str, Any]:  # noqa: ANN001
+    s = summarize(scen, rows)
+    write_json(out / "summary.json", s)
+    with atomic_writer(out / "summary.md") as f:
+        f.write(summary_markdown(s))
+    figures = []
+    if s["groups"]:
+        for axis in s["axes"]:
+            for metric, label, stem in FIGURES:
+                p = out / f"{stem}_vs_{_safe(axis)}.png"
+                plot_axis(s, axis, metric, label, p)
+                figures.append(p.name)
+    s["figures"] = figures
+    return s
