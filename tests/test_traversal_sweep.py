@@ -1,0 +1,254 @@
+"""Traversal sweeps: enumeration, the drive's scenario, physical invariants of the rows, the
+registration's paired improvement, identical results for 1 and 2 workers (and Ray), kill -9 and
+resume, one-line errors."""
+
+from __future__ import annotations
+
+import csv
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from roversim.config import load_scenario
+from roversim.experiments.study import build_tasks, trial_count, trial_spec
+from roversim.experiments.traversal_trials import TIMING_COLUMNS, columns, drive_scenario
+
+ROOT = Path(__file__).resolve().parent.parent
+
+# very short drives (1.8 m of odometry; stations every 0.8 m true = 0.8 / 0.9 m of odometry for
+# the planner's 10 % slip: at 0, 0.89 and 1.78 m), one seed: two drives
+SWEEP = """
+name: trav-sweep-test
+seed: 11
+terrain:
+  site: surveyor_vii
+  shapes: [irregular]
+slip:
+  model: constant
+localmap:
+  station_spacing_m: 0.8
+  planning_slip: 0.1
+mapping:
+  obstacle_min_height_m: 0.05
+  slip_prior: online
+registration:
+  method: overlap_icp
+  inner: point_to_point
+  initializer: grid
+study:
+  kind: traversal
+traversal_study:
+  axes:
+    slip.ratio: [0.0, 0.3]
+  seeds: 1
+  methods: [none, default]
+  distance_m: 1.8
+"""
+
+
+def _scenario(tmp_path: Path, text: str = SWEEP) -> Path:
+    f = tmp_path / "sweep.yaml"
+    f.write_text(text)
+    return f
+
+
+def _sweep(scen: Path, out: Path, *args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "roversim", "sweep", str(scen), "--out", str(out),
+                           "--no-progress", *args], capture_output=True, text=True, cwd=ROOT)
+
+
+def _rows(out: Path) -> dict[int, dict[str, str]]:
+    with open(out / "trials.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    ids = [int(r["trial_id"]) for r in rows]
+    assert len(ids) == len(set(ids)), "a trial was recorded twice"
+    return {int(r["trial_id"]): {k: v for k, v in r.items() if k not in TIMING_COLUMNS}
+            for r in rows}
+
+
+def test_enumeration_one_drive_per_combination_and_seed(tmp_path):
+    text = SWEEP.replace("slip.ratio: [0.0, 0.3]",
+                         "slip.ratio: [0.0, 0.2, 0.4]\n    odometry.encoder_scale_error: [-0.02, 0.02]"
+                         ).replace("seeds: 1", "seeds: 2")
+    scen = load_scenario(_scenario(tmp_path, text))
+    assert trial_count(scen) == 3 * 2 * 2 * 2 == 24
+    tasks = build_tasks(scen)
+    assert len(tasks) == 3 * 2 * 2  # combinations x seeds: one drive each
+    assert [s.trial_id for t in tasks for s in t.trials] == list(range(24))
+    for t in tasks:
+        assert [s.method for s in t.trials] == ["none", "default"]
+        assert len({s.values for s in t.trials}) == 1
+    s = trial_spec(scen, 13)  # 13 = ((combo 3) * 2 seeds + seed 0) * 2 methods + 1
+    assert (s.combo_id, s.seed_id, s.method) == (3, 0, "default")
+    assert dict(s.values) == {"slip.ratio": 0.2, "odometry.encoder_scale_error": 0.02}
+    cols = columns(scen)
+    assert "slip.ratio" in cols and "odometry.encoder_scale_error" in cols
+
+
+def test_drive_scenario_applies_axes_and_pairs_seeds(tmp_path):
+    scen = load_scenario(_scenario(tmp_path, SWEEP.replace("seeds: 1", "seeds: 2")))
+    tasks = build_tasks(scen)
+    by = {(t.combo_id, t.seed_id): t for t in tasks}
+    # seed k is the same draw for every axis value, and differs between seeds
+    assert by[(0, 1)].trial_seed() == by[(1, 1)].trial_seed() != by[(0, 0)].trial_seed()
+    d = drive_scenario(scen, (("slip.ratio", 0.3),), 5)
+    assert d.slip.ratio == 0.3 and d.seed == 5 and d.drive.distance_m == 1.8
+    assert d.drive.start_yaw_deg == 0.0
+    # the strip: the drive, both start margins (2 m + 0.8 m rover half length), 1.5 x 6 m ahead
+    assert d.terrain.area_m == pytest.approx((1.8 + 2 * 2.8 + 9.0, 14.0))
+    shp = drive_scenario(scen, (("terrain.shape", "prism5"),), 5)
+    assert shp.terrain.shapes == ["prism5"]
+
+
+@pytest.fixture(scope="module")
+def reference(tmp_path_factory):
+    d = tmp_path_factory.mktemp("trav")
+    scen = _scenario(d)
+    r = _sweep(scen, d / "w1", "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    return scen, _rows(d / "w1"), d / "w1"
+
+
+def test_rows_obey_the_physics_and_registration_helps_at_slip(reference):
+    _, ref, out = reference
+    assert len(ref) == 4 and not any(r["error"] for r in ref.values())
+    for r in ref.values():
+        s = float(r["slip.ratio"])
+        assert r["end_reason"] == "completed"
+        # constant slip s: the wheels' odometry overstates the true path by the factor 1/(1-s)
+        assert float(r["measured_slip"]) == pytest.approx(s, abs=0.03)
+        true_path = float(r["distance_odometry_m"]) * (1 - s)
+        assert float(r["distance_true_m"]) == pytest.approx(true_path, abs=0.06)
+        if r["method"] == "none":  # odometry only: its errors are the drive's odometry errors
+            assert r["final_position_error_m"] == r["final_position_error_odometry_m"]
+            assert r["map_rmse_m"] == r["map_rmse_odometry_m"]
+            assert r["converged_fraction"] == "nan"
+    slipping = [r for r in ref.values() if r["slip.ratio"] == "0.3"]
+    for r in slipping:
+        # the last station is 2 x 0.8 / 0.9 m of odometry out: odometry is about 0.3 x that ahead
+        assert int(r["local_maps"]) == 3
+        assert float(r["final_position_error_odometry_m"]) == pytest.approx(0.3 * 1.78, abs=0.08)
+        if r["method"] == "default":  # registered maps bring it back to centimetres
+            assert float(r["final_position_error_m"]) < 0.1
+            assert float(r["accepted_fraction"]) == 1.0
+            assert float(r["slip_estimate"]) == pytest.approx(0.3, abs=0.05)
+
+
+def test_report_tables_and_figures(reference):
+    import json
+
+    _, ref, out = reference
+    s = json.loads((out / "summary.json").read_text())
+    assert s["trials_done"] == 4 and s["drives"] == 2
+    g = next(g for g in s["groups"] if g["values"] == {"slip.ratio": 0.3} and g["method"] == "default")
+    r = next(r for r in ref.values() if r["slip.ratio"] == "0.3" and r["method"] == "default")
+    assert g["position_error_reduction_m"]["mean"] == pytest.approx(
+        float(r["final_position_error_odometry_m"]) - float(r["final_position_error_m"]))
+    md = (out / "summary.md").read_text()
+    assert md.count("| 0.3 |") == 2 and "reduction vs odometry" in md
+    for stem in ("position_error", "heading_error", "map_rmse"):
+        assert (out / f"{stem}_vs_slip_ratio.png").stat().st_size > 5000
+
+
+def test_summary_means_and_intervals_across_seeds(tmp_path):
+    """Per combination and method: the mean across seeds and its normal 95 % interval; the
+    baseline from each drive's odometry columns; the paired reduction on the same drives."""
+    from roversim.report.traversal_study import summarize
+
+    scen = load_scenario(_scenario(tmp_path, SWEEP.replace("seeds: 1", "seeds: 4")))
+    odo = {0: [0.1, 0.2, 0.3, 0.4], 1: [1.0, 1.2, 1.1, 0.9]}
+    reg = {0: [0.15, 0.1, 0.2, 0.25], 1: [0.1, 0.3, 0.2, 0.2]}
+    rows = []
+    for c in (0, 1):
+        for k in range(4):
+            for m, e in (("none", odo[c][k]), ("default", reg[c][k])):
+                rows.append({"combo_id": str(c), "seed_id": str(k), "method": m, "error": "",
+                             "slip.ratio": ["0.0", "0.3"][c],
+                             "final_position_error_odometry_m": str(odo[c][k]),
+                             "final_position_error_m": str(e)})
+    s = summarize(scen, rows)
+    for g in s["groups"]:
+        c = g["combo_id"]
+        v = np.array(odo[c] if g["method"] == "none" else reg[c])
+        half = 1.959964 * v.std(ddof=1) / 2.0
+        e = g["final_position_error_m"]
+        assert (e["mean"], e["ci95_low"], e["ci95_high"], e["n"]) == pytest.approx(
+            (v.mean(), v.mean() - half, v.mean() + half, 4), rel=1e-6)
+        if g["method"] == "default":
+            d = np.array(odo[c]) - np.array(reg[c])
+            assert g["position_error_reduction_m"]["mean"] == pytest.approx(d.mean())
+            assert g["position_error_reduction_m"]["ci95_high"] == pytest.approx(
+                d.mean() + 1.959964 * d.std(ddof=1) / 2.0, rel=1e-6)
+
+
+def test_same_results_with_two_workers(reference, tmp_path):
+    scen, ref, _ = reference
+    r = _sweep(scen, tmp_path / "w2", "--workers", "2")
+    assert r.returncode == 0, r.stderr
+    assert _rows(tmp_path / "w2") == ref
+
+
+@pytest.mark.heavy
+def test_ray_executor_gives_the_same_results(reference, tmp_path):
+    pytest.importorskip("ray")
+    scen, ref, _ = reference
+    r = _sweep(scen, tmp_path / "ray", "--executor", "ray", "--workers", "2")
+    assert r.returncode == 0, r.stderr
+    assert _rows(tmp_path / "ray") == ref
+
+
+def test_kill_9_then_resume_runs_every_trial_exactly_once(reference, tmp_path):
+    scen, ref, _ = reference
+    out = tmp_path / "killed"
+    p = subprocess.Popen([sys.executable, "-m", "roversim", "sweep", str(scen), "--out", str(out),
+                          "--no-progress", "--workers", "1"], cwd=ROOT,
+                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
+    trials = out / "trials.csv"
+    deadline = time.time() + 120
+    while time.time() < deadline:
+        if trials.exists() and trials.read_text().count("\n") > 1:
+            break
+        time.sleep(0.02)
+    os.killpg(p.pid, signal.SIGKILL)  # the coordinator mid-sweep
+    p.wait()
+    n_before = trials.read_text().count("\n") - 1
+    assert 0 < n_before < 4, n_before
+    r = _sweep(scen, out, "--workers", "2")
+    assert r.returncode == 0, r.stderr
+    assert _rows(out) == ref
+
+
+@pytest.mark.parametrize("old,new,needle", [
+    ("slip.ratio: [0.0, 0.3]", "rover.mass: [1, 2]", "traversal_study.axes"),
+    ("slip.ratio: [0.0, 0.3]", "slip.ratio: [0.0, 3.0]", "traversal_study.axes.slip.ratio"),
+    ("methods: [none, default]", "methods: [none, magic]", "traversal_study.methods"),
+    ("seeds: 1", "seeds: 0", "traversal_study.seeds"),
+])
+def test_bad_sweep_gives_one_line_and_exit_2(tmp_path, old, new, needle):
+    f = _scenario(tmp_path, SWEEP.replace(old, new))
+    r = _sweep(f, tmp_path / "o")
+    assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
+    assert needle in r.stderr and "Traceback" not in r.stderr
+
+
+def test_slip_prior_scales_odometry_and_gates_on_implied_slip():
+    """The prior shortens odometry's increment by the slip estimate; only the translation."""
+    from roversim.config import MappingConfig, RegistrationConfig
+    from roversim.geometry import pose
+    from roversim.mapping.pipeline import MappingPipeline
+
+    m = MappingConfig(slip_prior="online")
+    pipe = MappingPipeline.from_config(RegistrationConfig(), m, expected_slip=0.25)
+    inc = pose(1.2, 0.1, 0.02, yaw=0.01)
+    T = pipe.prior_increment(inc)
+    assert T[:2, 3] == pytest.approx([0.9, 0.075])
+    assert T[2, 3] == inc[2, 3] and np.array_equal(T[:3, :3], inc[:3, :3])
+    off = MappingPipeline.from_config(RegistrationConfig(), MappingConfig(), expected_slip=0.25)
+    assert np.array_equal(off.prior_increment(inc), inc)
