@@ -195,7 +195,10 @@ class StudyConfig(Strict):
 
     Trials are enumerated shape x terrain x station x initial error x method, method innermost,
     so every method sees identical trials. Terrain k has the same rock positions and sizes for
-    every shape (paired comparison); only the shape changes.
+    every shape (paired comparison); only the shape changes. The local maps every method sees:
+    ``obstacle_min_height_m`` > 0 keeps only the points that far above the local ground (3D;
+    ``roversim.mapping.ground_filter``), ``map_voxel_m`` thins them to one random point per voxel
+    (default: each method's own ``registration.voxel_m``).
     """
 
     kind: Literal["registration", "traversal"] = "registration"
@@ -216,6 +219,8 @@ class StudyConfig(Strict):
     scan_rays: int = Field(1440, ge=16, le=100000)
     scan_max_range_m: float = Field(10.0, gt=0.0, le=1000.0)
     scan_sigma_m: float = Field(0.005, ge=0.0, le=1.0)
+    obstacle_min_height_m: float = Field(0.0, ge=0.0, le=5.0)
+    map_voxel_m: Optional[float] = Field(None, ge=0.0, le=5.0)
     units_note: str = ""
     reference_rates: dict[str, float] = Field(default_factory=dict)
 

@@ -15,7 +15,9 @@ study:
   stations_per_terrain: 1
   errors_per_station: 50
   shapes: [cylinder, prism3, irregular]
-  methods: [overlap_icp]
+  methods: [study]          # the study's overlap estimation around point-to-point ICP, exactly
+  obstacle_min_height_m: 0.05
+  map_voxel_m: 0.05
   yaw_errors_deg: [-30, -20, -10, 0, 10, 20, 30]
   translation_error_m: 0.7
   overlap: 0.7
@@ -25,4 +27,9 @@ study:
   units_note: >-
     Table 1 gives the initial errors only as "within +/-70 cm"; read as a translation uniform
     in [-0.70, 0.70] m on each horizontal axis (the study's x and z, our x and y, z up) and,
-    as in its section 3, a yaw error drawn from -30..30 degrees in 10-degree steps.
+    as in its section 3, a yaw error drawn from -30..30 degrees in 10-degree steps. The local
+    maps are read as obstacle maps: only the points more than 5 cm above the local ground,
+    thinned to one random point per 5 cm voxel. On our full stereo maps (dense flat ground
+    included) the study's point-to-point method slides towards footprint coincidence and
+    converged in 0/64 trials per shape (measured, 10 cm voxels); the study's own success rates
+    (up to 53 %) say its maps did not carry that ground.

@@ -64,6 +64,10 @@ def validate(scen: Scenario) -> None:
     """Fail early, with one line, on a study the trials cannot run."""
     for m in scen.study.methods:
         method_config(scen, m)
+    if scen.study.dims == "2d" and scen.study.obstacle_min_height_m > 0:
+        raise ConfigError("the ground filter needs 3D maps; planar scans have no ground",
+                          key="study.obstacle_min_height_m",
+                          value=scen.study.obstacle_min_height_m, allowed="0 for dims: 2d")
 
 
 def _terrain_field(scen: Scenario, shape: str, terrain_id: int):  # noqa: ANN202
@@ -121,6 +125,31 @@ def capture_pair(scen: Scenario, task: Task) -> dict[str, Any]:
             "spacing": spacing, "station": (x0, y0, heading)}
 
 
+def thinned(scen: Scenario, task: Task, pair: dict[str, Any], voxel_m: float
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """The maps every method of the task registers: the obstacle points only when
+    ``study.obstacle_min_height_m`` > 0, thinned to one random point per ``voxel_m`` voxel.
+
+    Done once per task and voxel size (``register`` would thin again on every trial, a sixth of
+    a Table 1 trial's time); the draw depends only on the task's indices, so every trial, method
+    and worker count sees the same points.
+    """
+    from roversim.mapping.ground_filter import above_ground
+    from roversim.mapping.registration.correspondences import as_points, voxel_sample
+
+    cache = pair.setdefault("thinned", {})
+    if voxel_m not in cache:
+        dims = 2 if scen.study.dims == "2d" else 3
+        h = scen.study.obstacle_min_height_m
+        rng = generator(scen.seed, "thin", task.shape, task.terrain_id, task.station_id,
+                        int(round(voxel_m * 1e6)))
+        cache[voxel_m] = tuple(
+            voxel_sample(above_ground(as_points(pair[k], dims), h) if h > 0 else
+                         as_points(pair[k], dims), voxel_m, rng)
+            for k in ("source", "target"))
+    return cache[voxel_m]
+
+
 def initial_error(scen: Scenario, spec: TrialSpec) -> tuple[float, float, float]:
     """(yaw rad, dx m, dy m) for this trial's error index (shared by every method and shape)."""
     s = scen.study
@@ -165,13 +194,17 @@ def register_trial(scen: Scenario, task: Task, spec: TrialSpec, pair: dict[str, 
     row = _row(scen, task, spec, pair, err)
     init = perturbed(pair["T_true"], *err)
     t0 = time.perf_counter()
-    res = register(pair["source"], pair["target"], init, method_config(scen, spec.method),
+    cfg = method_config(scen, spec.method)
+    voxel = cfg.voxel_m if scen.study.map_voxel_m is None else scen.study.map_voxel_m
+    source, target = thinned(scen, task, pair, voxel)
+    res = register(source, target, init, cfg.model_copy(update={"voxel_m": 0.0}),
                    seed=task.trial_seed(spec) % (2 ** 32))
     pe = pose_error(res.transform, pair["T_true"])
     row.update({"final_error_m": pe.error_m, "final_yaw_error_deg": pe.yaw_error_deg,
                 "success": is_success(pe, scen.study.success_error_m, scen.study.success_yaw_deg),
                 "converged": bool(res.converged), "iterations": int(res.iterations),
                 "overlap_estimated": float(res.overlap_ratio), "rmse_m": float(res.rmse_m),
+                "n_source": len(source), "n_target": len(target),
                 "seconds": time.perf_counter() - t0})
     return row, res
 

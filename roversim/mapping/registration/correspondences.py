@@ -1,9 +1,14 @@
 """Nearest-neighbour correspondences, normals and voxel thinning: the hot path of every ICP here.
 
-One :class:`scipy.spatial.cKDTree` is built per target map and reused for every iteration and
-every overlap-estimation round; queries are batched over all source points and always run with
-``workers=1``, so results and timings are the same on any machine. The study uses a k-d tree for
-the same reason: correspondence search dominates ICP's cost [seed NOTES, section 4].
+One :class:`NNTree` is built per map and reused for every iteration and every
+overlap-estimation round; queries are batched over all source points and always single-threaded,
+so results and timings are the same on any machine. The study uses a k-d tree for the same
+reason: correspondence search dominates ICP's cost [seed NOTES, section 4].
+
+Nearest-neighbour queries go to small_gicp's k-d tree (nanoflann-style, exact, C++), measured
+2.5x faster here than :class:`scipy.spatial.cKDTree` on 3,000-point maps with identical indices
+(``tests/test_registration.py`` checks them against scipy); k-nearest queries (normals) use a
+scipy tree built on first use.
 """
 
 from __future__ import annotations
@@ -12,6 +17,11 @@ import numpy as np
 from scipy.spatial import cKDTree
 
 WORKERS = 1  # deterministic and fair on a shared 2-core machine
+
+try:  # small_gicp is a declared dependency; scipy stays the fallback so the code never breaks
+    import small_gicp as _sg
+except ImportError:  # pragma: no cover - exercised only where the wheel is missing
+    _sg = None
 
 
 def as_points(points: np.ndarray, dims: int) -> np.ndarray:
@@ -27,18 +37,58 @@ def as_points(points: np.ndarray, dims: int) -> np.ndarray:
     return p if finite.all() else p[finite]
 
 
-def build_tree(points: np.ndarray) -> cKDTree:
-    """A k-d tree over ``points`` (built without balancing: faster to build, as fast to query)."""
-    return cKDTree(points, leafsize=16, balanced_tree=False, compact_nodes=False)
+class NNTree:
+    """A k-d tree over ``(N, 3)`` points: exact nearest neighbours, and k-nearest for normals."""
+
+    def __init__(self, points: np.ndarray, backend: str = "auto") -> None:
+        self.points = np.ascontiguousarray(points, dtype=np.float64)
+        self.n = len(self.points)
+        self.backend = ("small_gicp" if _sg is not None else "scipy") if backend == "auto" else backend
+        self._sg = _sg.KdTree(self.points, num_threads=1) if self.backend == "small_gicp" else None
+        self._ck: cKDTree | None = None
+
+    @property
+    def scipy(self) -> cKDTree:
+        """The scipy tree (built on first use), for k-nearest and ball queries."""
+        if self._ck is None:
+            self._ck = cKDTree(self.points, leafsize=16, balanced_tree=False, compact_nodes=False)
+        return self._ck
+
+    def nearest(self, points: np.ndarray, max_distance: float = np.inf
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """``(distance, index)`` of each query's nearest point; ``inf`` / ``n`` beyond the bound."""
+        if self._sg is None:
+            return self.scipy.query(points, k=1, distance_upper_bound=max_distance,
+                                    workers=WORKERS)
+        q = np.ascontiguousarray(points, dtype=np.float64)
+        idx, sq = self._sg.batch_nearest_neighbor_search(q, num_threads=1)
+        idx = np.asarray(idx, dtype=np.int64).reshape(-1)
+        d = np.sqrt(np.asarray(sq, dtype=np.float64).reshape(-1))
+        far = ~(d <= max_distance) | (idx < 0)
+        if far.any():
+            d[far] = np.inf
+            idx[far] = self.n
+        return d, idx
+
+    def query(self, points: np.ndarray, k: int = 1, **kw):  # noqa: ANN003, ANN201
+        """scipy's ``cKDTree.query`` (single-threaded)."""
+        kw.setdefault("workers", WORKERS)
+        return self.scipy.query(points, k=k, **kw)
 
 
-def nearest(tree: cKDTree, points: np.ndarray,
+def build_tree(points: np.ndarray) -> NNTree:
+    """A k-d tree over ``points``."""
+    return NNTree(points)
+
+
+def nearest(tree: NNTree | cKDTree, points: np.ndarray,
             max_distance: float = np.inf) -> tuple[np.ndarray, np.ndarray]:
     """Nearest tree point of each query point: ``(distance, index)``.
 
-    Beyond ``max_distance`` the distance is ``inf`` and the index ``tree.n`` (scipy's convention);
-    a finite bound also prunes the search, which is the main speed-up once maps are close.
+    Beyond ``max_distance`` the distance is ``inf`` and the index ``tree.n`` (scipy's convention).
     """
+    if isinstance(tree, NNTree):
+        return tree.nearest(points, max_distance)
     return tree.query(points, k=1, distance_upper_bound=max_distance, workers=WORKERS)
 
 
@@ -72,7 +122,7 @@ def voxel_sample(points: np.ndarray, voxel: float, rng: np.random.Generator) -> 
     return points[np.sort(inv[winners])]
 
 
-def estimate_normals(points: np.ndarray, tree: cKDTree | None = None, k: int = 12,
+def estimate_normals(points: np.ndarray, tree: NNTree | None = None, k: int = 12,
                      dims: int = 3, with_variation: bool = False):
     """Unit surface normals by PCA of the ``k`` nearest neighbours (batched ``eigh``).
 
@@ -103,13 +153,13 @@ def estimate_normals(points: np.ndarray, tree: cKDTree | None = None, k: int = 1
     return out
 
 
-def overlap_mask(moved_source: np.ndarray, target_tree: cKDTree, radius: float) -> np.ndarray:
+def overlap_mask(moved_source: np.ndarray, target_tree: NNTree, radius: float) -> np.ndarray:
     """Which source points (already in the target frame) have a target point within ``radius``."""
     d, _ = nearest(target_tree, moved_source, radius)
     return np.isfinite(d)
 
 
-def overlap_fraction(moved_source: np.ndarray, target_tree: cKDTree, radius: float) -> float:
+def overlap_fraction(moved_source: np.ndarray, target_tree: NNTree, radius: float) -> float:
     """Fraction of source points with a target point within ``radius`` (the overlap ratio)."""
     if len(moved_source) == 0:
         return 0.0

@@ -5,8 +5,10 @@ k-d tree on the target and no distance cap: the study's Besl-McKay form [seed NO
 The same loop runs the point-to-plane robust steps, the inner step of overlap estimation and the
 trimmed selection of Trimmed ICP (a ``select`` hook).
 
-Convergence: the increment of an iteration moves no matched source point by more than ``tol_m``
-(checked exactly on the corners of their bounding box) - a geometric tolerance in metres.
+Convergence: the increment of an iteration moves no source point by more than ``tol_m`` (checked
+exactly on the corners of the source's bounding box, carried by the current pose: the
+displacement is affine in the point, so its maximum over the box is at a corner) - a geometric
+tolerance in metres.
 """
 
 from __future__ import annotations
@@ -15,9 +17,8 @@ from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
-from scipy.spatial import cKDTree
 
-from roversim.mapping.registration.correspondences import nearest
+from roversim.mapping.registration.correspondences import NNTree, nearest
 from roversim.mapping.registration.point_to_plane import plane_step, robust_weights
 from roversim.mapping.registration.point_to_point import best_fit_transform
 
@@ -52,7 +53,7 @@ def increment_size(dT: np.ndarray, corners: np.ndarray) -> float:
     return float(np.sqrt(((moved - corners) ** 2).sum(axis=1).max()))
 
 
-def iterate(source: np.ndarray, target: np.ndarray, tree: cKDTree, T0: np.ndarray, *,
+def iterate(source: np.ndarray, target: np.ndarray, tree: NNTree, T0: np.ndarray, *,
             step: str = "point_to_point", normals: np.ndarray | None = None,
             max_distance: float = np.inf, kernel: str = "none", kernel_scale: float = np.inf,
             dof: str = "3d", max_iterations: int = 50, tol_m: float = 1e-4,
@@ -80,35 +81,45 @@ def iterate(source: np.ndarray, target: np.ndarray, tree: cKDTree, T0: np.ndarra
     if len(source) < MIN_PAIRS or len(target) < MIN_PAIRS:
         return LoopResult(T, 0, False, float("inf"), 0)
     converged = False
-    rmse, pairs, it = float("inf"), 0, 0
+    pairs, it = 0, 0
+    d_last = np.zeros(0)
+    corners = bbox_corners(source)  # the increment bound holds for every source point
+    every = select is None and not np.isfinite(max_distance)  # all points pair: skip masking
     for it in range(1, max_iterations + 1):
-        moved = source @ T[:3, :3].T + T[:3, 3]
+        moved = np.dot(source, T[:3, :3].T)
+        moved += T[:3, 3]
         d, idx = nearest(tree, moved, max_distance)
-        ok = np.isfinite(d)
-        if select is not None:
-            ok = select(d, ok)
-        pairs = int(ok.sum())
+        if every:
+            p, ti, dk = moved, idx, d
+        else:
+            ok = np.isfinite(d)
+            if select is not None:
+                ok = select(d, ok)
+            keep = np.flatnonzero(ok)
+            p, ti, dk = moved.take(keep, axis=0), idx.take(keep), d.take(keep)
+        pairs = len(dk)
         if pairs < MIN_PAIRS:
             break
-        p = moved[ok]
-        ti = idx[ok]
-        x = target[ti]
-        rmse = float(np.sqrt(np.mean(d[ok] ** 2)))
+        d_last = dk
+        x = target.take(ti, axis=0)
         if step == "point_to_point":
-            w = robust_weights(d[ok], kernel, kernel_scale)
+            w = None if kernel == "none" else robust_weights(dk, kernel, kernel_scale)
             dT = best_fit_transform(p, x, w, dof)
         else:
-            tfull = target_index[ti] if target_index is not None else ti
-            n = normals[tfull]
+            tfull = target_index.take(ti) if target_index is not None else ti
+            n = normals.take(tfull, axis=0)
             if source_normals is not None:
-                ns = source_normals[ok] @ T[:3, :3].T
-                use_src = source_variation[ok] < target_variation[tfull]
+                rows = slice(None) if every else keep
+                ns = source_normals[rows] @ T[:3, :3].T
+                use_src = source_variation[rows] < target_variation.take(tfull)
                 n = np.where(use_src[:, None], ns, n)
             r = np.einsum("ij,ij->i", n, p - x)
             w = robust_weights(r, kernel, kernel_scale)
             dT = plane_step(p, x, n, w, dof)
+        moved_corners = corners @ T[:3, :3].T + T[:3, 3]
         T = dT @ T
-        if increment_size(dT, bbox_corners(p)) < tol_m:
+        if increment_size(dT, moved_corners) < tol_m:
             converged = True
             break
+    rmse = float(np.sqrt(np.mean(d_last ** 2))) if len(d_last) else float("inf")
     return LoopResult(T, it, converged, rmse, pairs)

@@ -21,10 +21,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy.spatial import cKDTree
 
 from roversim.geometry import invert
-from roversim.mapping.registration.correspondences import build_tree, overlap_mask
+from roversim.mapping.registration.correspondences import NNTree, build_tree, overlap_mask
 from roversim.mapping.registration.icp import bbox_corners, increment_size, iterate
 
 INNER_STEPS = ("point_to_point", "point_to_plane", "gicp")
@@ -43,7 +42,7 @@ class OverlapResult:
 
 def _inner(source: np.ndarray, target: np.ndarray, target_index: np.ndarray, T: np.ndarray, *,
            inner: str, threshold: float, normals: np.ndarray | None, kernel: str, dof: str,
-           max_iterations: int, tol_m: float, full_tree: cKDTree | None,
+           max_iterations: int, tol_m: float, full_tree: NNTree | None,
            quality: dict | None = None, source_rows: np.ndarray | None = None
            ) -> tuple[np.ndarray, int]:
     """One registration of (trimmed) maps; returns the pose and the iterations it took."""
@@ -77,7 +76,7 @@ def overlap_icp(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
                 inner: str = "point_to_point", kernel: str = "tukey", dof: str = "3d",
                 max_iterations: int = 50, max_rounds: int = 12, tol_m: float = 1e-4,
                 set_tol: float = 1e-3, register_full_first: bool = True,
-                target_tree: cKDTree | None = None, source_tree: cKDTree | None = None,
+                target_tree: NNTree | None = None, source_tree: NNTree | None = None,
                 normals: np.ndarray | None = None,
                 estimate_radius: float | None = None,
                 quality: dict | None = None) -> OverlapResult:

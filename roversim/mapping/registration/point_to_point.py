@@ -50,21 +50,31 @@ def best_fit_transform(p: np.ndarray, x: np.ndarray, weights: np.ndarray | None 
     """The 4x4 transform ``T`` minimising ``sum w ||x - T p||^2`` for paired ``(N, 3)`` points."""
     if dof not in DOFS:
         raise ValueError(f"dof must be one of {DOFS}, got {dof!r}")
-    w = np.ones(len(p)) if weights is None else np.asarray(weights, float)
-    ws = w.sum()
     T = np.eye(4)
-    if len(p) == 0 or ws <= 0:
+    if len(p) == 0:
         return T
-    mp = (w @ p) / ws
-    mx = (w @ x) / ws
+    if weights is None:  # uniform weights: BLAS sums, no weight arrays
+        ws = float(len(p))
+        mp = np.ones(len(p)) @ p / ws
+        mx = np.ones(len(x)) @ x / ws
+        w = None
+    else:
+        w = np.asarray(weights, float)
+        ws = w.sum()
+        if ws <= 0:
+            return T
+        mp = (w @ p) / ws
+        mx = (w @ x) / ws
     pc = p - mp
     xc = x - mx
     if dof == "6dof":
-        sigma = (pc * w[:, None]).T @ xc / ws  # Sigma_px = E[(p - mp)(x - mx)^T]
+        wpc = pc if w is None else pc * w[:, None]
+        sigma = wpc.T @ xc / ws  # Sigma_px = E[(p - mp)(x - mx)^T]
         R = besl_mckay_rotation(sigma)
     else:
-        s = np.sum(w * (pc[:, 0] * xc[:, 1] - pc[:, 1] * xc[:, 0]))
-        c = np.sum(w * (pc[:, 0] * xc[:, 0] + pc[:, 1] * xc[:, 1]))
+        cov = (pc[:, :2].T @ xc[:, :2]) if w is None else ((pc[:, :2] * w[:, None]).T @ xc[:, :2])
+        s = cov[0, 1] - cov[1, 0]  # sum w (p_x x_y - p_y x_x)
+        c = cov[0, 0] + cov[1, 1]  # sum w (p_x x_x + p_y x_y)
         yaw = np.arctan2(s, c)
         cy, sy = np.cos(yaw), np.sin(yaw)
         R = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])

@@ -13,8 +13,8 @@ of yaw (``shared/reference/registration.md`` [E]); it needs a rough initial alig
 from __future__ import annotations
 
 import numpy as np
-from scipy.spatial import cKDTree
 
+from roversim.mapping.registration.correspondences import NNTree
 from roversim.mapping.registration.icp import LoopResult, iterate
 
 
@@ -49,7 +49,7 @@ class _Trim:
 
 
 def trimmed_icp(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
-                tree: cKDTree, xi_min: float = 0.4, lam: float = 2.0, dof: str = "3d",
+                tree: NNTree, xi_min: float = 0.4, lam: float = 2.0, dof: str = "3d",
                 max_iterations: int = 100, tol_m: float = 1e-4,
                 max_distance: float = np.inf) -> tuple[LoopResult, float]:
     """Run FTrICP from ``T0``; returns the loop result and the estimated overlap ``xi``."""
