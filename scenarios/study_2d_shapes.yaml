@@ -17,7 +17,7 @@ study:
   stations_per_terrain: 1
   errors_per_station: 50
   shapes: [prism3, prism4, prism5, prism6, prism8, cylinder, irregular]
-  methods: [overlap_icp]
+  methods: [study, trimmed_icp]   # the study's method, and Trimmed ICP on the same trials
   yaw_errors_deg: [-30, -20, -10, 0, 10, 20, 30]
   translation_error_m: 0.5
   overlap: 0.7

@@ -14,7 +14,9 @@ study:
   stations_per_terrain: 1
   errors_per_station: 50
   shapes: [prism3, prism4, prism5, prism6, prism8, cylinder, irregular]
-  methods: [overlap_icp]
+  methods: [study, gicp]    # the study's method, and small_gicp's GICP on the same trials
+  obstacle_min_height_m: 0.05
+  map_voxel_m: 0.05
   yaw_errors_deg: [-30, -20, -10, 0, 10, 20, 30]
   translation_error_m: 0.5
   overlap: 0.7
@@ -22,4 +24,5 @@ study:
     The study writes the translation error as "-50 to 50 [m]"; against its 5 cm success
     threshold and the +/-70 cm of its section 4 the unit is read as centimetres: uniform in
     [-0.50, 0.50] m on each horizontal axis (the study's x and z, our x and y, z up). Yaw:
-    -30..30 degrees in 10-degree steps.
+    -30..30 degrees in 10-degree steps. Local maps are read as obstacle maps, as in
+    study_table1.yaml (the points more than 5 cm above the local ground, one per 5 cm voxel).

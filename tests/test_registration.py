@@ -126,6 +126,28 @@ def test_voxel_sample_keeps_real_points_one_per_voxel():
     assert np.array_equal(q, voxel_sample(p, 0.25, np.random.default_rng(0)))
 
 
+@pytest.mark.parametrize("bound", [np.inf, 0.05])
+def test_nearest_neighbours_match_brute_force(bound):
+    """The k-d tree (small_gicp backend) against an exhaustive search, with a distance bound."""
+    from roversim.mapping.registration.correspondences import NNTree, nearest
+
+    rng = np.random.default_rng(5)
+    target = rng.uniform(-2, 2, (700, 3))
+    query = rng.uniform(-2.5, 2.5, (300, 3))
+    d_all = np.linalg.norm(query[:, None, :] - target[None, :, :], axis=2)
+    i_ref = d_all.argmin(axis=1)
+    d_ref = d_all[np.arange(len(query)), i_ref]
+    tree = NNTree(target)
+    assert tree.backend == "small_gicp"
+    d, i = nearest(tree, query, bound)
+    far = d_ref > bound
+    assert np.all(np.isinf(d[far])) and np.all(i[far] == len(target))
+    np.testing.assert_allclose(d[~far], d_ref[~far], rtol=0, atol=1e-12)
+    np.testing.assert_array_equal(i[~far], i_ref[~far])
+    d_s, i_s = NNTree(target, backend="scipy").nearest(query, bound)
+    np.testing.assert_array_equal(i_s, i)
+
+
 def test_normals_of_a_plane():
     rng = np.random.default_rng(8)
     p = np.column_stack([rng.uniform(0, 2, 500), rng.uniform(0, 2, 500), np.zeros(500)])

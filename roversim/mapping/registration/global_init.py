@@ -201,7 +201,10 @@ def grid_search(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
     """
     moved0 = source @ T0[:3, :3].T + T0[:3, 3]
     origin = T0[:3, 3].copy()  # the source frame's origin in the target frame
-    rad = np.sqrt(((moved0[:, :2] - origin[:2]) ** 2).sum(axis=1).max())
+    # every rotation about the origin keeps the source inside a disc of this radius about its
+    # own centre, so the rotated grid is at most 2 rad cells wide: the FFT size it needs
+    centre_xy = 0.5 * (moved0[:, :2].min(axis=0) + moved0[:, :2].max(axis=0))
+    rad = np.sqrt(((moved0[:, :2] - centre_xy) ** 2).sum(axis=1).max())
 
     occ = dof == "2d"
 

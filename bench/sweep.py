@@ -1,0 +1,52 @@
+"""Monte Carlo throughput: the Table 1 study (``scenarios/study_table1.yaml``) on this machine.
+
+The study is cut to its first ``TERRAINS`` terrains (every shape, every initial error: the same
+mix of trials as the full study, ``TERRAINS x shapes x 50`` trials) and run twice through the
+real sweep (``roversim.experiments.study.run_study``: capture, registration, trials.csv,
+summary) into fresh folders: once with 1 worker, once with 2 (spawned processes, start-up
+included). Metrics:
+
+- ``trials_per_s``: throughput with 2 workers (all cores of this machine);
+- ``trials_per_s_1``: throughput with 1 worker;
+- ``scaling_2_vs_1`` = ``trials_per_s / trials_per_s_1`` (acceptance: at least 1.6);
+- ``table1_minutes``: the full study's trial count over ``trials_per_s`` (a projection; the
+  README gives the measured time of a full run);
+- ``identical``: 1 if both runs wrote the same results (timing columns aside), else 0.
+"""
+
+from __future__ import annotations
+
+import csv
+import tempfile
+import time
+from pathlib import Path
+
+from roversim.config import load_scenario
+from roversim.experiments.study import run_study, trial_count
+
+ROOT = Path(__file__).resolve().parents[1]
+TERRAINS = 8
+
+
+def _rows(path: Path) -> list[tuple]:
+    with open(path, newline="", encoding="utf-8") as f:
+        rows = [{k: v for k, v in r.items() if k != "seconds"} for r in csv.DictReader(f)]
+    return sorted(tuple(r.items()) for r in rows)
+
+
+def run() -> dict[str, float]:
+    full = load_scenario(ROOT / "scenarios" / "study_table1.yaml", {})
+    scen = full.model_copy(update={"study": full.study.model_copy(update={"terrains": TERRAINS})})
+    n = trial_count(scen)
+    times, results = {}, {}
+    with tempfile.TemporaryDirectory() as tmp:
+        for workers in (1, 2):
+            out = Path(tmp) / f"w{workers}"
+            t0 = time.perf_counter()
+            run_study(scen, out, workers=workers, progress=False)
+            times[workers] = time.perf_counter() - t0
+            results[workers] = _rows(out / "trials.csv")
+    tps1, tps2 = n / times[1], n / times[2]
+    return {"trials": float(n), "trials_per_s": tps2, "trials_per_s_1": tps1,
+            "scaling_2_vs_1": tps2 / tps1, "table1_minutes": trial_count(full) / tps2 / 60.0,
+            "identical": float(results[1] == results[2])}
