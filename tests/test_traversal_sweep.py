@@ -188,6 +188,19 @@ def test_summary_means_and_intervals_across_seeds(tmp_path):
                 d.mean() + 1.959964 * d.std(ddof=1) / 2.0, rel=1e-6)
 
 
+def test_trial_rerun_alone_reproduces_its_row(reference, tmp_path):
+    import json
+
+    _, ref, out = reference
+    tid = next(i for i, r in ref.items() if r["slip.ratio"] == "0.3" and r["method"] == "default")
+    r = subprocess.run([sys.executable, "-m", "roversim", "trial", str(out), "--id", str(tid),
+                        "--out", str(tmp_path / "t")], capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    row = json.loads((tmp_path / "t" / "trial.json").read_text())
+    assert repr(row["final_position_error_m"]) == ref[tid]["final_position_error_m"]
+    assert len(row["pairs_detail"]) == 2 and (tmp_path / "t" / "global_map.png").is_file()
+
+
 def test_same_results_with_two_workers(reference, tmp_path):
     scen, ref, _ = reference
     r = _sweep(scen, tmp_path / "w2", "--workers", "2")

@@ -178,7 +178,7 @@ def plot_axis(s: dict[str, Any], axis: str, metric: str, label: str, path: Path)
         hi = np.array([p[1]["ci95_high"] for p in pts])
         col = f"C{rests.index(rest) % 10}" if len(rests) > 1 else \
             f"C{s['methods'].index(method) % 10}"
-        name = "odometry only (none)" if method == BASELINE else method
+        name = "odometry only (none)" if method == BASELINE else f"registration ({method})"
         ax.plot(x, y, ls=styles.get(method, "-"), marker="o", ms=4, color=col,
                 label=name + (f" / {rest}" if rest else ""))
         ax.fill_between(x, lo, hi, color=col, alpha=0.15, lw=0)
