@@ -1,14 +1,20 @@
-"""Statistics for success rates: the Wilson score interval and grouped summaries.
+"""Statistics for success rates: the Wilson score interval, a cluster bootstrap, summaries.
 
 The Wilson interval (Wilson 1927) keeps its coverage near 95 % for small counts and rates near
 0 or 1, where the normal approximation fails; with 15 trials a cell it is about +/-0.2 wide,
-so claims need 50-100 trials a cell (shared/reference/registration.md).
+so claims need 50-100 trials a cell (shared/reference/registration.md). It assumes independent
+trials. The study's design (50 initial errors at each of 100 stations) is clustered: whether a
+station sees enough rocks decides most of its 50 outcomes, so the rate's real uncertainty comes
+from the stations. :func:`cluster_interval` resamples whole stations (a percentile bootstrap,
+Davison & Hinkley 1997, section 3.8) and gives that wider interval.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Hashable, Iterable, Sequence
+
+import numpy as np
 
 Z95 = 1.959963984540054
 
@@ -44,3 +50,26 @@ def rate_summary(flags: Iterable[bool]) -> dict[str, float]:
     lo, hi = wilson_interval(k, n)
     return {"successes": k, "trials": n, "rate": (k / n) if n else math.nan, "ci95_low": lo,
             "ci95_high": hi}
+
+
+def cluster_interval(flags: Sequence[bool], clusters: Sequence[Hashable],
+                     rng: np.random.Generator, n_boot: int = 2000,
+                     level: float = 0.95) -> tuple[float, float]:
+    """Percentile-bootstrap interval of a pooled rate, resampling whole clusters.
+
+    Each replicate draws as many clusters as there are, with replacement, and pools their
+    successes and trials. With one trial per cluster it approaches the binomial interval; with
+    outcomes shared inside clusters it widens to what the number of clusters supports.
+    """
+    f = np.asarray(flags, dtype=float)
+    if len(f) == 0:
+        return 0.0, 1.0
+    _, inv = np.unique(np.asarray([str(c) for c in clusters]), return_inverse=True)
+    succ = np.bincount(inv, weights=f)
+    size = np.bincount(inv).astype(float)
+    m = len(size)
+    pick = rng.integers(0, m, size=(n_boot, m))
+    rates = succ[pick].sum(axis=1) / size[pick].sum(axis=1)
+    a = (1.0 - level) / 2.0
+    lo, hi = np.quantile(rates, [a, 1.0 - a])
+    return float(lo), float(hi)

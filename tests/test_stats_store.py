@@ -58,3 +58,25 @@ def test_store_refuses_another_studys_file(tmp_path):
         st.append({"trial_id": 0, "a": 1})
     with pytest.raises(ConfigError):
         TrialStore(path, ["trial_id", "b"]).open()
+
+
+def test_cluster_interval_against_binomial_limits():
+    """One trial per cluster: the bootstrap matches the Wilson interval; outcomes shared inside
+    clusters of 50: it matches the Wilson interval of the 100 clusters, not of the 5,000 trials."""
+    import numpy as np
+
+    from roversim.stats import cluster_interval, wilson_interval
+
+    rng = np.random.default_rng(3)
+    flags = rng.random(2000) < 0.3
+    lo, hi = cluster_interval(flags, range(2000), np.random.default_rng(1))
+    wlo, whi = wilson_interval(int(flags.sum()), 2000)
+    assert abs(lo - wlo) < 0.006 and abs(hi - whi) < 0.006
+    station_ok = rng.random(100) < 0.3
+    flags = np.repeat(station_ok, 50)
+    lo, hi = cluster_interval(flags, np.repeat(np.arange(100), 50), np.random.default_rng(2))
+    k = int(station_ok.sum())
+    wlo, whi = wilson_interval(k, 100)
+    assert abs((hi - lo) - (whi - wlo)) < 0.03
+    tlo, thi = wilson_interval(50 * k, 5000)
+    assert (hi - lo) > 4 * (thi - tlo)

@@ -1,7 +1,7 @@
 """Summaries and figures of a registration Monte Carlo study.
 
-``summary.json``: per group (shape x method) successes, trials, convergence rate and its Wilson
-95 % interval, plus the convergence basin (rate against initial yaw and initial translation).
+``summary.json``: per group (shape x method) successes, trials, convergence rate, its Wilson
+95 % interval and the station-resampled interval (``roversim.stats.cluster_interval``), plus the convergence basin (rate against initial yaw and initial translation).
 ``summary.md``: a table like the study's Table 1. Figures: ``convergence_rate.png`` (rate per
 shape with interval bars, like the study's Figs. 4 and 6), ``basin_yaw.png`` and
 ``basin_translation.png`` (success against the initial error).
@@ -19,7 +19,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import roversim.report  # noqa: F401  (Agg backend)
-from roversim.stats import rate_summary
+from roversim.rng import generator
+from roversim.stats import cluster_interval, rate_summary
 from roversim.io import atomic_writer, save_figure, write_json
 
 
@@ -50,6 +51,11 @@ def summarize(scen, rows: list[dict[str, str]]) -> dict[str, Any]:  # noqa: ANN0
                                       key=lambda kv: (s.shapes.index(kv[0][0]) if kv[0][0] in s.shapes else 99,
                                                       s.methods.index(kv[0][1]) if kv[0][1] in s.methods else 99)):
         summ = rate_summary(r["success"] == "1" for r in rs)
+        stations = [(r["terrain_id"], r["station_id"]) for r in rs]
+        lo, hi = cluster_interval([r["success"] == "1" for r in rs], stations,
+                                  generator(scen.seed, "bootstrap", shape, method))
+        summ.update({"stations": len(set(stations)), "ci95_station_low": lo,
+                     "ci95_station_high": hi})
         succ_err = [_f(r, "final_error_m") for r in rs if r["success"] == "1"]
         secs = [_f(r, "seconds") for r in rs]
         summ.update({
@@ -100,12 +106,17 @@ def summary_markdown(summary: dict[str, Any]) -> str:
              f"{summary['success_definition']['yaw_error_deg_below']:g} deg.", ""]
     if summary.get("units_note"):
         lines += [f"Units: {summary['units_note']}", ""]
-    lines += ["| shape | method | successes | runs | convergence rate | 95 % interval (Wilson) | study |",
-              "|---|---|---|---|---|---|---|"]
+    lines += ["| shape | method | successes | runs | convergence rate | 95 % interval (Wilson) "
+              "| 95 % interval (stations resampled) | study |",
+              "|---|---|---|---|---|---|---|---|"]
     for g in summary["groups"]:
         lines.append(f"| {g['shape']} | {g['method']} | {g['successes']} | {g['trials']} | "
                      f"{_pct(g['rate'])} | {_pct(g['ci95_low'])} - {_pct(g['ci95_high'])} | "
+                     f"{_pct(g.get('ci95_station_low'))} - {_pct(g.get('ci95_station_high'))} | "
                      f"{_pct(g['reference_rate'])} |")
+    lines += ["", "The Wilson interval treats every trial as independent; the trials of one "
+              "station share its rocks, so the interval from resampling whole stations "
+              "(percentile bootstrap, 2,000 replicates) is the one to quote."]
     return "\n".join(lines) + "\n"
 
 
@@ -123,8 +134,8 @@ def plot_convergence(summary: dict[str, Any], path: Path) -> None:
                 continue
             xs.append(i + (j - (len(methods) - 1) / 2) * width)
             ys.append(g["rate"])
-            lo.append(max(0.0, g["rate"] - g["ci95_low"]))
-            hi.append(max(0.0, g["ci95_high"] - g["rate"]))
+            lo.append(max(0.0, g["rate"] - g.get("ci95_station_low", g["ci95_low"])))
+            hi.append(max(0.0, g.get("ci95_station_high", g["ci95_high"]) - g["rate"]))
         ax.bar(xs, ys, width=width * 0.9, yerr=[lo, hi], capsize=3, label=m)
     refs = [(i, next(g["reference_rate"] for g in groups if g["shape"] == sh))
             for i, sh in enumerate(shapes)]
@@ -133,7 +144,7 @@ def plot_convergence(summary: dict[str, Any], path: Path) -> None:
         ax.plot([i for i, _ in refs], [r for _, r in refs], "k*", ms=12, label="study (Table 1)")
     ax.set_xticks(range(len(shapes)), shapes)
     ax.set_ylim(0, 1.05)
-    ax.set_ylabel("convergence rate (95 % Wilson interval)")
+    ax.set_ylabel("convergence rate (95 %, stations resampled)")
     ax.set_title(f"{summary['study']}: success = error < "
                  f"{100 * summary['success_definition']['error_m_below']:g} cm")
     ax.legend(fontsize=8)
