@@ -173,8 +173,10 @@ def method_config(scen: Scenario, name: str):  # noqa: ANN201
     try:
         return reg_method(scen, name)
     except ConfigError as e:
-        raise ConfigError(str(e).split(": ", 1)[-1].split(" (key", 1)[0], key="traversal_study.methods",
-                          value=name, allowed="none, " + (e.allowed or "")) from None
+        if e.key != "study.methods":  # a bad registration section: its own message
+            raise
+        raise ConfigError("unknown method", key="traversal_study.methods", value=name,
+                          allowed="none, " + (e.allowed or "")) from None
 
 
 def validate(scen: Scenario) -> None:

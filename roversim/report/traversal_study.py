@@ -167,7 +167,7 @@ def plot_axis(s: dict[str, Any], axis: str, metric: str, label: str, path: Path)
             continue
         rest = ", ".join(f"{k}={g['values'][k]}" for k in others)
         lines[(g["method"], rest)].append((xpos[json.dumps(g["values"][axis])], g[metric]))
-    fig, ax = plt.subplots(figsize=(7.5, 4.8))
+    fig, ax = plt.subplots(figsize=(10.5, 4.8), layout="constrained")
     rests = list(dict.fromkeys(r for _, r in lines))
     styles = {m: ls for m, ls in zip(s["methods"], ["--", "-", "-.", ":", (0, (5, 1)), (0, (1, 1))])}
     for (method, rest), pts in lines.items():
@@ -189,7 +189,7 @@ def plot_axis(s: dict[str, Any], axis: str, metric: str, label: str, path: Path)
     ax.set_title(f"{s['study']}: {label} vs {axis}", fontsize=10)
     ax.grid(alpha=0.3)
     ax.set_ylim(bottom=0)
-    ax.legend(fontsize=7, ncol=1 if len(lines) <= 6 else 2)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     save_figure(fig, path)
 
 
