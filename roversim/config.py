@@ -371,7 +371,7 @@ class RegistrationConfig(Strict):
 
     method: Literal["icp", "overlap_icp", "trimmed_icp", "open3d_icp", "gicp"] = "overlap_icp"
     initializer: Literal["none", "grid", "fpfh_fgr"] = "grid"
-    inner: Literal["point_to_point", "point_to_plane", "gicp"] = "point_to_plane"
+    inner: Literal["point_to_point", "point_to_plane", "gicp"] = "point_to_point"
     estimation: Literal["point_to_point", "point_to_plane"] = "point_to_plane"
     kernel: Literal["none", "tukey", "huber", "cauchy"] = "tukey"
     dof: Literal["2d", "3d", "6dof"] = "3d"
@@ -396,6 +396,10 @@ class RegistrationConfig(Strict):
     grid_yaw_step_deg: float = Field(0.25, gt=0.0, le=90.0)
     grid_max_offset_m: float = Field(1.0, ge=0.0, le=100.0)
     grid_min_overlap: float = Field(0.55, gt=0.0, le=1.0)
+    init_candidates: int = Field(3, ge=1, le=20)
+    candidate_radius_m: float = Field(0.05, gt=0.0, le=5.0)
+    refine_on: Literal["all", "obstacles"] = "obstacles"
+    obstacle_min_height_m: float = Field(0.05, gt=0.0, le=5.0)
     success_error_m: float = Field(0.05, gt=0.0, le=10.0)
     success_yaw_deg: float = Field(0.5, gt=0.0, le=180.0)
 

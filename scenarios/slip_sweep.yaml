@@ -30,6 +30,7 @@ registration:
   method: overlap_icp
   inner: point_to_point
   initializer: grid
+  init_candidates: 1        # as measured (docs/traversal_sweeps.md)
 study:
   kind: traversal
 traversal_study:

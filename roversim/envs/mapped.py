@@ -53,7 +53,7 @@ def _study_registration() -> RegistrationConfig:
     """The study's method: iterative overlap estimation around point-to-point ICP, started
     from odometry (no global initialiser), maps thinned to one point per 5 cm voxel."""
     return RegistrationConfig(method="overlap_icp", inner="point_to_point", kernel="none",
-                              initializer="none", voxel_m=0.05)
+                              initializer="none", voxel_m=0.05, refine_on="all")
 
 
 class MappedNavConfig(NavConfig):

@@ -197,7 +197,10 @@ def register_trial(scen: Scenario, task: Task, spec: TrialSpec, pair: dict[str, 
     cfg = method_config(scen, spec.method)
     voxel = cfg.voxel_m if scen.study.map_voxel_m is None else scen.study.map_voxel_m
     source, target = thinned(scen, task, pair, voxel)
-    res = register(source, target, init, cfg.model_copy(update={"voxel_m": 0.0}),
+    update: dict[str, Any] = {"voxel_m": 0.0}
+    if scen.study.obstacle_min_height_m > 0:  # already obstacle points: do not filter twice
+        update["refine_on"] = "all"
+    res = register(source, target, init, cfg.model_copy(update=update),
                    seed=task.trial_seed(spec) % (2 ** 32))
     pe = pose_error(res.transform, pair["T_true"])
     row.update({"final_error_m": pe.error_m, "final_yaw_error_deg": pe.yaw_error_deg,

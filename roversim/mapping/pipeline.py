@@ -139,7 +139,10 @@ class MappingPipeline:
         if min(len(src), len(tgt)) < self.min_points:  # nothing to register on: odometry
             res = None
         else:
-            res = register(src, tgt, init, self.reg_cfg, seed=self.seed + len(self.maps))
+            cfg = self.reg_cfg  # the maps are already obstacle points: do not filter twice
+            if self.obstacle_min_height_m > 0:
+                cfg = cfg.model_copy(update={"refine_on": "all"})
+            res = register(src, tgt, init, cfg, seed=self.seed + len(self.maps))
         T = init if res is None else res.transform
         corr = invert(init) @ T
         jump = math.hypot(corr[0, 3], corr[1, 3])

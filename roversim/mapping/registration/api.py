@@ -26,6 +26,7 @@ from pydantic import ValidationError
 
 from roversim.config import RegistrationConfig
 from roversim.errors import ConfigError
+from roversim.mapping.ground_filter import above_ground
 from roversim.mapping.registration.correspondences import (as_points, build_tree,
                                                            estimate_normals, nearest,
                                                            voxel_sample)
@@ -60,7 +61,8 @@ def study_preset(**overrides: Any) -> RegistrationConfig:
     """The study's own method exactly as described: overlap estimation around point-to-point
     Besl-McKay ICP, full maps registered first, no initialiser, no robust kernel."""
     base = dict(method="overlap_icp", inner="point_to_point", initializer="none", kernel="none",
-                register_full_first=True, overlap_thresholds_m=[1.0, 0.5, 0.25, 0.1])
+                register_full_first=True, overlap_thresholds_m=[1.0, 0.5, 0.25, 0.1],
+                refine_on="all", init_candidates=1)
     base.update(overrides)
     return RegistrationConfig(**base)
 
@@ -104,23 +106,66 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     info: dict[str, Any] = {"points_source": len(src), "points_target": len(tgt),
                             "time_thin_s": time.perf_counter() - t_start}
 
-    T_init = T0
+    T_init, starts = T0, [T0]
     if c.initializer == "grid":
         g = grid_search(src, tgt, T0, resolution=c.grid_resolution_m,
                         yaw_range_deg=c.grid_yaw_range_deg, yaw_step_deg=c.grid_yaw_step_deg,
                         max_offset_m=c.grid_max_offset_m, min_overlap=c.grid_min_overlap,
                         coarse_resolution=c.grid_coarse_resolution_m,
-                        coarse_step_deg=c.grid_coarse_step_deg, dof=c.dof)
-        T_init = g.T
+                        coarse_step_deg=c.grid_coarse_step_deg, dof=c.dof,
+                        candidates=c.init_candidates)
+        T_init, starts = g.T, [g.T, *g.alternatives]
         info["init_score"] = g.score
     elif c.initializer == "fpfh_fgr":
         g = fpfh_fgr(src, tgt, T0, dof=c.dof)
-        T_init = g.T
+        T_init, starts = g.T, [g.T]
         info["init_score"] = g.score
     info["time_init_s"] = time.perf_counter() - t_start
 
     t_mark = time.perf_counter()
     tree = build_tree(tgt)
+    src_r, tgt_r, tree_r = src, tgt, tree
+    if c.refine_on == "obstacles" and dims == 3:
+        s_o = above_ground(src, c.obstacle_min_height_m)
+        t_o = above_ground(tgt, c.obstacle_min_height_m)
+        if min(len(s_o), len(t_o)) >= MIN_OBSTACLE_POINTS:
+            src_r, tgt_r, tree_r = s_o, t_o, build_tree(t_o)
+    info["refine_points"] = (len(src_r), len(tgt_r))
+    best = None
+    for k, T_s in enumerate(starts):
+        out = _refine(src_r, tgt_r, tree_r, T_s, c, dims)
+        if len(starts) > 1:  # tell the candidates apart by their inliers after refinement
+            moved_r = src_r @ out[0][:3, :3].T + out[0][:3, 3]
+            d_r, _ = nearest(tree_r, moved_r, c.candidate_radius_m)
+            out = (*out[:4], {**out[4], "candidate": k, "inliers": int(np.isfinite(d_r).sum())})
+        if best is None or out[4].get("inliers", 0) > best[4].get("inliers", 0):
+            best = out
+    T, iters, conv, own_overlap, extra = best
+    info.update(extra)
+    if src_r is not src:  # the kept fraction of rock points is not the maps' overlap
+        own_overlap = None
+    info["time_refine_s"] = time.perf_counter() - t_mark
+    moved = src @ T[:3, :3].T + T[:3, 3]
+    d, _ = nearest(tree, moved, c.overlap_radius_m)
+    ok = np.isfinite(d)
+    rmse = float(np.sqrt(np.mean(d[ok] ** 2))) if ok.any() else float("inf")
+    overlap = float(ok.mean()) if own_overlap is None else float(own_overlap)
+    all_cells = _cells(moved)
+    kept_cells = _cells(moved[ok]) if ok.any() else np.zeros(0, np.int64)
+    info["overlap_points"] = float(ok.mean())
+    return RegistrationResult(T, overlap, len(kept_cells) / max(len(all_cells), 1), int(iters),
+                              rmse, bool(conv), c.method, c.initializer, T_init,
+                              time.perf_counter() - t_start, info)
+
+
+MIN_OBSTACLE_POINTS = 30  # fewer obstacle points than this: refine on the whole maps
+
+
+def _refine(src: np.ndarray, tgt: np.ndarray, tree, T_init: np.ndarray,  # noqa: ANN001
+            c: RegistrationConfig, dims: int) -> tuple[np.ndarray, int, bool, float | None, dict]:
+    """The chosen method from ``T_init``: (pose, iterations, converged, own overlap, info)."""
+    info: dict[str, Any] = {}
+    t_mark = time.perf_counter()
     needs_normals = ((c.method == "overlap_icp" and c.inner == "point_to_plane")
                      or (c.method == "open3d_icp" and c.estimation == "point_to_plane"))
     normals, quality = None, None
@@ -132,7 +177,6 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
             quality = {"source_normals": s_n, "source_variation": s_var,
                        "target_variation": t_var}
     info["time_normals_s"] = time.perf_counter() - t_mark
-    t_mark = time.perf_counter()
     cap = np.inf if c.max_correspondence_m is None else c.max_correspondence_m
     own_overlap = None
     if c.method == "icp":
@@ -166,16 +210,4 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     else:  # unreachable: the config validates the name
         raise ConfigError("unknown method", key="registration.method", value=c.method,
                           allowed=", ".join(METHODS))
-
-    info["time_refine_s"] = time.perf_counter() - t_mark
-    moved = src @ T[:3, :3].T + T[:3, 3]
-    d, _ = nearest(tree, moved, c.overlap_radius_m)
-    ok = np.isfinite(d)
-    rmse = float(np.sqrt(np.mean(d[ok] ** 2))) if ok.any() else float("inf")
-    overlap = float(ok.mean()) if own_overlap is None else float(own_overlap)
-    all_cells = _cells(moved)
-    kept_cells = _cells(moved[ok]) if ok.any() else np.zeros(0, np.int64)
-    info["overlap_points"] = float(ok.mean())
-    return RegistrationResult(T, overlap, len(kept_cells) / max(len(all_cells), 1), int(iters),
-                              rmse, bool(conv), c.method, c.initializer, T_init,
-                              time.perf_counter() - t_start, info)
+    return T, int(iters), bool(conv), own_overlap, info

@@ -24,7 +24,7 @@ two footprints coincide. Measured in ``shared/reference/registration.md`` [E]: g
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 from scipy import fft as sfft
@@ -41,6 +41,7 @@ class InitResult:
     overlap_cells: float
     yaw_rad: float
     shift_m: tuple[float, float]
+    alternatives: list[np.ndarray] = field(default_factory=list)  # runner-up poses, best first
 
 
 @dataclass
@@ -146,10 +147,12 @@ def _parabola(y_minus: float, y0: float, y_plus: float) -> float:
 
 def _sweep(moved0: np.ndarray, origin: np.ndarray, tgt: HeightGrid, fixed: _FixedSpectra,
            yaws: np.ndarray, centre: tuple[float, float], window_m: float,
-           min_overlap: float, occupancy: bool = False
+           min_overlap: float, occupancy: bool = False,
+           runners_up: list | None = None, max_runners_up: int = 0
            ) -> tuple[float, float, float, float, float]:
     """Best (score, yaw, sx, sy, common fraction) over ``yaws`` and shifts within ``window_m``
-    of ``centre``, with sub-cell / sub-step parabola refinement."""
+    of ``centre``, with sub-cell / sub-step parabola refinement. With ``runners_up`` (a list),
+    also appends the (yaw, sx, sy) of up to ``max_runners_up`` other yaw peaks, best first."""
     res = tgt.res
     scores = np.full(len(yaws), -np.inf)
     per = []
@@ -170,6 +173,15 @@ def _sweep(moved0: np.ndarray, origin: np.ndarray, tgt: HeightGrid, fixed: _Fixe
     k = int(np.argmax(scores))
     if not np.isfinite(scores[k]) or scores[k] <= -1.0 + 1e-9:  # no shift had any contrast
         return -np.inf, 0.0, 0.0, 0.0, 0.0
+    if runners_up is not None:  # other yaw peaks (local maxima over yaw), best first
+        peaks = [j for j in range(len(yaws)) if j != k and np.isfinite(scores[j])
+                 and scores[j] >= scores[max(j - 1, 0)] and scores[j] >= scores[min(j + 1, len(yaws) - 1)]
+                 and abs(j - k) > 2]
+        for j in sorted(peaks, key=lambda j: -scores[j]):
+            if len(runners_up) >= max_runners_up:
+                break
+            scj, dij, djj, aj, bj, _ = per[j]
+            runners_up.append((float(yaws[j]), float(djj[bj] * res), float(dij[aj] * res)))
     sc, di, dj, a, b, frac = per[k]
 
     def nb(i: int, j: int) -> float:
@@ -191,13 +203,16 @@ def grid_search(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
                 resolution: float = 0.05, yaw_range_deg: float = 35.0, yaw_step_deg: float = 1.0,
                 max_offset_m: float = 1.0, min_overlap: float = 0.55,
                 coarse_resolution: float = 0.1, coarse_step_deg: float = 2.0,
-                dof: str = "3d") -> InitResult:
+                dof: str = "3d", candidates: int = 1) -> InitResult:
     """Best (yaw, x, y[, z]) correction of ``T0`` by masked NCC of height grids (see module).
 
     Two levels: ``coarse_resolution`` cells and ``coarse_step_deg`` yaw steps over the whole
     range (+/-``yaw_range_deg``, shifts within ``max_offset_m``), then ``resolution`` cells and
     ``yaw_step_deg`` steps within one coarse step and two coarse cells of the coarse answer.
-    A ``coarse_resolution`` equal to ``resolution`` (or 0) makes it one level.
+    A ``coarse_resolution`` equal to ``resolution`` (or 0) makes it one level. ``candidates``
+    > 1 also returns, as ``alternatives``, the poses of the next best yaw peaks of the coarse
+    level (at coarse precision): on fields with few rocks a wrong peak can win by a little, and
+    a refinement from each candidate tells them apart (``register``).
     """
     moved0 = source @ T0[:3, :3].T + T0[:3, 3]
     origin = T0[:3, 3].copy()  # the source frame's origin in the target frame
@@ -208,18 +223,21 @@ def grid_search(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
 
     occ = dof == "2d"
 
-    def level(res: float, yaws: np.ndarray, centre: tuple[float, float], window: float):
+    def level(res: float, yaws: np.ndarray, centre: tuple[float, float], window: float,
+              runners: list | None = None):
         tgt = rasterise(target, res, occ)
         side = int(np.ceil(2 * rad / res)) + 3
         shape = (_fast_len(tgt.h.shape[0] + side), _fast_len(tgt.h.shape[1] + side))
         return tgt, _sweep(moved0, origin, tgt, _FixedSpectra(tgt, shape), yaws, centre, window,
-                           min_overlap, occ)
+                           min_overlap, occ, runners, candidates - 1)
 
     two = coarse_resolution > resolution and coarse_step_deg > yaw_step_deg
     c_res = coarse_resolution if two else resolution
     c_step = coarse_step_deg if two else yaw_step_deg
     yaws = np.deg2rad(np.arange(-yaw_range_deg, yaw_range_deg + 1e-9, c_step))
-    tgt, (score, yaw, sx, sy, frac) = level(c_res, yaws, (0.0, 0.0), max_offset_m)
+    runners: list = []
+    coarse_tgt, (score, yaw, sx, sy, frac) = level(c_res, yaws, (0.0, 0.0), max_offset_m, runners)
+    tgt = coarse_tgt
     if not np.isfinite(score):
         return InitResult(np.array(T0, float), -1.0, 0.0, 0.0, (0.0, 0.0))
     if two:
@@ -227,13 +245,19 @@ def grid_search(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
         tgt, best = level(resolution, fine, (sx, sy), 2.0 * c_res)
         if np.isfinite(best[0]):
             score, yaw, sx, sy, frac = best
-    C = np.eye(4)  # rotate about the source origin, then shift
-    C[:3, :3] = rot_z(yaw)
-    C[:3, 3] = origin - C[:3, :3] @ origin + np.array([sx, sy, 0.0])
-    T = C @ T0
-    if dof != "2d":
-        T[2, 3] += _height_offset(source @ T[:3, :3].T + T[:3, 3], tgt)
-    return InitResult(T, score, float(frac), yaw, (float(sx), float(sy)))
+
+    def placed(yaw_: float, sx_: float, sy_: float, grid: HeightGrid) -> np.ndarray:
+        C = np.eye(4)  # rotate about the source origin, then shift
+        C[:3, :3] = rot_z(yaw_)
+        C[:3, 3] = origin - C[:3, :3] @ origin + np.array([sx_, sy_, 0.0])
+        T_ = C @ T0
+        if dof != "2d":
+            T_[2, 3] += _height_offset(source @ T_[:3, :3].T + T_[:3, 3], grid)
+        return T_
+
+    T = placed(yaw, sx, sy, tgt)
+    alts = [placed(y_, x_, s_, coarse_tgt) for y_, x_, s_ in runners]
+    return InitResult(T, score, float(frac), yaw, (float(sx), float(sy)), alts)
 
 
 def _height_offset(moved: np.ndarray, tgt: HeightGrid) -> float:
