@@ -86,7 +86,7 @@ def pairs30():
 
 
 @pytest.mark.heavy
-@pytest.mark.xfail(strict=True, reason="issue 5 line 1 not met yet on Surveyor VII stereo pairs (71-75 %, docs/registration.md); strict: a pass must remove this marker")
+@pytest.mark.xfail(strict=True, reason="issue 5 line 1 not met yet on Surveyor VII stereo pairs (81-84 %, docs/registration.md); strict: a pass must remove this marker")
 def test_overlap_icp_10deg(pairs10):
     rate, _ = rates(pairs10, "default")
     alone, _ = rates(pairs10, "no_init", initializer="none",
@@ -96,7 +96,7 @@ def test_overlap_icp_10deg(pairs10):
 
 
 @pytest.mark.heavy
-@pytest.mark.xfail(strict=True, reason="issue 5 line 1 not met yet on Surveyor VII stereo pairs (71-75 %, docs/registration.md); strict: a pass must remove this marker")
+@pytest.mark.xfail(strict=True, reason="issue 5 line 1 not met yet on Surveyor VII stereo pairs (81-84 %, docs/registration.md); strict: a pass must remove this marker")
 def test_default_pipeline_30deg(pairs30):
     rate, _ = rates(pairs30, "default")
     print(f"default pipeline at 30 deg / 0.7 m: {rate:.2f}")
