@@ -6,15 +6,13 @@ from __future__ import annotations
 
 import csv
 import math
-import os
-import signal
 import subprocess
 import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
+from sweep_helpers import kill_mid_sweep
 
 from roversim.config import load_scenario
 from roversim.experiments.study import build_tasks, trial_count, trial_spec
@@ -220,18 +218,7 @@ def test_ray_executor_gives_the_same_results(reference, tmp_path):
 def test_kill_9_then_resume_runs_every_trial_exactly_once(reference, tmp_path):
     scen, ref, _ = reference
     out = tmp_path / "killed"
-    p = subprocess.Popen([sys.executable, "-m", "roversim", "sweep", str(scen), "--out", str(out),
-                          "--no-progress", "--workers", "1"], cwd=ROOT,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True)
-    trials = out / "trials.csv"
-    deadline = time.time() + 120
-    while time.time() < deadline:
-        if trials.exists() and trials.read_text().count("\n") > 1:
-            break
-        time.sleep(0.02)
-    os.killpg(p.pid, signal.SIGKILL)  # the coordinator mid-sweep
-    p.wait()
-    n_before = trials.read_text().count("\n") - 1
+    n_before = kill_mid_sweep(scen, out, workers=1, after_rows=1, cwd=ROOT)
     assert 0 < n_before < 4, n_before
     r = _sweep(scen, out, "--workers", "2")
     assert r.returncode == 0, r.stderr
