@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from roversim.arrays import col_min
+
 
 def above_ground(points: np.ndarray, min_height_m: float, cell_m: float = 1.0,
                  quantile: float = 0.2) -> np.ndarray:
@@ -23,7 +25,7 @@ def above_ground(points: np.ndarray, min_height_m: float, cell_m: float = 1.0,
     if min_height_m <= 0.0 or len(pts) == 0:
         return pts
     ij = np.floor(pts[:, :2] / cell_m).astype(np.int64)
-    ij -= ij.min(axis=0)
+    ij -= col_min(ij)
     cell = ij[:, 0] * (int(ij[:, 1].max()) + 1) + ij[:, 1]
     order = np.lexsort((pts[:, 2], cell))
     c = cell[order]

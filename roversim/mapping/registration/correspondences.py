@@ -16,6 +16,8 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
+from roversim.arrays import col_max, col_min, finite_rows
+
 WORKERS = 1  # deterministic and fair on a shared 2-core machine
 
 try:  # small_gicp is a declared dependency; scipy stays the fallback so the code never breaks
@@ -33,7 +35,7 @@ def as_points(points: np.ndarray, dims: int) -> np.ndarray:
         p = np.column_stack([p, np.zeros(len(p))])
     elif dims == 2:
         p = np.column_stack([p[:, :2], np.zeros(len(p))])
-    finite = np.isfinite(p).all(axis=1)
+    finite = finite_rows(p)
     return p if finite.all() else p[finite]
 
 
@@ -104,8 +106,8 @@ def voxel_sample(points: np.ndarray, voxel: float, rng: np.random.Generator) -> 
     if voxel <= 0 or len(points) == 0:
         return points
     keys = np.floor(points / voxel).astype(np.int64)
-    keys -= keys.min(axis=0)
-    span = keys.max(axis=0) + 1
+    keys -= col_min(keys)
+    span = col_max(keys) + 1
     flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
     rank = rng.permutation(len(points))  # a random priority; the highest per voxel is kept
     size = int(span.prod())

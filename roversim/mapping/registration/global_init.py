@@ -29,6 +29,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import fft as sfft
 
+from roversim.arrays import col_max, col_min
 from roversim.geometry import rot_z
 
 INITIALIZERS = ("none", "grid", "fpfh_fgr")
@@ -62,9 +63,9 @@ def rasterise(points: np.ndarray, res: float, occupancy: bool = False) -> Height
     hold a point and 0 elsewhere, and every cell of the box counts as observed.
     """
     ij = np.floor(points[:, :2] / res).astype(np.int64)
-    lo = ij.min(axis=0)
+    lo = col_min(ij)
     ij -= lo
-    nx, ny = (ij.max(axis=0) + 1).tolist()
+    nx, ny = (col_max(ij) + 1).tolist()
     flat = ij[:, 1] * nx + ij[:, 0]
     cnt = np.bincount(flat, minlength=nx * ny)
     s = np.bincount(flat, weights=points[:, 2], minlength=nx * ny)
@@ -218,7 +219,7 @@ def grid_search(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
     origin = T0[:3, 3].copy()  # the source frame's origin in the target frame
     # every rotation about the origin keeps the source inside a disc of this radius about its
     # own centre, so the rotated grid is at most 2 rad cells wide: the FFT size it needs
-    centre_xy = 0.5 * (moved0[:, :2].min(axis=0) + moved0[:, :2].max(axis=0))
+    centre_xy = 0.5 * (col_min(moved0[:, :2]) + col_max(moved0[:, :2]))
     rad = np.sqrt(((moved0[:, :2] - centre_xy) ** 2).sum(axis=1).max())
 
     occ = dof == "2d"

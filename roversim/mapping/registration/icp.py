@@ -18,6 +18,7 @@ from typing import Callable
 
 import numpy as np
 
+from roversim.arrays import col_max, col_min
 from roversim.mapping.registration.correspondences import NNTree, nearest
 from roversim.mapping.registration.point_to_plane import plane_step, robust_weights
 from roversim.mapping.registration.point_to_point import best_fit_transform
@@ -42,7 +43,7 @@ class LoopResult:
 
 def bbox_corners(points: np.ndarray) -> np.ndarray:
     """The 8 corners of the axis-aligned box around ``points``."""
-    lo, hi = points.min(axis=0), points.max(axis=0)
+    lo, hi = col_min(points), col_max(points)
     return np.array([[a, b, c] for a in (lo[0], hi[0]) for b in (lo[1], hi[1])
                      for c in (lo[2], hi[2])])
 
