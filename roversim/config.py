@@ -396,6 +396,7 @@ class RegistrationConfig(Strict):
     grid_yaw_step_deg: float = Field(0.25, gt=0.0, le=90.0)
     grid_max_offset_m: float = Field(1.0, ge=0.0, le=100.0)
     grid_min_overlap: float = Field(0.55, gt=0.0, le=1.0)
+    grid_levels: Optional[list[tuple[float, float]]] = None
     init_candidates: int = Field(3, ge=1, le=20)
     candidate_radius_m: float = Field(0.05, gt=0.0, le=5.0)
     refine_on: Literal["all", "obstacles"] = "obstacles"

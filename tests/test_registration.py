@@ -158,13 +158,18 @@ def test_normals_of_a_plane():
 
 
 # ------------------------------------------------------------------ initialiser and methods
-def test_grid_search_recovers_large_yaw_and_offset():
+@pytest.mark.parametrize("levels", [None, [(0.2, 2.0), (0.1, 0.5), (0.05, 0.25)]])
+def test_grid_search_recovers_large_yaw_and_offset(levels):
     src, tgt, Tt, _, _ = synthetic_pair(10)
     T0 = invert(se2(1.0, 1.0, 0)) @ se2(2.8 + 0.5, 1.0 - 0.4, math.radians(25.0))
     T0 = T0  # 25 deg and 0.64 m away
-    r = grid_search(src, tgt, T0, resolution=0.1, min_overlap=0.5)
+    r = grid_search(src, tgt, T0, resolution=0.1, min_overlap=0.5, levels=levels,
+                    candidates=3)
     e = pose_error(r.T, Tt)
     assert e.error_m < 0.1 and e.yaw_error_deg < 1.5
+    # the runners-up are other yaw peaks: none of them is the answer again
+    for T_alt in r.alternatives:
+        assert pose_error(T_alt, r.T).yaw_error_deg > 1.5
 
 
 def test_default_pipeline_registers_synthetic_pair_and_estimates_overlap():

@@ -113,7 +113,7 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
                         max_offset_m=c.grid_max_offset_m, min_overlap=c.grid_min_overlap,
                         coarse_resolution=c.grid_coarse_resolution_m,
                         coarse_step_deg=c.grid_coarse_step_deg, dof=c.dof,
-                        candidates=c.init_candidates)
+                        candidates=c.init_candidates, levels=c.grid_levels)
         T_init, starts = g.T, [g.T, *g.alternatives]
         info["init_score"] = g.score
     elif c.initializer == "fpfh_fgr":

@@ -204,13 +204,15 @@ def grid_search(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
                 resolution: float = 0.05, yaw_range_deg: float = 35.0, yaw_step_deg: float = 1.0,
                 max_offset_m: float = 1.0, min_overlap: float = 0.55,
                 coarse_resolution: float = 0.1, coarse_step_deg: float = 2.0,
-                dof: str = "3d", candidates: int = 1) -> InitResult:
+                dof: str = "3d", candidates: int = 1,
+                levels: list[tuple[float, float]] | None = None) -> InitResult:
     """Best (yaw, x, y[, z]) correction of ``T0`` by masked NCC of height grids (see module).
 
     Two levels: ``coarse_resolution`` cells and ``coarse_step_deg`` yaw steps over the whole
     range (+/-``yaw_range_deg``, shifts within ``max_offset_m``), then ``resolution`` cells and
     ``yaw_step_deg`` steps within one coarse step and two coarse cells of the coarse answer.
-    A ``coarse_resolution`` equal to ``resolution`` (or 0) makes it one level. ``candidates``
+    A ``coarse_resolution`` equal to ``resolution`` (or 0) makes it one level; ``levels`` (a list
+    of (cell m, yaw step deg), coarse first) replaces both by a pyramid. ``candidates``
     > 1 also returns, as ``alternatives``, the poses of the next best yaw peaks of the coarse
     level (at coarse precision): on fields with few rocks a wrong peak can win by a little, and
     a refinement from each candidate tells them apart (``register``).
@@ -232,20 +234,25 @@ def grid_search(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
         return tgt, _sweep(moved0, origin, tgt, _FixedSpectra(tgt, shape), yaws, centre, window,
                            min_overlap, occ, runners, candidates - 1)
 
-    two = coarse_resolution > resolution and coarse_step_deg > yaw_step_deg
-    c_res = coarse_resolution if two else resolution
-    c_step = coarse_step_deg if two else yaw_step_deg
+    if levels is None:
+        two = coarse_resolution > resolution and coarse_step_deg > yaw_step_deg
+        levels = ([(coarse_resolution, coarse_step_deg), (resolution, yaw_step_deg)] if two
+                  else [(resolution, yaw_step_deg)])
+    (c_res, c_step), finer = levels[0], levels[1:]
     yaws = np.deg2rad(np.arange(-yaw_range_deg, yaw_range_deg + 1e-9, c_step))
     runners: list = []
     coarse_tgt, (score, yaw, sx, sy, frac) = level(c_res, yaws, (0.0, 0.0), max_offset_m, runners)
     tgt = coarse_tgt
     if not np.isfinite(score):
         return InitResult(np.array(T0, float), -1.0, 0.0, 0.0, (0.0, 0.0))
-    if two:
-        fine = yaw + np.deg2rad(np.arange(-c_step, c_step + 1e-9, yaw_step_deg))
-        tgt, best = level(resolution, fine, (sx, sy), 2.0 * c_res)
+    prev_res, prev_step = c_res, c_step
+    for res_k, step_k in finer:  # each level: within one step and two cells of the last answer
+        fine = yaw + np.deg2rad(np.arange(-prev_step, prev_step + 1e-9, step_k))
+        tgt_k, best = level(res_k, fine, (sx, sy), 2.0 * prev_res)
         if np.isfinite(best[0]):
+            tgt = tgt_k
             score, yaw, sx, sy, frac = best
+        prev_res, prev_step = res_k, step_k
 
     def placed(yaw_: float, sx_: float, sy_: float, grid: HeightGrid) -> np.ndarray:
         C = np.eye(4)  # rotate about the source origin, then shift
