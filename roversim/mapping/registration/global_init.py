@@ -85,10 +85,6 @@ def _rfft2(a: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
     return sfft.rfft2(a, shape, workers=1)
 
 
-def _irfft2(a: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    return sfft.irfft2(a, shape, workers=1)
-
-
 class _FixedSpectra:
     """FFTs of the target grid terms, reused for every yaw (Padfield's f, f^2 and mask)."""
 
@@ -103,31 +99,27 @@ class _FixedSpectra:
         self.F2 = _rfft2(f * f, shape)
 
 
-def masked_ncc(fixed: _FixedSpectra, moving: HeightGrid) -> tuple[np.ndarray, np.ndarray]:
+def masked_ncc(fixed: _FixedSpectra, moving: HeightGrid, rows: slice = slice(None),
+               cols: slice = slice(None)) -> tuple[np.ndarray, np.ndarray]:
     """NCC and overlap count for every shift of ``moving`` over ``fixed`` (Padfield 2012).
 
-    Entry ``[a, b]`` of the result is the shift that puts moving's cell (r, c) on fixed's cell
-    ``(r + a - (Hm - 1), c + b - (Wm - 1))``.
+    Entry ``[a, b]`` of the full result is the shift that puts moving's cell (r, c) on fixed's
+    cell ``(r + a - (Hm - 1), c + b - (Wm - 1))``; ``rows`` and ``cols`` return only that part
+    (the NCC arithmetic then runs on the shifts a search keeps, not on all of them).
     """
     shape = fixed.shape
     m = moving.mask.astype(float)
     g = moving.h - (moving.h[moving.mask].mean() if moving.mask.any() else 0.0)
     g = g * m
     # correlation a (x) b = irfft(A * conj(B)); flip the moving grid so a product is a correlation
-    gm = _rfft2(m[::-1, ::-1], shape)
-    gg = _rfft2(g[::-1, ::-1], shape)
-    gg2 = _rfft2((g * g)[::-1, ::-1], shape)
-    irf = _irfft2
-    n = irf(fixed.M * gm, shape)
-    sf = irf(fixed.F * gm, shape)
-    sg = irf(fixed.M * gg, shape)
-    sff = irf(fixed.F2 * gm, shape)
-    sgg = irf(fixed.M * gg2, shape)
-    sfg = irf(fixed.F * gg, shape)
+    gm, gg, gg2 = sfft.rfft2(np.stack([m, g, g * g])[:, ::-1, ::-1], shape, workers=1)
+    prods = np.stack([fixed.M * gm, fixed.F * gm, fixed.M * gg, fixed.F2 * gm, fixed.M * gg2,
+                      fixed.F * gg])
     Hf, Wf = fixed.g.h.shape
     Hm, Wm = moving.h.shape
     H, W = Hf + Hm - 1, Wf + Wm - 1
-    n, sf, sg, sff, sgg, sfg = (a[:H, :W] for a in (n, sf, sg, sff, sgg, sfg))
+    out = sfft.irfft2(prods, shape, workers=1)[:, :H, :W][:, rows, cols]
+    n, sf, sg, sff, sgg, sfg = out
     n = np.rint(n)
     with np.errstate(divide="ignore", invalid="ignore"):
         num = sfg - sf * sg / n
@@ -160,14 +152,19 @@ def _sweep(moved0: np.ndarray, origin: np.ndarray, tgt: HeightGrid, fixed: _Fixe
     for k, yaw in enumerate(yaws):
         R = rot_z(float(yaw))
         mov = rasterise((moved0 - origin) @ R.T + origin, res, occupancy)
-        ncc, n = masked_ncc(fixed, mov)
         Hm, Wm = mov.h.shape
-        di = tgt.i0 - mov.i0 + np.arange(ncc.shape[0]) - (Hm - 1)
-        dj = tgt.j0 - mov.j0 + np.arange(ncc.shape[1]) - (Wm - 1)
-        okr = np.abs(di * res - centre[1]) <= window_m + 1e-9
-        okc = np.abs(dj * res - centre[0]) <= window_m + 1e-9
-        valid = (n >= min_overlap * mov.mask.sum()) & okr[:, None] & okc[None, :]
-        sc = np.where(valid, ncc, -np.inf)
+        Hf, Wf = tgt.h.shape
+        di = tgt.i0 - mov.i0 + np.arange(Hf + Hm - 1) - (Hm - 1)
+        dj = tgt.j0 - mov.j0 + np.arange(Wf + Wm - 1) - (Wm - 1)
+        okr = np.flatnonzero(np.abs(di * res - centre[1]) <= window_m + 1e-9)
+        okc = np.flatnonzero(np.abs(dj * res - centre[0]) <= window_m + 1e-9)
+        if len(okr) == 0 or len(okc) == 0:  # no shift of this yaw lies in the window
+            per.append(None)
+            continue
+        rows, cols = slice(okr[0], okr[-1] + 1), slice(okc[0], okc[-1] + 1)
+        ncc, n = masked_ncc(fixed, mov, rows, cols)
+        di, dj = di[rows], dj[cols]
+        sc = np.where(n >= min_overlap * mov.mask.sum(), ncc, -np.inf)
         a, b = np.unravel_index(int(np.argmax(sc)), sc.shape)
         scores[k] = sc[a, b]
         per.append((sc, di, dj, a, b, n[a, b] / max(mov.mask.sum(), 1)))
