@@ -131,16 +131,14 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
         if min(len(s_o), len(t_o)) >= MIN_OBSTACLE_POINTS:
             src_r, tgt_r, tree_r = s_o, t_o, build_tree(t_o)
     info["refine_points"] = (len(src_r), len(tgt_r))
-    best = None
-    for k, T_s in enumerate(starts):
-        out = _refine(src_r, tgt_r, tree_r, T_s, c, dims)
-        if len(starts) > 1:  # tell the candidates apart by their inliers after refinement
-            moved_r = src_r @ out[0][:3, :3].T + out[0][:3, 3]
-            d_r, _ = nearest(tree_r, moved_r, c.candidate_radius_m)
-            out = (*out[:4], {**out[4], "candidate": k, "inliers": int(np.isfinite(d_r).sum())})
-        if best is None or out[4].get("inliers", 0) > best[4].get("inliers", 0):
-            best = out
-    T, iters, conv, own_overlap, extra = best
+    refined = [_refine(src_r, tgt_r, tree_r, T_s, c, dims) for T_s in starts]
+    k = 0
+    if len(refined) > 1:  # tell the candidates apart by their inliers after refinement
+        inliers = [int(np.isfinite(nearest(tree_r, src_r @ r[0][:3, :3].T + r[0][:3, 3],
+                                           c.candidate_radius_m)[0]).sum()) for r in refined]
+        k = int(np.argmax(inliers))
+        info.update(candidate=k, inliers=inliers[k])
+    T, iters, conv, own_overlap, extra = refined[k]
     info.update(extra)
     if src_r is not src:  # the kept fraction of rock points is not the maps' overlap
         own_overlap = None
