@@ -14,6 +14,7 @@ class ConfigError(Exception):
 
     def __init__(self, message: str, *, file: str | None = None, key: str | None = None,
                  value: Any = None, allowed: str | None = None) -> None:
+        self.message = message
         self.file, self.key, self.value, self.allowed = file, key, value, allowed
         parts = [p for p in (file, key) if p]
         where = ": ".join(parts)
@@ -23,3 +24,10 @@ class ConfigError(Exception):
         if allowed:
             text += f"; allowed: {allowed}"
         super().__init__(f"{where}: {text}" if where else text)
+
+    def with_file(self, file: str) -> "ConfigError":
+        """The same error, naming ``file`` if it named no file yet."""
+        if self.file:
+            return self
+        return ConfigError(self.message, file=file, key=self.key, value=self.value,
+                           allowed=self.allowed)

@@ -139,6 +139,7 @@ def test_a_trial_that_raises_is_recorded_and_the_sweep_goes_on(tmp_path):
     ("study:\n  methods: [magic]\n", "study.methods"),
     ("study:\n  terrains: 0\n", "study.terrains"),
     ("study:\n  shapes: [cube]\n", "study.shapes"),
+    ("study:\n  dims: 2d\n  obstacle_min_height_m: 0.05\n", "study.obstacle_min_height_m"),
 ])
 def test_bad_study_gives_one_line_and_exit_2(tmp_path, text, needle):
     f = tmp_path / "bad.yaml"
@@ -146,6 +147,8 @@ def test_bad_study_gives_one_line_and_exit_2(tmp_path, text, needle):
     r = _sweep(f, tmp_path / "o")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert needle in r.stderr and "Traceback" not in r.stderr
+    assert str(f) in r.stderr  # the file is named, also for checks across keys
+    assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
 
 
 def test_bad_flags(tmp_path):

@@ -25,13 +25,17 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from roversim.config import load_scenario
-    from roversim.experiments.study import run_study, trial_count
+    from roversim.experiments.study import kind_module, run_study, trial_count
 
     if args.workers is not None and args.workers < 1:
         raise ConfigError("must be at least 1", key="--workers", value=args.workers)
     if args.trials is not None and args.trials < 1:
         raise ConfigError("must be at least 1", key="--trials", value=args.trials)
     scen = load_scenario(args.scenario, {"seed": args.seed})
+    try:  # checks that span several keys (methods, axes): name the scenario file too
+        kind_module(scen).validate(scen)
+    except ConfigError as e:
+        raise e.with_file(args.scenario) from None
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise ConfigError("exists and is not a folder", key="--out", value=str(out))
