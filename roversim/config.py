@@ -401,6 +401,7 @@ class RegistrationConfig(Strict):
     candidate_radius_m: float = Field(0.05, gt=0.0, le=5.0)
     refine_on: Literal["all", "obstacles"] = "obstacles"
     obstacle_min_height_m: float = Field(0.05, gt=0.0, le=5.0)
+    obstacle_voxel_m: float = Field(0.01, ge=0.0, le=5.0)
     success_error_m: float = Field(0.05, gt=0.0, le=10.0)
     success_yaw_deg: float = Field(0.5, gt=0.0, le=180.0)
 

@@ -33,6 +33,22 @@ def test_above_ground_keeps_the_obstacles_of_a_noisy_plane(slope, clean):
     assert len(above_ground(pts, 0.0)) == len(pts)
 
 
+def test_above_ground_with_a_thinned_reference_keeps_the_same_box():
+    """The ground estimated from a 5 % sample filters the dense points: every box point is
+    kept and nothing else (the cut is 10 sigma above the plane's noise)."""
+    rng = np.random.default_rng(1)
+    xy = rng.uniform(0, 6, (60000, 2))
+    ground = np.column_stack([xy, rng.normal(0, 0.005, len(xy))])
+    top = np.column_stack([rng.uniform(2.8, 3.2, (3000, 2)), np.full(3000, 0.2)])
+    pts = np.vstack([ground, top])
+    ref = pts[rng.permutation(len(pts))[:3000]]
+    kept = above_ground(pts, 0.05, reference=ref)
+    on_box = (np.abs(kept[:, 0] - 3) <= 0.2) & (np.abs(kept[:, 1] - 3) <= 0.2) & (kept[:, 2] > 0.1)
+    assert on_box.sum() == len(top) and on_box.all()
+    # a cell the reference never saw keeps nothing
+    assert len(above_ground(pts, 0.05, reference=ref[ref[:, 0] < 3.0])) < len(top)
+
+
 @pytest.mark.heavy
 def test_default_run_meets_the_acceptance(tmp_path):
     """Issue 5, lines 2, 3 and 6: >= 90 % of pairs under 5 cm, corrected final error below

@@ -15,23 +15,54 @@ from __future__ import annotations
 
 import numpy as np
 
-from roversim.arrays import col_min
+from roversim.arrays import col_max, col_min
 
 
 def above_ground(points: np.ndarray, min_height_m: float, cell_m: float = 1.0,
-                 quantile: float = 0.2) -> np.ndarray:
-    """The points (level frame, z up) more than ``min_height_m`` above the local ground."""
+                 quantile: float = 0.2, reference: np.ndarray | None = None) -> np.ndarray:
+    """The points (level frame, z up) more than ``min_height_m`` above the local ground.
+
+    The ground of each cell is estimated from ``reference`` (default: the points themselves),
+    e.g. an evenly thinned copy of a dense map: the quantile is then taken over an even spatial
+    sample rather than over pixels (which crowd near the camera), and filtering 276k raw points
+    costs a table look-up instead of a sort (about 40 ms per map here). Points in a cell that
+    holds no reference point are not kept.
+    """
     pts = np.asarray(points, float)
     if min_height_m <= 0.0 or len(pts) == 0:
         return pts
-    ij = np.floor(pts[:, :2] / cell_m).astype(np.int64)
-    ij -= col_min(ij)
-    cell = ij[:, 0] * (int(ij[:, 1].max()) + 1) + ij[:, 1]
-    order = np.lexsort((pts[:, 2], cell))
+    if reference is None:
+        lo = np.floor(col_min(pts[:, :2]) / cell_m)
+        ij = (np.floor(pts[:, :2] / cell_m) - lo).astype(np.int64)
+        ny = int(ij[:, 1].max()) + 1
+        keys, ground = _cell_ground(ij[:, 0] * ny + ij[:, 1], pts[:, 2], quantile)
+        g = np.empty(len(pts))
+        g[keys[1]] = np.repeat(ground, keys[2])
+        return pts[pts[:, 2] > g + min_height_m]
+    ref = np.asarray(reference, float)
+    if len(ref) == 0:
+        return pts[:0]
+    lo = np.floor(col_min(ref[:, :2]) / cell_m)
+    ij_r = (np.floor(ref[:, :2] / cell_m) - lo).astype(np.int64)
+    nx, ny = (int(v) + 1 for v in col_max(ij_r))
+    (cells, _, _), ground = _cell_ground(ij_r[:, 0] * ny + ij_r[:, 1], ref[:, 2], quantile)
+    # a kept point stands higher than the lowest ground plus the cut: test that first, on one
+    # column, so the cell look-up runs on the few candidates (most of a map is ground)
+    cand = pts[pts[:, 2] > ground.min() + min_height_m]
+    ij = np.floor(cand[:, :2] / cell_m) - lo
+    inside = (ij[:, 0] >= 0) & (ij[:, 0] < nx) & (ij[:, 1] >= 0) & (ij[:, 1] < ny)
+    cand, ij = cand[inside], ij[inside].astype(np.int64)
+    table = np.full(nx * ny, np.inf)
+    table[cells] = ground
+    return cand[cand[:, 2] > table[ij[:, 0] * ny + ij[:, 1]] + min_height_m]
+
+
+def _cell_ground(cell: np.ndarray, z: np.ndarray, quantile: float
+                 ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
+    """The ``quantile`` height of each cell: ((cell ids, point order, points per cell), heights)."""
+    order = np.lexsort((z, cell))
     c = cell[order]
     starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
     counts = np.diff(np.r_[starts, len(c)])
-    ground = pts[order[starts + np.floor(quantile * (counts - 1)).astype(np.int64)], 2]
-    g = np.empty(len(pts))
-    g[order] = np.repeat(ground, counts)
-    return pts[pts[:, 2] > g + min_height_m]
+    ground = z[order[starts + np.floor(quantile * (counts - 1)).astype(np.int64)]]
+    return (c[starts], order, counts), ground

@@ -98,8 +98,9 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     t_start = time.perf_counter()
     dims = 2 if c.dof == "2d" else 3
     rng = np.random.Generator(np.random.PCG64(seed))
-    src = voxel_sample(as_points(source, dims), c.voxel_m, rng)
-    tgt = voxel_sample(as_points(target, dims), c.voxel_m, rng)
+    raw_src, raw_tgt = as_points(source, dims), as_points(target, dims)
+    src = voxel_sample(raw_src, c.voxel_m, rng)
+    tgt = voxel_sample(raw_tgt, c.voxel_m, rng)
     if len(src) < 10 or len(tgt) < 10:
         raise ValueError(f"too few points to register (source {len(src)}, target {len(tgt)})")
     T0 = project_dof(np.eye(4) if init is None else np.asarray(init, float), c.dof)
@@ -126,8 +127,9 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     tree = build_tree(tgt)
     src_r, tgt_r, tree_r = src, tgt, tree
     if c.refine_on == "obstacles" and dims == 3:
-        s_o = above_ground(src, c.obstacle_min_height_m)
-        t_o = above_ground(tgt, c.obstacle_min_height_m)
+        h = c.obstacle_min_height_m  # rocks from the raw maps, the ground from the thinned ones
+        s_o = voxel_sample(above_ground(raw_src, h, reference=src), c.obstacle_voxel_m, rng)
+        t_o = voxel_sample(above_ground(raw_tgt, h, reference=tgt), c.obstacle_voxel_m, rng)
         if min(len(s_o), len(t_o)) >= MIN_OBSTACLE_POINTS:
             src_r, tgt_r, tree_r = s_o, t_o, build_tree(t_o)
     info["refine_points"] = (len(src_r), len(tgt_r))
