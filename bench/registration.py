@@ -29,6 +29,7 @@ from roversim.mapping.registration import register, study_preset
 from roversim.mapping.registration.correspondences import as_points, voxel_sample
 from roversim.mapping.registration.open3d_icp import open3d_point_to_point_once
 from roversim.rng import generator
+from roversim.sensors import PointSigma
 from roversim.terrain.field import generate_field
 
 PAIRS, REPEATS = 3, 3
@@ -38,6 +39,7 @@ def run() -> dict[str, float]:
     scen = Scenario()
     field = generate_field(scen.terrain, 7)
     cfg = scen.registration
+    sigma = PointSigma.from_config(scen.camera)
     ours, study, o3d_ms, npts = [], [], [], []
     stages: dict[str, list[float]] = {"thin": [], "init": [], "normals": [], "refine": []}
     for k in range(PAIRS):
@@ -49,7 +51,7 @@ def run() -> dict[str, float]:
         npts.append(len(s_thin))
         for _ in range(REPEATS):
             t0 = time.perf_counter()
-            r = register(src, tgt, pair.T_init, cfg)
+            r = register(src, tgt, pair.T_init, cfg, sigma=sigma)
             ours.append(time.perf_counter() - t0)
             for k in stages:
                 stages[k].append(r.info[f"time_{k}_s"])

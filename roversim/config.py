@@ -397,11 +397,15 @@ class RegistrationConfig(Strict):
     grid_max_offset_m: float = Field(1.0, ge=0.0, le=100.0)
     grid_min_overlap: float = Field(0.55, gt=0.0, le=1.0)
     grid_levels: Optional[list[tuple[float, float]]] = None
-    init_candidates: int = Field(3, ge=1, le=20)
+    init_candidates: int = Field(1, ge=1, le=20)
     candidate_radius_m: float = Field(0.05, gt=0.0, le=5.0)
     refine_on: Literal["all", "obstacles"] = "obstacles"
     obstacle_min_height_m: float = Field(0.05, gt=0.0, le=5.0)
     obstacle_voxel_m: float = Field(0.01, ge=0.0, le=5.0)
+    ground_cell_m: float = Field(1.0, gt=0.0, le=100.0)
+    ground_quantile: float = Field(0.2, ge=0.0, le=1.0)
+    weighting: Literal["none", "stereo"] = "stereo"
+    weight_floor_m: float = Field(0.005, ge=0.0, le=1.0)
     success_error_m: float = Field(0.05, gt=0.0, le=10.0)
     success_yaw_deg: float = Field(0.5, gt=0.0, le=180.0)
 

@@ -21,6 +21,7 @@ from roversim.geometry import transform_points
 from roversim.mapping.metrics import is_success, pose_error
 from roversim.mapping.registration import register, study_preset
 from roversim.rng import generator
+from roversim.sensors import PointSigma
 from roversim.terrain.field import generate_field
 
 
@@ -67,8 +68,9 @@ def rates(ps, key: str, cfg=None, **kw):
     k = (str(id(ps)), key)
     if k not in _RATES:
         ok, ov = 0, []
+        sigma = PointSigma.from_config(Scenario().camera)  # the camera's error model
         for p in ps:
-            r = register(p.source.points, p.target.points, p.T_init, cfg, **kw)
+            r = register(p.source.points, p.target.points, p.T_init, cfg, sigma=sigma, **kw)
             ok += is_success(pose_error(r.transform, p.T_true))
             ov.append(abs(r.overlap_cells - p.overlap_true))
         _RATES[k] = (ok / len(ps), float(np.mean(np.array(ov) < 0.10)))
@@ -86,7 +88,7 @@ def pairs30():
 
 
 @pytest.mark.heavy
-@pytest.mark.xfail(strict=True, reason="issue 5 line 1 not met yet on Surveyor VII stereo pairs (81-84 %, docs/registration.md); strict: a pass must remove this marker")
+@pytest.mark.xfail(strict=True, reason="issue 5 line 1 not met yet on Surveyor VII stereo pairs (92 % at both ranges, docs/registration.md); strict: a pass must remove this marker")
 def test_overlap_icp_10deg(pairs10):
     rate, _ = rates(pairs10, "default")
     alone, _ = rates(pairs10, "no_init", initializer="none",
@@ -96,7 +98,7 @@ def test_overlap_icp_10deg(pairs10):
 
 
 @pytest.mark.heavy
-@pytest.mark.xfail(strict=True, reason="issue 5 line 1 not met yet on Surveyor VII stereo pairs (81-84 %, docs/registration.md); strict: a pass must remove this marker")
+@pytest.mark.xfail(strict=True, reason="issue 5 line 1 not met yet on Surveyor VII stereo pairs (92 % at both ranges, docs/registration.md); strict: a pass must remove this marker")
 def test_default_pipeline_30deg(pairs30):
     rate, _ = rates(pairs30, "default")
     print(f"default pipeline at 30 deg / 0.7 m: {rate:.2f}")

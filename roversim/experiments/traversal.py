@@ -96,7 +96,7 @@ def register_maps(trav: Traversal, reg_cfg=None) -> MappingPipeline:  # noqa: AN
     lm = trav.scen.localmap
     planned = lm.planning_slip if lm.planning_slip is not None else nominal_slip(trav.scen.slip)
     pipe = MappingPipeline.from_config(cfg, trav.scen.mapping, seed=trav.scen.seed,
-                                       expected_slip=planned)
+                                       expected_slip=planned, camera_cfg=trav.scen.camera)
     for lm in trav.capture.maps:
         pipe.add(lm)
     trav.pipeline = pipe

@@ -85,6 +85,7 @@ class MappingPipeline:
     slip_estimate: float = 0.0
     slip_prior_gain: float = 0.5
     plausible_slip: tuple[float, float] = (-0.2, 0.9)
+    sigma: Any = None  # the maps' error model (roversim.sensors.PointSigma) or None
     maps: list[LocalMap] = field(default_factory=list)
     corrected_level: list[np.ndarray] = field(default_factory=list)
     pairs: list[PairRecord] = field(default_factory=list)
@@ -92,14 +93,18 @@ class MappingPipeline:
 
     @classmethod
     def from_config(cls, reg_cfg, mapping_cfg, seed: int = 0,  # noqa: ANN001
-                    expected_slip: float = 0.0) -> "MappingPipeline":
+                    expected_slip: float = 0.0, camera_cfg=None) -> "MappingPipeline":  # noqa: ANN001
         """From the scenario's ``registration`` and ``mapping`` sections; ``expected_slip`` is
-        the planner's slip (the slip prior's start)."""
+        the planner's slip (the slip prior's start); ``camera_cfg`` gives the stereo error
+        model the registration weights its pairs by (none: unweighted)."""
+        from roversim.sensors.stereo import PointSigma
+
         m = mapping_cfg
+        sigma = None if camera_cfg is None else PointSigma.from_config(camera_cfg)
         return cls(reg_cfg, seed, m.min_overlap, m.max_correction_m, m.max_correction_deg,
                    m.heading_from_odometry, m.obstacle_min_height_m, m.ground_cell_m,
                    m.ground_quantile, m.min_points, m.slip_prior, float(expected_slip),
-                   m.slip_prior_gain, tuple(m.plausible_slip))
+                   m.slip_prior_gain, tuple(m.plausible_slip), sigma)
 
     def prior_increment(self, odom_inc: np.ndarray) -> np.ndarray:
         """The registration's start: odometry's increment, its horizontal translation scaled
@@ -111,15 +116,13 @@ class MappingPipeline:
         return T
 
     def registration_points(self, lm: LocalMap) -> np.ndarray:
-        """The level-frame points a map is registered with (obstacles only, if so set); kept
-        for the previous map, which is the next registration's target."""
-        from roversim.mapping.ground_filter import above_ground
-
+        """The level-frame points a map is registered with (all of them: ``register`` keeps the
+        rocks itself when ``obstacle_min_height_m`` > 0); kept for the previous map, which is
+        the next registration's target."""
         cached = self._reg_points.get(id(lm))
         if cached is not None:
             return cached
-        pts = above_ground(lm.points_level(), self.obstacle_min_height_m, self.ground_cell_m,
-                           self.ground_quantile)
+        pts = lm.points_level()
         self._reg_points = {id(lm): pts}
         return pts
 
@@ -136,13 +139,19 @@ class MappingPipeline:
         init = self.prior_increment(odom_inc)
         truth = invert(level_pose(prev, "true")) @ level_pose(lm, "true")
         tgt, src = self.registration_points(prev), self.registration_points(lm)
-        if min(len(src), len(tgt)) < self.min_points:  # nothing to register on: odometry
-            res = None
-        else:
-            cfg = self.reg_cfg  # the maps are already obstacle points: do not filter twice
-            if self.obstacle_min_height_m > 0:
-                cfg = cfg.model_copy(update={"refine_on": "all"})
-            res = register(src, tgt, init, cfg, seed=self.seed + len(self.maps))
+        res = None
+        if min(len(src), len(tgt)) >= self.min_points:
+            cfg = self.reg_cfg
+            rocks = self.obstacle_min_height_m > 0
+            if rocks:  # refine on the rock points of the raw maps (register's ground filter)
+                cfg = cfg.model_copy(update={
+                    "refine_on": "obstacles", "obstacle_min_height_m": self.obstacle_min_height_m,
+                    "ground_cell_m": self.ground_cell_m, "ground_quantile": self.ground_quantile})
+            res = register(src, tgt, init, cfg, seed=self.seed + len(self.maps),
+                           sigma=self.sigma)
+            if rocks and (res.info["refine_set"] != "obstacles"
+                          or min(res.info["refine_points"]) < self.min_points):
+                res = None  # too few rocks to register on: keep odometry
         T = init if res is None else res.transform
         corr = invert(init) @ T
         jump = math.hypot(corr[0, 3], corr[1, 3])

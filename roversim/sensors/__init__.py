@@ -12,7 +12,7 @@ left camera's optical axis) are in ``roversim.sensors.camera``.
 
 from roversim.sensors.camera import CameraModel, depth_to_points, mast_transform
 from roversim.sensors.depth import DepthCamera, DepthFrame
-from roversim.sensors.stereo import StereoNoise, depth_sigma, measure_depth
+from roversim.sensors.stereo import PointSigma, StereoNoise, depth_sigma, measure_depth
 
-__all__ = ["CameraModel", "DepthCamera", "DepthFrame", "StereoNoise", "depth_sigma",
+__all__ = ["CameraModel", "PointSigma", "DepthCamera", "DepthFrame", "StereoNoise", "depth_sigma",
            "depth_to_points", "mast_transform", "measure_depth"]

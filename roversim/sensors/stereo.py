@@ -15,6 +15,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from roversim.sensors.camera import CameraModel
+
 
 @dataclass(frozen=True)
 class StereoNoise:
@@ -64,3 +66,37 @@ def in_window(z: np.ndarray, min_range_m: float, max_range_m: float) -> np.ndarr
     """True where a depth lies in the matcher's window (NaN counts as outside)."""
     with np.errstate(invalid="ignore"):
         return (z >= min_range_m) & (z <= max_range_m)
+
+
+@dataclass(frozen=True, eq=False)
+class PointSigma:
+    """The error model of a map's points: standard deviation (m) of each point along its ray.
+
+    A point ``p`` (base frame) seen by the left camera at ``c`` with optical axis ``a`` has the
+    depth ``z = (p - c) . a``; its depth error ``sigma_z = z^2 sigma_d / (f B)`` (``sigma_d`` with
+    the sub-pixel step's ``q / sqrt(12)`` in quadrature) stretches along the ray, so the point
+    moves by ``sigma_z |p - c| / z``. Registration weights each pair by the inverse of the
+    summed variances of its two points (``roversim.mapping.registration``): at 6 m a point is
+    about 40 times less certain than at 1 m, and the near map should set the pose.
+    Calling the model on ``(N, 3)`` points returns ``(N,)`` sigmas.
+    """
+
+    origin: np.ndarray  # left camera centre in the base frame
+    axis: np.ndarray  # its optical axis (unit) in the base frame
+    f_px: float
+    baseline_m: float
+    sigma_px: float
+
+    @classmethod
+    def from_config(cls, cfg) -> "PointSigma":
+        """From a :class:`roversim.config.CameraConfig` (level rover; the head's mount)."""
+        m = CameraModel.from_config(cfg)
+        T = m.mount(np.eye(3))
+        s = float(np.hypot(cfg.sigma_disparity_px, cfg.disparity_step_px / np.sqrt(12.0)))
+        return cls(T[:3, 3].copy(), T[:3, 2].copy(), m.f_px, m.baseline_m, s)
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        v = np.asarray(points, float)[:, :3] - self.origin
+        dist = np.sqrt(np.einsum("ij,ij->i", v, v))
+        z = np.maximum(v @ self.axis, 1e-6)
+        return depth_sigma(z, self.f_px, self.baseline_m, self.sigma_px) * dist / z

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import time
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from pydantic import ValidationError
@@ -62,7 +62,7 @@ def study_preset(**overrides: Any) -> RegistrationConfig:
     Besl-McKay ICP, full maps registered first, no initialiser, no robust kernel."""
     base = dict(method="overlap_icp", inner="point_to_point", initializer="none", kernel="none",
                 register_full_first=True, overlap_thresholds_m=[1.0, 0.5, 0.25, 0.1],
-                refine_on="all", init_candidates=1)
+                refine_on="all", init_candidates=1, weighting="none")
     base.update(overrides)
     return RegistrationConfig(**base)
 
@@ -87,12 +87,16 @@ def _cells(points: np.ndarray, res: float = 0.1) -> np.ndarray:
 
 def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = None,
              cfg: RegistrationConfig | None = None, *, seed: int = 0,
+             sigma: Callable[[np.ndarray], np.ndarray] | None = None,
              **overrides: Any) -> RegistrationResult:
     """Register ``source`` onto ``target`` starting from ``init`` (default identity).
 
     ``cfg`` is a :class:`roversim.config.RegistrationConfig` (default: the pipeline default);
     keyword ``overrides`` change single fields, e.g. ``method="icp"``. ``seed`` drives the
-    random per-voxel thinning. Bad option values raise ConfigError.
+    random per-voxel thinning. ``sigma`` is the maps' error model, points of a map in its own
+    frame -> per-point standard deviations (m), e.g. ``roversim.sensors.PointSigma`` of the
+    camera; with ``weighting: stereo`` the icp / overlap_icp steps weight each pair by it
+    (3D only). Bad option values raise ConfigError.
     """
     c = resolve_config(cfg, overrides)
     t_start = time.perf_counter()
@@ -126,14 +130,22 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     t_mark = time.perf_counter()
     tree = build_tree(tgt)
     src_r, tgt_r, tree_r = src, tgt, tree
+    info["refine_set"] = "all"
     if c.refine_on == "obstacles" and dims == 3:
-        h = c.obstacle_min_height_m  # rocks from the raw maps, the ground from the thinned ones
-        s_o = voxel_sample(above_ground(raw_src, h, reference=src), c.obstacle_voxel_m, rng)
-        t_o = voxel_sample(above_ground(raw_tgt, h, reference=tgt), c.obstacle_voxel_m, rng)
+        # rocks from the raw maps, the ground from the thinned ones
+        kw = dict(cell_m=c.ground_cell_m, quantile=c.ground_quantile)
+        h = c.obstacle_min_height_m
+        s_o = voxel_sample(above_ground(raw_src, h, reference=src, **kw), c.obstacle_voxel_m, rng)
+        t_o = voxel_sample(above_ground(raw_tgt, h, reference=tgt, **kw), c.obstacle_voxel_m, rng)
         if min(len(s_o), len(t_o)) >= MIN_OBSTACLE_POINTS:
             src_r, tgt_r, tree_r = s_o, t_o, build_tree(t_o)
+            info["refine_set"] = "obstacles"
     info["refine_points"] = (len(src_r), len(tgt_r))
-    refined = [_refine(src_r, tgt_r, tree_r, T_s, c, dims) for T_s in starts]
+    sigmas = None
+    if sigma is not None and c.weighting == "stereo" and dims == 3:
+        sigmas = (np.asarray(sigma(src_r), float), np.asarray(sigma(tgt_r), float),
+                  c.weight_floor_m)
+    refined = [_refine(src_r, tgt_r, tree_r, T_s, c, dims, sigmas) for T_s in starts]
     k = 0
     if len(refined) > 1:  # tell the candidates apart by their inliers after refinement
         inliers = [int(np.isfinite(nearest(tree_r, src_r @ r[0][:3, :3].T + r[0][:3, 3],
@@ -162,8 +174,11 @@ MIN_OBSTACLE_POINTS = 30  # fewer obstacle points than this: refine on the whole
 
 
 def _refine(src: np.ndarray, tgt: np.ndarray, tree, T_init: np.ndarray,  # noqa: ANN001
-            c: RegistrationConfig, dims: int) -> tuple[np.ndarray, int, bool, float | None, dict]:
-    """The chosen method from ``T_init``: (pose, iterations, converged, own overlap, info)."""
+            c: RegistrationConfig, dims: int,
+            sigmas: tuple[np.ndarray, np.ndarray, float] | None = None
+            ) -> tuple[np.ndarray, int, bool, float | None, dict]:
+    """The chosen method from ``T_init``: (pose, iterations, converged, own overlap, info);
+    ``sigmas`` (per-point errors of ``src`` and ``tgt``, a floor) weight icp / overlap_icp."""
     info: dict[str, Any] = {}
     t_mark = time.perf_counter()
     needs_normals = ((c.method == "overlap_icp" and c.inner == "point_to_plane")
@@ -180,8 +195,10 @@ def _refine(src: np.ndarray, tgt: np.ndarray, tree, T_init: np.ndarray,  # noqa:
     cap = np.inf if c.max_correspondence_m is None else c.max_correspondence_m
     own_overlap = None
     if c.method == "icp":
+        w = {} if sigmas is None else dict(source_sigma=sigmas[0], target_sigma=sigmas[1],
+                                           sigma_floor_m=sigmas[2])
         r = iterate(src, tgt, tree, T_init, step="point_to_point", max_distance=cap,
-                    dof=c.dof, max_iterations=c.max_iterations, tol_m=c.tolerance_m)
+                    dof=c.dof, max_iterations=c.max_iterations, tol_m=c.tolerance_m, **w)
         T, iters, conv = r.T, r.iterations, r.converged
     elif c.method == "overlap_icp":
         o = overlap_icp(src, tgt, T_init, thresholds=tuple(c.overlap_thresholds_m),
@@ -189,7 +206,7 @@ def _refine(src: np.ndarray, tgt: np.ndarray, tree, T_init: np.ndarray,  # noqa:
                         max_iterations=c.max_iterations, max_rounds=c.max_rounds,
                         tol_m=c.tolerance_m, register_full_first=c.register_full_first,
                         target_tree=tree, normals=normals,
-                        estimate_radius=c.overlap_radius_m, quality=quality)
+                        estimate_radius=c.overlap_radius_m, quality=quality, sigmas=sigmas)
         T, iters, conv, own_overlap = o.T, o.iterations, o.converged, o.overlap
         info.update(rounds=o.rounds, overlap_target=o.overlap_target, history=o.history)
     elif c.method == "trimmed_icp":

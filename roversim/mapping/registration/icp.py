@@ -61,7 +61,9 @@ def iterate(source: np.ndarray, target: np.ndarray, tree: NNTree, T0: np.ndarray
             select: Select | None = None, target_index: np.ndarray | None = None,
             target_variation: np.ndarray | None = None,
             source_normals: np.ndarray | None = None,
-            source_variation: np.ndarray | None = None) -> LoopResult:
+            source_variation: np.ndarray | None = None,
+            source_sigma: np.ndarray | None = None, target_sigma: np.ndarray | None = None,
+            sigma_floor_m: float = 0.0) -> LoopResult:
     """Run ICP from ``T0`` (maps ``source`` into the target frame) and return the final pose.
 
     ``tree`` is built over ``target`` (rows ``target_index`` of the full target, when the target
@@ -73,6 +75,10 @@ def iterate(source: np.ndarray, target: np.ndarray, tree: NNTree, T0: np.ndarray
     pair one map sees the overlap near (clean normals) and the other far (normals tilted by the
     along-ray smear); a tilted ground normal couples x into the residual and biased the pose by
     about 2.5 cm along the drive here, which the cleaner normal removes.
+
+    ``source_sigma`` and ``target_sigma`` (per point, metres; the target's indexed like
+    ``normals``) weight each pair by ``1 / (sigma_s^2 + sigma_t^2 + sigma_floor_m^2)``, times
+    the robust weight: the maximum-likelihood point-to-point step for isotropic point errors.
     """
     if step not in STEPS:
         raise ValueError(f"step must be one of {STEPS}, got {step!r}")
@@ -103,8 +109,14 @@ def iterate(source: np.ndarray, target: np.ndarray, tree: NNTree, T0: np.ndarray
             break
         d_last = dk
         x = target.take(ti, axis=0)
+        w_err = None
+        if source_sigma is not None:
+            ss = source_sigma if every else source_sigma.take(keep)
+            st = target_sigma.take(target_index.take(ti) if target_index is not None else ti)
+            w_err = 1.0 / (ss * ss + st * st + sigma_floor_m * sigma_floor_m)
         if step == "point_to_point":
             w = None if kernel == "none" else robust_weights(dk, kernel, kernel_scale)
+            w = w_err if w is None else (w if w_err is None else w * w_err)
             dT = best_fit_transform(p, x, w, dof)
         else:
             tfull = target_index.take(ti) if target_index is not None else ti
@@ -116,7 +128,7 @@ def iterate(source: np.ndarray, target: np.ndarray, tree: NNTree, T0: np.ndarray
                 n = np.where(use_src[:, None], ns, n)
             r = np.einsum("ij,ij->i", n, p - x)
             w = robust_weights(r, kernel, kernel_scale)
-            dT = plane_step(p, x, n, w, dof)
+            dT = plane_step(p, x, n, w if w_err is None else w * w_err, dof)
         moved_corners = corners @ T[:3, :3].T + T[:3, 3]
         T = dT @ T
         if increment_size(dT, moved_corners) < tol_m:

@@ -43,7 +43,8 @@ class OverlapResult:
 def _inner(source: np.ndarray, target: np.ndarray, target_index: np.ndarray, T: np.ndarray, *,
            inner: str, threshold: float, normals: np.ndarray | None, kernel: str, dof: str,
            max_iterations: int, tol_m: float, full_tree: NNTree | None,
-           quality: dict | None = None, source_rows: np.ndarray | None = None
+           quality: dict | None = None, source_rows: np.ndarray | None = None,
+           sigmas: tuple[np.ndarray, np.ndarray, float] | None = None
            ) -> tuple[np.ndarray, int]:
     """One registration of (trimmed) maps; returns the pose and the iterations it took."""
     if inner == "gicp":
@@ -65,6 +66,10 @@ def _inner(source: np.ndarray, target: np.ndarray, target_index: np.ndarray, T: 
         extra = dict(target_variation=quality["target_variation"],
                      source_normals=quality["source_normals"][rows],
                      source_variation=quality["source_variation"][rows])
+    if sigmas is not None:  # per-point errors: (source's full, target's full, floor)
+        rows = slice(None) if source_rows is None else source_rows
+        extra.update(source_sigma=sigmas[0][rows], target_sigma=sigmas[1],
+                     sigma_floor_m=sigmas[2])
     res = iterate(source, target, tree, T, step=step, normals=normals, max_distance=cap,
                   kernel=kern, kernel_scale=k_scale, dof=dof, max_iterations=max_iterations,
                   tol_m=tol_m, target_index=target_index, **extra)
@@ -79,7 +84,8 @@ def overlap_icp(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
                 target_tree: NNTree | None = None, source_tree: NNTree | None = None,
                 normals: np.ndarray | None = None,
                 estimate_radius: float | None = None,
-                quality: dict | None = None) -> OverlapResult:
+                quality: dict | None = None,
+                sigmas: tuple[np.ndarray, np.ndarray, float] | None = None) -> OverlapResult:
     """Register ``source`` to ``target`` from ``T0`` by iterative overlap estimation.
 
     ``thresholds`` shrink round by round; the last one is repeated until the kept sets change by
@@ -87,7 +93,8 @@ def overlap_icp(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
     ``max_rounds`` deletion rounds in all. The reported overlap is the final deletion with
     ``estimate_radius`` (default: the last threshold), which should exceed the point spacing.
     ``quality`` (keys ``source_normals``, ``source_variation``, ``target_variation``) lets the
-    point-to-plane step take each pair's cleaner normal (see ``icp.iterate``).
+    point-to-plane step take each pair's cleaner normal (see ``icp.iterate``). ``sigmas``
+    (source's per-point errors, target's, a floor; metres) weight the pairs by their errors.
     """
     if inner not in INNER_STEPS:
         raise ValueError(f"inner must be one of {INNER_STEPS}, got {inner!r}")
@@ -101,7 +108,7 @@ def overlap_icp(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
     iters = 0
     history: list[dict] = []
     kw = dict(inner=inner, normals=normals, kernel=kernel, dof=dof,
-              max_iterations=max_iterations, tol_m=tol_m, quality=quality)
+              max_iterations=max_iterations, tol_m=tol_m, quality=quality, sigmas=sigmas)
     if register_full_first:
         cap = np.inf if inner == "point_to_point" else thresholds[0]
         T, n = _inner(source, target, all_t, T, threshold=cap, full_tree=target_tree, **kw)
