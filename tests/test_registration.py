@@ -158,6 +158,32 @@ def test_normals_of_a_plane():
 
 
 # ------------------------------------------------------------------ initialiser and methods
+def test_window_ncc_equals_the_direct_sums():
+    """The cropped circular correlation gives, at every shift of its window, the NCC computed
+    directly over the cells both grids observe (Padfield's definition)."""
+    from roversim.mapping.registration.global_init import HeightGrid, _Target, window_ncc
+
+    rng = np.random.default_rng(3)
+    tg = HeightGrid(-4, 7, 0.1, rng.normal(size=(30, 40)), rng.random((30, 40)) < 0.8)
+    mv = HeightGrid(-1, 12, 0.1, rng.normal(size=(17, 21)), rng.random((17, 21)) < 0.7)
+    tg.h[~tg.mask] = 0.0
+    mv.h[~mv.mask] = 0.0
+    di0, K, dj0, L = -6, 9, -8, 11  # some shifts hang over the target's edges
+    ncc, n = window_ncc(_Target(tg), mv, di0, K, dj0, L)
+    for k in range(K):
+        for l in range(L):
+            a, b, both = [], [], 0
+            for r in range(17):
+                for c in range(21):
+                    i, j = mv.i0 + r + di0 + k - tg.i0, mv.j0 + c + dj0 + l - tg.j0
+                    if mv.mask[r, c] and 0 <= i < 30 and 0 <= j < 40 and tg.mask[i, j]:
+                        a.append(mv.h[r, c])
+                        b.append(tg.h[i, j])
+            assert n[k, l] == len(a)
+            if len(a) > 2:
+                assert ncc[k, l] == pytest.approx(np.corrcoef(a, b)[0, 1], abs=1e-9)
+
+
 @pytest.mark.parametrize("levels", [None, [(0.2, 2.0), (0.1, 0.5), (0.05, 0.25)]])
 def test_grid_search_recovers_large_yaw_and_offset(levels):
     src, tgt, Tt, _, _ = synthetic_pair(10)

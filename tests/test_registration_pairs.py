@@ -5,8 +5,9 @@ acceptance on 100 seeded pairs (heavy).
 Acceptance (issue 5, lines 1 and 4): 70 % overlap, yaw within 10 deg and offset within 0.5 m:
 overlap_icp >= 95 % under 5 cm and 0.5 deg; the default pipeline with the global initialiser the
 same over yaw within 30 deg and offset within 0.7 m; the estimated overlap within 10 points of
-the true (cell) overlap. The rate lines are marked xfail (strict: an unexpected pass fails the run) because they are not met
-yet on these fields: the measured rates are in docs/registration.md, and the tests print them.
+the true (cell) overlap. The maps are registered with the camera's error model
+(``roversim.sensors.PointSigma``), as the pipeline does; the tests print the rates
+(docs/registration.md has them, with a held-out set).
 """
 
 from __future__ import annotations
@@ -88,7 +89,6 @@ def pairs30():
 
 
 @pytest.mark.heavy
-@pytest.mark.xfail(strict=True, reason="issue 5 line 1 not met yet on Surveyor VII stereo pairs (92 % at both ranges, docs/registration.md); strict: a pass must remove this marker")
 def test_overlap_icp_10deg(pairs10):
     rate, _ = rates(pairs10, "default")
     alone, _ = rates(pairs10, "no_init", initializer="none",
@@ -98,7 +98,6 @@ def test_overlap_icp_10deg(pairs10):
 
 
 @pytest.mark.heavy
-@pytest.mark.xfail(strict=True, reason="issue 5 line 1 not met yet on Surveyor VII stereo pairs (92 % at both ranges, docs/registration.md); strict: a pass must remove this marker")
 def test_default_pipeline_30deg(pairs30):
     rate, _ = rates(pairs30, "default")
     print(f"default pipeline at 30 deg / 0.7 m: {rate:.2f}")

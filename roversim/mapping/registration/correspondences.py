@@ -16,7 +16,7 @@ from __future__ import annotations
 import numpy as np
 from scipy.spatial import cKDTree
 
-from roversim.arrays import col_max, col_min, finite_rows
+from roversim.arrays import finite_rows
 
 WORKERS = 1  # deterministic and fair on a shared 2-core machine
 
@@ -105,10 +105,17 @@ def voxel_sample(points: np.ndarray, voxel: float, rng: np.random.Generator) -> 
     """
     if voxel <= 0 or len(points) == 0:
         return points
-    keys = np.floor(points / voxel).astype(np.int64)
-    keys -= col_min(keys)
-    span = col_max(keys) + 1
-    flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]
+    cols = []  # voxel index per axis from its lowest one; 1-D passes (strided ones are slow)
+    for j in range(3):
+        k = points[:, j] / voxel
+        np.floor(k, out=k)
+        k -= k.min()
+        cols.append(k.astype(np.int64))
+    span = np.array([int(c.max()) + 1 for c in cols], dtype=np.int64)
+    flat = cols[0] * span[1]
+    flat += cols[1]
+    flat *= span[2]
+    flat += cols[2]
     rank = rng.permutation(len(points))  # a random priority; the highest per voxel is kept
     size = int(span.prod())
     if size <= 4 * len(points) + 1_000_000:  # dense table: O(N)

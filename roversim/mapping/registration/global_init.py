@@ -7,7 +7,9 @@ candidate yaw about the source map's origin (the rover's position at capture, wh
 heading error acts) the source grid is correlated with the target grid over every integer cell
 shift by the masked normalised cross-correlation of Padfield (2012, "Masked object registration
 in the Fourier domain", IEEE TIP 21(5)): six FFT correlations give, at every shift, the NCC over
-the cells both grids observe. The best (yaw, shift) whose common area is at least ``min_overlap``
+the cells both grids observe (only the shifts within ``max_offset_m`` are needed, so each
+yaw correlates the source with the target cropped to the cells those shifts reach: a circular
+correlation of that size is exact there and about 2x cheaper than the full one). The best (yaw, shift) whose common area is at least ``min_overlap``
 of the source's cells wins; a parabola through the neighbouring scores refines it below a cell and
 below a yaw step, and the height offset is the median difference over the common cells.
 
@@ -29,7 +31,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import fft as sfft
 
-from roversim.arrays import col_max, col_min
 from roversim.geometry import rot_z
 
 INITIALIZERS = ("none", "grid", "fpfh_fgr")
@@ -62,64 +63,80 @@ def rasterise(points: np.ndarray, res: float, occupancy: bool = False) -> Height
     With ``occupancy`` (planar scans, where height says nothing) the value is 1 in cells that
     hold a point and 0 elsewhere, and every cell of the box counts as observed.
     """
-    ij = np.floor(points[:, :2] / res).astype(np.int64)
-    lo = col_min(ij)
-    ij -= lo
-    nx, ny = (col_max(ij) + 1).tolist()
-    flat = ij[:, 1] * nx + ij[:, 0]
+    p = np.asarray(points, float)
+    return rasterise_columns(np.ascontiguousarray(p[:, 0]), np.ascontiguousarray(p[:, 1]),
+                             np.ascontiguousarray(p[:, 2]), res, occupancy)
+
+
+def rasterise_columns(x: np.ndarray, y: np.ndarray, z: np.ndarray, res: float,
+                      occupancy: bool = False) -> HeightGrid:
+    """:func:`rasterise` of points given as three contiguous columns (the grid search's inner
+    loop: 1-D passes are several times faster than strided ones on (N, 3) arrays)."""
+    i = np.floor(y / res).astype(np.int64)
+    j = np.floor(x / res).astype(np.int64)
+    i0, j0 = int(i.min()), int(j.min())
+    i -= i0
+    j -= j0
+    ny, nx = int(i.max()) + 1, int(j.max()) + 1
+    flat = i * nx + j
     cnt = np.bincount(flat, minlength=nx * ny)
-    s = np.bincount(flat, weights=points[:, 2], minlength=nx * ny)
+    s = np.bincount(flat, weights=z, minlength=nx * ny)
     mask = cnt > 0
     h = np.where(mask, s / np.maximum(cnt, 1), 0.0)
     if occupancy:
         h = mask.astype(float)
         mask = np.ones_like(mask)
-    return HeightGrid(int(lo[1]), int(lo[0]), res, h.reshape(ny, nx), mask.reshape(ny, nx))
+    return HeightGrid(i0, j0, res, h.reshape(ny, nx), mask.reshape(ny, nx))
 
 
 def _fast_len(n: int) -> int:
     return sfft.next_fast_len(max(int(n), 2), real=True)
 
 
-def _rfft2(a: np.ndarray, shape: tuple[int, int]) -> np.ndarray:
-    return sfft.rfft2(a, shape, workers=1)
+class _Target:
+    """The target grid's terms of Padfield's NCC (mask, mean-free heights f and f^2), kept for
+    every yaw; each yaw crops them to the cells its shift window can reach."""
 
-
-class _FixedSpectra:
-    """FFTs of the target grid terms, reused for every yaw (Padfield's f, f^2 and mask)."""
-
-    def __init__(self, g: HeightGrid, shape: tuple[int, int]) -> None:
+    def __init__(self, g: HeightGrid) -> None:
         self.g = g
-        self.shape = shape
         m = g.mask.astype(float)
-        f = g.h - (g.h[g.mask].mean() if g.mask.any() else 0.0)
-        f = f * m
-        self.M = _rfft2(m, shape)
-        self.F = _rfft2(f, shape)
-        self.F2 = _rfft2(f * f, shape)
+        f = (g.h - (g.h[g.mask].mean() if g.mask.any() else 0.0)) * m
+        self.terms = np.stack([m, f, f * f])
 
 
-def masked_ncc(fixed: _FixedSpectra, moving: HeightGrid, rows: slice = slice(None),
-               cols: slice = slice(None)) -> tuple[np.ndarray, np.ndarray]:
-    """NCC and overlap count for every shift of ``moving`` over ``fixed`` (Padfield 2012).
+def _crop(a: np.ndarray, r0: int, nr: int, c0: int, nc: int) -> np.ndarray:
+    """``a[..., r0:r0+nr, c0:c0+nc]`` with zeros wherever that lies outside ``a``."""
+    out = np.zeros(a.shape[:-2] + (nr, nc))
+    H, W = a.shape[-2:]
+    rs, re_ = max(r0, 0), min(r0 + nr, H)
+    cs, ce = max(c0, 0), min(c0 + nc, W)
+    if rs < re_ and cs < ce:
+        out[..., rs - r0:re_ - r0, cs - c0:ce - c0] = a[..., rs:re_, cs:ce]
+    return out
 
-    Entry ``[a, b]`` of the full result is the shift that puts moving's cell (r, c) on fixed's
-    cell ``(r + a - (Hm - 1), c + b - (Wm - 1))``; ``rows`` and ``cols`` return only that part
-    (the NCC arithmetic then runs on the shifts a search keeps, not on all of them).
+
+def window_ncc(target: _Target, moving: HeightGrid, di0: int, K: int, dj0: int, L: int
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """NCC and overlap count of ``moving`` over ``target`` for the lattice shifts
+    ``di0 .. di0+K-1`` (rows) x ``dj0 .. dj0+L-1`` (columns): entry ``[k, l]`` puts moving's
+    lattice cell (i, j) on the target's (i + di0 + k, j + dj0 + l).
+
+    Padfield's (2012) six correlations, computed only where the window needs them: the target
+    is cropped to the cells these shifts can reach (moving's size + K - 1 rows), so a circular
+    correlation of that size is exact on the window (no index wraps) - about half the FFT size
+    per axis of the full linear correlation on these maps.
     """
-    shape = fixed.shape
-    m = moving.mask.astype(float)
-    g = moving.h - (moving.h[moving.mask].mean() if moving.mask.any() else 0.0)
-    g = g * m
-    # correlation a (x) b = irfft(A * conj(B)); flip the moving grid so a product is a correlation
-    gm, gg, gg2 = sfft.rfft2(np.stack([m, g, g * g])[:, ::-1, ::-1], shape, workers=1)
-    prods = np.stack([fixed.M * gm, fixed.F * gm, fixed.M * gg, fixed.F2 * gm, fixed.M * gg2,
-                      fixed.F * gg])
-    Hf, Wf = fixed.g.h.shape
     Hm, Wm = moving.h.shape
-    H, W = Hf + Hm - 1, Wf + Wm - 1
-    out = sfft.irfft2(prods, shape, workers=1)[:, :H, :W][:, rows, cols]
-    n, sf, sg, sff, sgg, sfg = out
+    nr, nc = Hm + K - 1, Wm + L - 1
+    shape = (_fast_len(nr), _fast_len(nc))
+    fixed = _crop(target.terms, moving.i0 + di0 - target.g.i0, nr,
+                  moving.j0 + dj0 - target.g.j0, nc)
+    m = moving.mask.astype(float)
+    g = (moving.h - (moving.h[moving.mask].mean() if moving.mask.any() else 0.0)) * m
+    FM, FF, FF2 = sfft.rfft2(fixed, shape, workers=1)
+    GM, GG, GG2 = np.conj(sfft.rfft2(np.stack([m, g, g * g]), shape, workers=1))
+    prods = np.stack([FM * GM, FF * GM, FM * GG, FF2 * GM, FM * GG2, FF * GG])
+    n, sf, sg, sff, sgg, sfg = sfft.irfft2(prods, shape, workers=1)[:, :K, :L]
     n = np.rint(n)
     with np.errstate(divide="ignore", invalid="ignore"):
         num = sfg - sf * sg / n
@@ -138,7 +155,7 @@ def _parabola(y_minus: float, y0: float, y_plus: float) -> float:
     return float(np.clip(0.5 * (y_minus - y_plus) / d, -0.5, 0.5))
 
 
-def _sweep(moved0: np.ndarray, origin: np.ndarray, tgt: HeightGrid, fixed: _FixedSpectra,
+def _sweep(moved0: np.ndarray, origin: np.ndarray, tgt: HeightGrid, fixed: _Target,
            yaws: np.ndarray, centre: tuple[float, float], window_m: float,
            min_overlap: float, occupancy: bool = False,
            runners_up: list | None = None, max_runners_up: int = 0
@@ -147,23 +164,31 @@ def _sweep(moved0: np.ndarray, origin: np.ndarray, tgt: HeightGrid, fixed: _Fixe
     of ``centre``, with sub-cell / sub-step parabola refinement. With ``runners_up`` (a list),
     also appends the (yaw, sx, sy) of up to ``max_runners_up`` other yaw peaks, best first."""
     res = tgt.res
+    # the lattice shifts (cells) within the window: the same for every yaw
+    di0 = int(np.ceil((centre[1] - window_m) / res - 1e-9))
+    dj0 = int(np.ceil((centre[0] - window_m) / res - 1e-9))
+    K = int(np.floor((centre[1] + window_m) / res + 1e-9)) - di0 + 1
+    L = int(np.floor((centre[0] + window_m) / res + 1e-9)) - dj0 + 1
+    di_all, dj_all = di0 + np.arange(K), dj0 + np.arange(L)
     scores = np.full(len(yaws), -np.inf)
     per = []
+    rx = np.ascontiguousarray(moved0[:, 0] - origin[0])  # about the origin, one column each
+    ry = np.ascontiguousarray(moved0[:, 1] - origin[1])
+    z = np.ascontiguousarray(moved0[:, 2])
     for k, yaw in enumerate(yaws):
-        R = rot_z(float(yaw))
-        mov = rasterise((moved0 - origin) @ R.T + origin, res, occupancy)
-        Hm, Wm = mov.h.shape
-        Hf, Wf = tgt.h.shape
-        di = tgt.i0 - mov.i0 + np.arange(Hf + Hm - 1) - (Hm - 1)
-        dj = tgt.j0 - mov.j0 + np.arange(Wf + Wm - 1) - (Wm - 1)
-        okr = np.flatnonzero(np.abs(di * res - centre[1]) <= window_m + 1e-9)
-        okc = np.flatnonzero(np.abs(dj * res - centre[0]) <= window_m + 1e-9)
-        if len(okr) == 0 or len(okc) == 0:  # no shift of this yaw lies in the window
+        c, s_ = np.cos(float(yaw)), np.sin(float(yaw))
+        x = rx * c
+        x -= ry * s_
+        x += origin[0]
+        y = rx * s_
+        y += ry * c
+        y += origin[1]
+        mov = rasterise_columns(x, y, z, res, occupancy)
+        if K <= 0 or L <= 0:
             per.append(None)
             continue
-        rows, cols = slice(okr[0], okr[-1] + 1), slice(okc[0], okc[-1] + 1)
-        ncc, n = masked_ncc(fixed, mov, rows, cols)
-        di, dj = di[rows], dj[cols]
+        ncc, n = window_ncc(fixed, mov, di0, K, dj0, L)
+        di, dj = di_all, dj_all
         sc = np.where(n >= min_overlap * mov.mask.sum(), ncc, -np.inf)
         a, b = np.unravel_index(int(np.argmax(sc)), sc.shape)
         scores[k] = sc[a, b]
@@ -216,19 +241,13 @@ def grid_search(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
     """
     moved0 = source @ T0[:3, :3].T + T0[:3, 3]
     origin = T0[:3, 3].copy()  # the source frame's origin in the target frame
-    # every rotation about the origin keeps the source inside a disc of this radius about its
-    # own centre, so the rotated grid is at most 2 rad cells wide: the FFT size it needs
-    centre_xy = 0.5 * (col_min(moved0[:, :2]) + col_max(moved0[:, :2]))
-    rad = np.sqrt(((moved0[:, :2] - centre_xy) ** 2).sum(axis=1).max())
 
     occ = dof == "2d"
 
     def level(res: float, yaws: np.ndarray, centre: tuple[float, float], window: float,
               runners: list | None = None):
         tgt = rasterise(target, res, occ)
-        side = int(np.ceil(2 * rad / res)) + 3
-        shape = (_fast_len(tgt.h.shape[0] + side), _fast_len(tgt.h.shape[1] + side))
-        return tgt, _sweep(moved0, origin, tgt, _FixedSpectra(tgt, shape), yaws, centre, window,
+        return tgt, _sweep(moved0, origin, tgt, _Target(tgt), yaws, centre, window,
                            min_overlap, occ, runners, candidates - 1)
 
     if levels is None:
