@@ -4,7 +4,8 @@ odometry error within 10 deg and 0.5 m), against one Open3D point-to-point run o
 Metrics (medians over 3 pairs x 3 repeats, all single-threaded where we control it):
 
 - ``ms``: one call of ``register()`` with the pipeline defaults (per-voxel thinning, grid-search
-  initialiser, overlap-estimation ICP with the robust point-to-plane step), raw local maps in;
+  initialiser, overlap-estimation ICP point-to-point on the raw maps' rock points, pairs weighted
+  by the camera's error model ``PointSigma``), raw local maps in;
 - ``ms_study``: the study's own method (``study_preset()``: overlap estimation around
   point-to-point ICP) on the same pairs;
 - ``ms_open3d_icp``: one Open3D ``registration_icp`` point-to-point run on the same thinned

@@ -365,7 +365,12 @@ class RegistrationConfig(Strict):
     scans); 3d = x, y, z, yaw (maps levelled by gravity); 6dof = full. ``voxel_m`` thins each map
     to one random point per voxel (0 = keep all). ``normals_choice``: cleaner = each
     point-to-plane pair uses the normal of the map with the flatter neighbourhood (stereo noise
-    grows with range, so one map sees the overlap much better). The study's own method is
+    grows with range, so one map sees the overlap much better). ``refine_on: obstacles``
+    refines on the raw maps' points more than ``obstacle_min_height_m`` above the local ground
+    (the ground per ``ground_cell_m`` cell as the ``ground_quantile`` of the thinned map),
+    thinned to ``obstacle_voxel_m``. ``weighting: stereo`` weights icp / overlap_icp pairs by
+    ``1 / (sigma_s^2 + sigma_t^2 + weight_floor_m^2)`` when the caller passes the maps' error
+    model (``register(..., sigma=PointSigma)``; the pipeline does). The study's own method is
     ``roversim.mapping.registration.study_preset()``.
     """
 
