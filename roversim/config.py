@@ -410,7 +410,7 @@ class RegistrationConfig(Strict):
     ground_cell_m: float = Field(1.0, gt=0.0, le=100.0)
     ground_quantile: float = Field(0.2, ge=0.0, le=1.0)
     weighting: Literal["none", "stereo"] = "stereo"
-    weight_floor_m: float = Field(0.005, ge=0.0, le=1.0)
+    weight_floor_m: float = Field(0.005, gt=0.0, le=1.0)
     success_error_m: float = Field(0.05, gt=0.0, le=10.0)
     success_yaw_deg: float = Field(0.5, gt=0.0, le=180.0)
 

@@ -265,3 +265,43 @@ def test_fpfh_fgr_initialiser_and_6dof_path_run_and_help():
     assert r.initializer == "fpfh_fgr" and e.error_m < e0.error_m and e.yaw_error_deg < 1.0
     R = r.transform[:3, :3]
     np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-9)
+
+
+# ------------------------------------------------------------------ stereo-weighted pairs
+def test_point_sigma_matches_the_sampled_stereo_noise():
+    """PointSigma's along-ray error equals the spread of points measured by the stereo noise
+    model itself (disparity noise and sub-pixel rounding, ``measure_depth``), on and off axis."""
+    from roversim.config import CameraConfig
+    from roversim.sensors import CameraModel, PointSigma, StereoNoise, measure_depth
+
+    cfg = CameraConfig()
+    ps, m = PointSigma.from_config(cfg), CameraModel.from_config(cfg)
+    rng = np.random.default_rng(4)
+    for p in ([4.5, 0.0, -0.4], [3.0, 1.2, -0.3], [1.5, -0.5, -0.4]):
+        v = np.array(p) - ps.origin
+        z = float(v @ ps.axis)
+        zs = measure_depth(np.full(200_000, z), m.f_px, m.baseline_m,
+                           StereoNoise(cfg.sigma_disparity_px, cfg.disparity_step_px), rng)
+        spread = np.std(zs) * np.linalg.norm(v) / z  # the point slides along its ray
+        assert ps(np.array([p]))[0] == pytest.approx(spread, rel=0.03)
+
+
+def test_weights_discount_the_uncertain_pairs():
+    """A fifth of the target is shifted 5 cm along x and flagged 1 m uncertain: unweighted ICP
+    splits the difference (about 1 cm off), weighted ICP recovers the true pose."""
+    from roversim.mapping.registration.icp import iterate
+
+    rng = np.random.default_rng(6)
+    tgt = rng.uniform(-3, 3, (3000, 3)) * [1, 1, 0.1]
+    T_true = pose(0.02, -0.01, 0.0, 0.0, 0.0, math.radians(0.3))
+    src = transform_points(invert(T_true), tgt)
+    bad = np.zeros(len(tgt), bool)
+    bad[:600] = True
+    tgt_seen = tgt + np.where(bad[:, None], [0.05, 0.0, 0.0], 0.0)
+    s_sig, t_sig = np.full(len(src), 0.01), np.where(bad, 1.0, 0.01)
+    kw = dict(step="point_to_point", dof="3d", max_iterations=60, tol_m=1e-7)
+    plain = iterate(src, tgt_seen, build_tree(tgt_seen), T_true, **kw)
+    weighted = iterate(src, tgt_seen, build_tree(tgt_seen), T_true, source_sigma=s_sig,
+                       target_sigma=t_sig, **kw)
+    assert pose_error(plain.T, T_true).error_m > 0.005
+    assert pose_error(weighted.T, T_true).error_m < 0.001
