@@ -31,21 +31,18 @@ def above_ground(points: np.ndarray, min_height_m: float, cell_m: float = 1.0,
     pts = np.asarray(points, float)
     if min_height_m <= 0.0 or len(pts) == 0:
         return pts
-    if reference is None:
-        lo = np.floor(col_min(pts[:, :2]) / cell_m)
-        ij = (np.floor(pts[:, :2] / cell_m) - lo).astype(np.int64)
-        ny = int(ij[:, 1].max()) + 1
-        keys, ground = _cell_ground(ij[:, 0] * ny + ij[:, 1], pts[:, 2], quantile)
-        g = np.empty(len(pts))
-        g[keys[1]] = np.repeat(ground, keys[2])
-        return pts[pts[:, 2] > g + min_height_m]
-    ref = np.asarray(reference, float)
+    ref = pts if reference is None else np.asarray(reference, float)
     if len(ref) == 0:
         return pts[:0]
     lo = np.floor(col_min(ref[:, :2]) / cell_m)
     ij_r = (np.floor(ref[:, :2] / cell_m) - lo).astype(np.int64)
     nx, ny = (int(v) + 1 for v in col_max(ij_r))
-    (cells, _, _), ground = _cell_ground(ij_r[:, 0] * ny + ij_r[:, 1], ref[:, 2], quantile)
+    cell = ij_r[:, 0] * ny + ij_r[:, 1]
+    order = np.lexsort((ref[:, 2], cell))
+    c = cell[order]
+    starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
+    counts = np.diff(np.r_[starts, len(c)])
+    ground = ref[order[starts + np.floor(quantile * (counts - 1)).astype(np.int64)], 2]
     # a kept point stands higher than the lowest ground plus the cut: test that first, on one
     # column, so the cell look-up runs on the few candidates (most of a map is ground)
     cand = pts[pts[:, 2] > ground.min() + min_height_m]
@@ -53,16 +50,5 @@ def above_ground(points: np.ndarray, min_height_m: float, cell_m: float = 1.0,
     inside = (ij[:, 0] >= 0) & (ij[:, 0] < nx) & (ij[:, 1] >= 0) & (ij[:, 1] < ny)
     cand, ij = cand[inside], ij[inside].astype(np.int64)
     table = np.full(nx * ny, np.inf)
-    table[cells] = ground
+    table[c[starts]] = ground
     return cand[cand[:, 2] > table[ij[:, 0] * ny + ij[:, 1]] + min_height_m]
-
-
-def _cell_ground(cell: np.ndarray, z: np.ndarray, quantile: float
-                 ) -> tuple[tuple[np.ndarray, np.ndarray, np.ndarray], np.ndarray]:
-    """The ``quantile`` height of each cell: ((cell ids, point order, points per cell), heights)."""
-    order = np.lexsort((z, cell))
-    c = cell[order]
-    starts = np.flatnonzero(np.r_[True, c[1:] != c[:-1]])
-    counts = np.diff(np.r_[starts, len(c)])
-    ground = z[order[starts + np.floor(quantile * (counts - 1)).astype(np.int64)]]
-    return (c[starts], order, counts), ground

@@ -76,8 +76,8 @@ class PointSigma:
     depth ``z = (p - c) . a``; its depth error ``sigma_z = z^2 sigma_d / (f B)`` (``sigma_d`` with
     the sub-pixel step's ``q / sqrt(12)`` in quadrature) stretches along the ray, so the point
     moves by ``sigma_z |p - c| / z``. Registration weights each pair by the inverse of the
-    summed variances of its two points (``roversim.mapping.registration``): at 6 m a point is
-    about 40 times less certain than at 1 m, and the near map should set the pose.
+    summed variances of its two points (``roversim.mapping.registration``): the depth error at
+    6 m is 36 times that at 1 m, so the map that sees a rock near should set the pose.
     Calling the model on ``(N, 3)`` points returns ``(N,)`` sigmas.
     """
 

@@ -9,8 +9,8 @@ shift by the masked normalised cross-correlation of Padfield (2012, "Masked obje
 in the Fourier domain", IEEE TIP 21(5)): six FFT correlations give, at every shift, the NCC over
 the cells both grids observe (only the shifts within ``max_offset_m`` are needed, so each
 yaw correlates the source with the target cropped to the cells those shifts reach: a circular
-correlation of that size is exact there and about 2x cheaper than the full one). The best (yaw, shift) whose common area is at least ``min_overlap``
-of the source's cells wins; a parabola through the neighbouring scores refines it below a cell and
+correlation of that size is exact there and about 2x cheaper than the full one). The best
+(yaw, shift) whose common area is at least ``min_overlap`` of the source's cells wins; a parabola through the neighbouring scores refines it below a cell and
 below a yaw step, and the height offset is the median difference over the common cells.
 
 Planar scans (``dof="2d"``) carry no height: their grids are occupancy (1 where a point fell).
@@ -169,9 +169,11 @@ def _sweep(moved0: np.ndarray, origin: np.ndarray, tgt: HeightGrid, fixed: _Targ
     dj0 = int(np.ceil((centre[0] - window_m) / res - 1e-9))
     K = int(np.floor((centre[1] + window_m) / res + 1e-9)) - di0 + 1
     L = int(np.floor((centre[0] + window_m) / res + 1e-9)) - dj0 + 1
-    di_all, dj_all = di0 + np.arange(K), dj0 + np.arange(L)
+    if K <= 0 or L <= 0:  # no lattice shift lies in the window
+        return -np.inf, 0.0, 0.0, 0.0, 0.0
+    di, dj = di0 + np.arange(K), dj0 + np.arange(L)
     scores = np.full(len(yaws), -np.inf)
-    per = []
+    per = []  # per yaw: (scores over the window, best row, best column, common fraction)
     rx = np.ascontiguousarray(moved0[:, 0] - origin[0])  # about the origin, one column each
     ry = np.ascontiguousarray(moved0[:, 1] - origin[1])
     z = np.ascontiguousarray(moved0[:, 2])
@@ -184,15 +186,11 @@ def _sweep(moved0: np.ndarray, origin: np.ndarray, tgt: HeightGrid, fixed: _Targ
         y += ry * c
         y += origin[1]
         mov = rasterise_columns(x, y, z, res, occupancy)
-        if K <= 0 or L <= 0:
-            per.append(None)
-            continue
         ncc, n = window_ncc(fixed, mov, di0, K, dj0, L)
-        di, dj = di_all, dj_all
         sc = np.where(n >= min_overlap * mov.mask.sum(), ncc, -np.inf)
         a, b = np.unravel_index(int(np.argmax(sc)), sc.shape)
         scores[k] = sc[a, b]
-        per.append((sc, di, dj, a, b, n[a, b] / max(mov.mask.sum(), 1)))
+        per.append((sc, a, b, n[a, b] / max(mov.mask.sum(), 1)))
     k = int(np.argmax(scores))
     if not np.isfinite(scores[k]) or scores[k] <= -1.0 + 1e-9:  # no shift had any contrast
         return -np.inf, 0.0, 0.0, 0.0, 0.0
@@ -203,9 +201,9 @@ def _sweep(moved0: np.ndarray, origin: np.ndarray, tgt: HeightGrid, fixed: _Targ
         for j in sorted(peaks, key=lambda j: -scores[j]):
             if len(runners_up) >= max_runners_up:
                 break
-            scj, dij, djj, aj, bj, _ = per[j]
-            runners_up.append((float(yaws[j]), float(djj[bj] * res), float(dij[aj] * res)))
-    sc, di, dj, a, b, frac = per[k]
+            _, aj, bj, _ = per[j]
+            runners_up.append((float(yaws[j]), float(dj[bj] * res), float(di[aj] * res)))
+    sc, a, b, frac = per[k]
 
     def nb(i: int, j: int) -> float:
         if 0 <= i < sc.shape[0] and 0 <= j < sc.shape[1]:
