@@ -1,8 +1,9 @@
 """The ``roversim`` command: thin argument parsing that calls the packages.
 
 Each sub-command lives in ``roversim/commands/<name>.py`` with ``add_parser(subparsers)`` and
-``run(args) -> int``. A user's mistake (:class:`ConfigError`, a bad flag) prints one line on
-stderr and exits with status 2; never a traceback.
+``run(args) -> int``. Exit status: 0 done; 2 a user's mistake (:class:`ConfigError`, a bad
+flag: one line on stderr, never a traceback, nothing written); 3 a drive that ended stuck,
+tipped over or timed out (its outputs are written and say so); 130 interrupted.
 """
 
 from __future__ import annotations
@@ -28,11 +29,32 @@ class _Parser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="roversim", description="roversim: headless planetary-rover traversal "
                      "and map-registration simulator (PyBullet, ray-cast stereo, ICP, Monte Carlo).")
+    parser.add_argument("--version", action=_Version, nargs=0,
+                        help="print the versions of roversim and its numerical dependencies")
+    parser.add_argument("--quiet", "-q", action="store_true",
+                        help="no progress bars or progress lines (errors and warnings still)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
     for name in COMMANDS:
         importlib.import_module(f"roversim.commands.{name}").add_parser(sub)
     return parser
+
+
+class _Version(argparse.Action):
+    """``--version`` without argparse's line wrapping."""
+
+    def __call__(self, parser, namespace, values, option_string=None) -> None:  # noqa: ANN001
+        sys.stdout.write(version_line() + "\n")
+        raise SystemExit(0)
+
+
+def version_line() -> str:
+    """``roversim X (python ..., numpy ..., ...)``: the versions that decide the numbers."""
+    from roversim.versions import versions
+
+    v = versions()
+    deps = ", ".join(f"{k} {x}" for k, x in v.items() if k not in ("roversim", "implementation") and x)
+    return f"roversim {v['roversim']} ({deps})"
 
 
 def _warning_line(message, category, filename, lineno, file=None, line=None) -> None:  # noqa: ANN001

@@ -31,7 +31,7 @@ SHAPES_ALLOWED = "prismN (N >= 3, e.g. prism3, prism6), cylinder, irregular"
 class Strict(BaseModel):
     """Base for every section: unknown keys are errors, assignments are validated."""
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
 class GroundConfig(Strict):

@@ -13,8 +13,10 @@ from __future__ import annotations
 import argparse
 import math
 
-from roversim.commands.common import add_scenario_args, out_dir, scenario_from_args
+from roversim.commands.common import (EXIT_DRIVE_FAILED, add_scenario_args, out_dir, preflight,
+                                      progress_bar, say, scenario_from_args)
 from roversim.errors import ConfigError
+from roversim.outputs import staged_out_dir
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -22,7 +24,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                                      "drive.json, trajectory.png, scene.ply")
     add_scenario_args(p)
     p.add_argument("--slip", type=float, default=None, metavar="S",
-                   help="constant slip ratio S in [-1, 1] (sets slip.model: constant)")
+                   help="constant slip ratio S in [-1, 1] (sets slip.model: constant; with "
+                        "--capture below 1, since stations need progress)")
     p.add_argument("--distance", type=float, default=None, metavar="M",
                    help="odometry distance to drive, metres (drive.distance_m)")
     p.add_argument("--capture", action="store_true",
@@ -45,20 +48,31 @@ def run(args: argparse.Namespace) -> int:
 
     scen = scenario_from_args(args, _overrides(args))
     out = out_dir(args)
-    trav = drive(scen, capture=args.capture)
-    write_drive_outputs(trav, out)
+    preflight(args, scen, "drive", capture=args.capture,
+              slip_flag="--slip" if args.slip is not None else None)
+    with staged_out_dir(out, "drive") as stage:
+        with progress_bar(args, scen.drive.distance_m, "drive", "m") as bar:
+            trav = drive(scen, capture=args.capture,
+                         on_progress=lambda d: bar.update(min(d, bar.total) - bar.n))
+        write_drive_outputs(trav, stage)
     log, summary = trav.log, trav.summary
     ev = ", ".join(e["kind"] for e in log.events) or "none"
     d = summary["distance_m"]
-    print(f"roversim drive: {log.end_reason}; odometry {d['odometry']:.2f} m, true "
-          f"{d['true_path']:.2f} m, slip {summary['slip']['measured']:.3f}, final odometry error "
-          f"{summary['final_odometry_error']['horizontal_m']:.3f} m; events: {ev} -> {out}")
+    say(args, f"roversim drive: {log.end_reason}; odometry {d['odometry']:.2f} m, true "
+              f"{d['true_path']:.2f} m, slip {summary['slip']['measured']:.3f}, final odometry "
+              f"error {summary['final_odometry_error']['horizontal_m']:.3f} m; events: {ev} -> {out}")
     if args.capture:
         lm = summary["local_maps"]
         ov = "n/a" if lm["overlap_mean"] is None else \
             f"{lm['overlap_min']:.3f}-{lm['overlap_max']:.3f} (mean {lm['overlap_mean']:.3f})"
-        print(f"roversim drive: {lm['local_maps']} local maps, overlap with the previous {ov}, "
-              f"target {lm['target_overlap']:g} -> {out / 'localmaps'}")
+        say(args, f"roversim drive: {lm['local_maps']} local maps, overlap with the previous {ov}, "
+                  f"target {lm['target_overlap']:g} -> {out / 'localmaps'}")
+    if log.end_reason != "completed":
+        import sys
+
+        sys.stderr.write(f"roversim drive: the drive ended {log.end_reason} (exit status "
+                         f"{EXIT_DRIVE_FAILED})\n")
+        return EXIT_DRIVE_FAILED
     return 0
 
 

@@ -104,19 +104,20 @@ def summarize(results: list, goal_radius_m: float) -> dict:  # noqa: ANN001
 def run(args: argparse.Namespace) -> int:
     _check(args)
     kwargs = _env_kwargs(args)
-    from roversim.commands.common import out_dir
+    from roversim.commands.common import out_dir, progress_bar, say
     from roversim.envs.agents import make_agent, run_episode
-    from roversim.io import atomic_writer, write_json
-    from roversim.report.nav_figs import plot_episode_images, plot_paths
-
     import gymnasium as gym
 
     import roversim  # noqa: F401  (registers the ids)
+
+    from roversim.outputs import staged_out_dir
+    from roversim.versions import versions
 
     out = out_dir(args)
     env = gym.make(args.env, render_mode="rgb_array", **kwargs)
     results, images, labels = [], [], []
     t0 = time.perf_counter()
+    bar = progress_bar(args, args.episodes, "nav", "episodes")
     try:
         cfg = env.unwrapped.cfg
         agent = make_agent(args.agent, env, seed=args.seed)
@@ -128,10 +129,14 @@ def run(args: argparse.Namespace) -> int:
                 images.append(env.render())
                 labels.append(f"seed {seed}: {r.end}, {r.collisions} collisions, path "
                               f"{r.path_length_m:.1f} m, goal {r.goal_distance_m:.1f} m")
-            print(f"roversim nav: episode {i + 1}/{args.episodes} (seed {seed}): {r.end}, "
-                  f"{r.steps} steps, path {r.path_length_m:.1f} m, {r.collisions} collisions, "
-                  f"localization error {r.localization_error_m:.2f} m", flush=True)
+            line = (f"roversim nav: episode {i + 1}/{args.episodes} (seed {seed}): {r.end}, "
+                    f"{r.steps} steps, path {r.path_length_m:.1f} m, {r.collisions} collisions, "
+                    f"localization error {r.localization_error_m:.2f} m")
+            if bar.disable:
+                say(args, line)
+            bar.update(1)
     finally:
+        bar.close()
         env.close()
     wall = time.perf_counter() - t0
     summary = {"env": args.env, "agent": args.agent, "seed": args.seed,
@@ -139,7 +144,21 @@ def run(args: argparse.Namespace) -> int:
                "wall_s": round(wall, 2),
                "steps_per_s": sum(r.steps for r in results) / wall if wall > 0 else None,
                "env_kwargs": kwargs, "config": cfg.model_dump(mode="json"),
-               "per_episode": [r.summary() for r in results]}
+               "per_episode": [r.summary() for r in results], "versions": versions()}
+    with staged_out_dir(out, "nav") as stage:
+        write_nav_outputs(stage, args, cfg, summary, results, images, labels)
+    say(args, f"roversim nav: {args.agent} agent on {args.env}: success {summary['successes']}/"
+              f"{len(results)} ({100 * summary['success_rate']:.0f} %), collisions "
+              f"{summary['collisions_total']}, mean path {summary['path_length_mean_m']:.1f} m "
+              f"-> {out}")
+    return 0
+
+
+def write_nav_outputs(out, args, cfg, summary, results, images, labels) -> None:  # noqa: ANN001
+    """nav.json, episodes.csv, paths.png, episodes.png."""
+    from roversim.io import atomic_writer, write_json
+    from roversim.report.nav_figs import plot_episode_images, plot_paths
+
     write_json(out / "nav.json", summary)
     rows = [r.summary() for r in results]
     with atomic_writer(out / "episodes.csv") as f:
@@ -155,8 +174,3 @@ def run(args: argparse.Namespace) -> int:
                f"{args.env}, {args.agent} agent: {summary['successes']}/{len(results)} reached "
                f"the goal, {summary['collisions_total']} collisions")
     plot_episode_images(images, labels, out / "episodes.png")
-    print(f"roversim nav: {args.agent} agent on {args.env}: success {summary['successes']}/"
-          f"{len(results)} ({100 * summary['success_rate']:.0f} %), collisions "
-          f"{summary['collisions_total']}, mean path {summary['path_length_mean_m']:.1f} m "
-          f"-> {out}")
-    return 0

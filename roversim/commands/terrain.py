@@ -5,8 +5,11 @@ from __future__ import annotations
 import argparse
 import time
 
-from roversim.commands.common import add_scenario_args, out_dir, scenario_from_args
+from roversim.commands.common import (add_scenario_args, out_dir, preflight, progress_bar, say,
+                                      scenario_from_args)
 from roversim.io import write_json, write_ply
+from roversim.outputs import staged_out_dir
+from roversim.versions import versions
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -19,21 +22,35 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    scen = scenario_from_args(args, {"terrain.site": args.site, "terrain.shapes": args.shape})
+    out = out_dir(args)
+    preflight(args, scen, "terrain")
+    with staged_out_dir(out, "terrain") as stage:
+        with progress_bar(args, 4, "terrain", "steps") as bar:
+            n_rocks, n_tris = write_terrain(scen, stage, bar)
+    say(args, f"roversim terrain: {n_rocks} rocks, {n_tris} triangles -> {out}")
+    return 0
+
+
+def write_terrain(scen, out, bar) -> tuple[int, int]:  # noqa: ANN001
+    """Draw, build and write the field into ``out``; (rocks, triangles). ``bar`` counts the
+    four steps: field, meshes, PyBullet world, files."""
     from roversim.report.terrain_figs import plot_rocks_top, plot_size_frequency
     from roversim.terrain.field import generate_field, write_rocks_csv
     from roversim.world import build_world
 
-    scen = scenario_from_args(args, {"terrain.site": args.site, "terrain.shapes": args.shape})
-    out = out_dir(args)
     t0 = time.perf_counter()
     field = generate_field(scen.terrain, scen.seed)
+    bar.update(1)
     meshes = field.rock_meshes()
+    bar.update(1)
     t1 = time.perf_counter()
     with build_world(field, gravity_body=scen.world.gravity_body, timestep_s=scen.world.timestep_s,
                      tile_m=scen.world.tile_m, meshes=meshes) as world:
         t2 = time.perf_counter()
         V, F, _ = world.scene
         n_bodies = len(world.static_bodies)
+    bar.update(1)
     write_rocks_csv(field, out / "rocks.csv")
     write_ply(out / "scene.ply", V, F)
     tc = scen.terrain
@@ -55,9 +72,9 @@ def run(args: argparse.Namespace) -> int:
             for d in (0.1, 0.2, 0.5, 1.0) if d >= tc.min_diameter_m},
         "scene": {"vertices": len(V), "triangles": len(F), "pybullet_static_bodies": n_bodies},
         "timings_s": {"generate": round(t1 - t0, 3), "pybullet_build": round(t2 - t1, 3)},
+        "versions": versions(),
     })
     plot_rocks_top(field, out / "rocks_top.png", meshes)
     plot_size_frequency(field, out / "size_frequency.png", tc.min_diameter_m, tc.max_diameter_m)
-    print(f"roversim terrain: {len(field)} rocks, {len(F)} triangles, built in "
-          f"{t2 - t0:.1f} s -> {out}")
-    return 0
+    bar.update(1)
+    return len(field), len(F)

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -16,6 +17,7 @@ from roversim.config import Scenario
 from roversim.mapping.capture import StationCapture, nominal_slip, plan_stations
 from roversim.mapping.pipeline import MappingPipeline
 from roversim.rover.drive import drive_straight, scenario_stations, setup_drive
+from roversim.versions import versions
 
 
 def mast_point(scen: Scenario) -> tuple[float, float, float]:
@@ -40,8 +42,11 @@ class Traversal:
     timings_s: dict[str, float] = field(default_factory=dict)
 
 
-def drive(scen: Scenario, *, capture: bool = True) -> Traversal:
+def drive(scen: Scenario, *, capture: bool = True,
+          on_progress: Callable[[float], None] | None = None) -> Traversal:
     """Build the scenario's world, drive straight, capture a local map at every station.
+
+    ``on_progress(odometry_m)`` is called after every control step (for a progress bar).
 
     Stations come from ``drive.stations_m``, or with ``capture`` they are spaced for
     ``localmap.target_overlap`` and stretched by 1 / (1 - expected slip), because stations are
@@ -56,8 +61,11 @@ def drive(scen: Scenario, *, capture: bool = True) -> Traversal:
             spacing, stations = plan_stations(scen.camera, scen.localmap, dc.distance_m,
                                               s.rover.rest_height_m, nominal_slip(scen.slip))
         t0 = time.perf_counter()
+        d0 = s.rover.odom_distance_m
+        on_step = None if on_progress is None else \
+            (lambda rover: on_progress(rover.odom_distance_m - d0))
         log = drive_straight(s.world, s.rover, dc.distance_m, dc.speed_mps,
-                             stations_m=stations, on_station=cap,
+                             stations_m=stations, on_station=cap, on_step=on_step,
                              heading_hold=dc.heading_hold, heading_gain_per_s=dc.heading_gain_per_s,
                              settle_s=dc.settle_s, timeout_factor=dc.timeout_factor,
                              station_point_base=mast_point(scen) if cap else None)
@@ -77,6 +85,7 @@ def drive(scen: Scenario, *, capture: bool = True) -> Traversal:
             "timings_s": {**{k: round(v, 3) for k, v in s.timings_s.items()},
                           "drive": round(drive_s, 3)},
             "realtime_factor": log.duration_s / drive_s if drive_s > 0 else None,
+            "versions": versions(),
         })
         if cap is not None:
             summary["local_maps"] = {**cap.summary(), "spacing_odom_m": spacing,
@@ -87,8 +96,10 @@ def drive(scen: Scenario, *, capture: bool = True) -> Traversal:
     return trav
 
 
-def register_maps(trav: Traversal, reg_cfg=None) -> MappingPipeline:  # noqa: ANN001
-    """Register the traversal's local maps in order (each onto the previous, from odometry)."""
+def register_maps(trav: Traversal, reg_cfg=None,  # noqa: ANN001
+                  on_map: Callable[[int], None] | None = None) -> MappingPipeline:
+    """Register the traversal's local maps in order (each onto the previous, from odometry);
+    ``on_map(k)`` is called after the k-th map is placed."""
     if trav.capture is None:
         raise ValueError("the traversal captured no local maps")
     cfg = trav.scen.registration if reg_cfg is None else reg_cfg
@@ -97,8 +108,10 @@ def register_maps(trav: Traversal, reg_cfg=None) -> MappingPipeline:  # noqa: AN
     planned = lm.planning_slip if lm.planning_slip is not None else nominal_slip(trav.scen.slip)
     pipe = MappingPipeline.from_config(cfg, trav.scen.mapping, seed=trav.scen.seed,
                                        expected_slip=planned, camera_cfg=trav.scen.camera)
-    for lm in trav.capture.maps:
+    for k, lm in enumerate(trav.capture.maps):
         pipe.add(lm)
+        if on_map is not None:
+            on_map(k)
     trav.pipeline = pipe
     trav.timings_s["registration"] = time.perf_counter() - t0
     return pipe

@@ -54,3 +54,23 @@ def plot_global_map(grid, log, poses: dict[str, list[np.ndarray]], path: Path,  
     ax.set_title(title)
     ax.legend(fontsize=8, loc="best")
     save_figure(fig, path)
+
+
+def plot_seed_metrics(rows: list[dict], metrics: list[tuple[str, str, str, float]], path: Path,
+                      title: str = "") -> None:
+    """One panel per headline figure: its value per seed (dots), the median (line) and the
+    range (band), so a reader sees the spread behind the median."""
+    fig, axes = plt.subplots(1, len(metrics), figsize=(3.0 * len(metrics), 3.2))
+    for ax, (key, label, unit, scale) in zip(np.atleast_1d(axes), metrics):
+        seeds = [r["seed"] for r in rows if r[key] is not None]
+        vals = np.array([scale * r[key] for r in rows if r[key] is not None], float)
+        if len(vals):
+            ax.axhspan(vals.min(), vals.max(), color="0.9")
+            ax.axhline(np.median(vals), color="C1", lw=1.5, label="median")
+            ax.plot(seeds, vals, "o", color="C0", ms=4)
+        ax.set_title(label, fontsize=8)
+        ax.set_xlabel("seed")
+        ax.set_ylabel(unit)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    save_figure(fig, path)

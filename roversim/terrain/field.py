@@ -227,8 +227,16 @@ def load_rocks_csv(path: Path, ground: Ground, area: tuple[float, float], seed: 
                 try:
                     val = float(v)  # type: ignore[arg-type]
                 except (TypeError, ValueError):
-                    raise ConfigError("not a number", file=str(path), key=f"line {row_no}: {k}",
-                                      value=v) from None
+                    val = math.nan
+                if not math.isfinite(val):
+                    raise ConfigError("not a finite number", file=str(path),
+                                      key=f"line {row_no}: {k}", value=v)
+                if k in ("x_m", "y_m"):
+                    side = area[0] if k == "x_m" else area[1]
+                    if not 0.0 <= val <= side:
+                        raise ConfigError("rock outside the field (terrain.area_m)", file=str(path),
+                                          key=f"line {row_no}: {k}", value=val,
+                                          allowed=f"[0, {side:g}] m")
                 if k in ("diameter_m", "height_m") and not val > 0:
                     raise ConfigError("must be positive", file=str(path),
                                       key=f"line {row_no}: {k}", value=v)

@@ -1,0 +1,161 @@
+"""``roversim run --seeds N``: the main job over N seeds, and the median and range of its
+headline figures.
+
+One seed's run is an example; the figures a user can quote are their spread over seeds (each
+seed draws another rock field, start pose and sensor noise). Seed S runs into ``DIR/seed_S/``
+(a complete ``roversim run`` folder, written whole or not at all), so a killed study resumes
+where it stopped: a seed folder with its ``summary.json`` is kept. ``DIR/seeds.json`` (every
+seed's figures, then median, min and max of each, versions), ``seeds.csv`` (one row per seed),
+``seeds.md`` and ``seeds.png`` (the figures per seed) summarise. Seeds run in parallel on a
+local process pool; every seed's numbers are those of ``roversim run --seed S``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import io
+import json
+import os
+import statistics
+from dataclasses import replace
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from roversim.commands.common import EXIT_DRIVE_FAILED, out_dir, preflight, quiet, say
+from roversim.config import Scenario, scenario_source
+from roversim.errors import ConfigError
+from roversim.outputs import MARKER, staged_out_dir, write_marker
+
+#: (summary.json key, label, unit, scale to the unit)
+METRICS = (
+    ("final_position_error_corrected_m", "final position error, registered", "m", 1.0),
+    ("final_position_error_odometry_m", "final position error, odometry only", "m", 1.0),
+    ("map_rmse_m", "global map RMSE, registered", "cm", 100.0),
+    ("map_rmse_odometry_m", "global map RMSE, odometry only", "cm", 100.0),
+    ("pairs_success_fraction", "consecutive pairs under 5 cm", "%", 100.0),
+)
+
+
+def _seed_task(task: tuple[dict[str, Any], str, int, str]) -> dict[str, Any]:
+    """Run one seed into its folder (a worker's unit of work)."""
+    from roversim.commands.run import run_job
+
+    data, source, seed, folder = task
+    scen = Scenario.model_validate({**data, "seed": seed})
+    scen._source = source  # type: ignore[attr-defined]  # paths inside resolve as in the file
+    with staged_out_dir(Path(folder), "run") as stage:
+        summary = run_job(scen, stage)
+    return _row(seed, summary)
+
+
+def _row(seed: int, s: dict[str, Any]) -> dict[str, Any]:
+    row: dict[str, Any] = {"seed": seed, "end_reason": s["drive"]["end_reason"],
+                           "local_maps": s["local_maps"],
+                           "seconds": s.get("timings_s", {}).get("total")}
+    for key, *_ in METRICS:
+        row[key] = s.get(key)
+    return row
+
+
+def run_seeds(args: argparse.Namespace, scen: Scenario, slip_flag: str | None) -> int:
+    """Run the seeds not yet done, then write the summary; exit 3 if a drive failed."""
+    from roversim.experiments.executors import execute
+
+    n = args.seeds
+    if n < 1:
+        raise ConfigError("must be at least 1", key="--seeds", value=n)
+    if args.workers is not None and args.workers < 1:
+        raise ConfigError("must be at least 1", key="--workers", value=args.workers)
+    out = out_dir(args)
+    workers = min(n, args.workers or os.cpu_count() or 1)
+    preflight(args, scen, "run", slip_flag=slip_flag)
+    _check_workers_fit(args, scen, workers)
+    data = scen.model_dump(mode="json")
+    text = yaml.safe_dump({k: v for k, v in data.items() if k != "seed"}, sort_keys=False)
+    out.mkdir(parents=True, exist_ok=True)
+    spec = out / "scenario.yaml"
+    if spec.exists() and spec.read_text(encoding="utf-8") != text:
+        raise ConfigError("this folder holds runs of another scenario (its scenario.yaml "
+                          "differs); use a new --out folder", file=str(spec))
+    if not (out / MARKER).exists():
+        write_marker(out, "run --seeds")
+    spec.write_text(text, encoding="utf-8")
+    seeds = [scen.seed + i for i in range(n)]
+    rows: dict[int, dict[str, Any]] = {}
+    todo = []
+    for s in seeds:
+        f = out / f"seed_{s}" / "summary.json"
+        if f.is_file():
+            rows[s] = _row(s, json.loads(f.read_text(encoding="utf-8")))
+        else:
+            todo.append((data, scenario_source(scen), s, str(out / f"seed_{s}")))
+    say(args, f"roversim run: {scen.name}: {len(todo)} of {n} seeds to run "
+              f"({len(rows)} done) on {workers} worker(s) -> {out}")
+
+    def done(row: dict[str, Any]) -> None:
+        rows[row["seed"]] = row
+
+    execute(_seed_task, todo, done, executor="local", workers=workers, desc="seeds",
+            progress=not quiet(args) and __import__("sys").stderr.isatty())
+    summary = write_seed_summary(out, scen, [rows[s] for s in seeds])
+    for key, label, unit, scale in METRICS:
+        m = summary["metrics"][key]
+        if m["median"] is not None:
+            say(args, f"  {label}: median {scale * m['median']:.3g} {unit}, range "
+                      f"{scale * m['min']:.3g} - {scale * m['max']:.3g} {unit}")
+    failed = [r["seed"] for r in rows.values() if r["end_reason"] != "completed"]
+    if failed:
+        __import__("sys").stderr.write(f"roversim run: the drives of seeds {failed} did not "
+                                       f"complete (exit status {EXIT_DRIVE_FAILED})\n")
+        return EXIT_DRIVE_FAILED
+    return 0
+
+
+def _check_workers_fit(args: argparse.Namespace, scen: Scenario, workers: int) -> None:
+    from roversim.experiments.resources import check_fits, estimate
+
+    est = estimate(scen, "run")
+    check_fits(replace(est, memory_bytes=est.memory_bytes * workers), f"run on {workers} workers",
+               force=getattr(args, "force", False))
+
+
+def write_seed_summary(out: Path, scen: Scenario, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """seeds.json, seeds.csv, seeds.md and seeds.png from the per-seed rows."""
+    from roversim.io import atomic_writer, write_json
+    from roversim.report.run_figs import plot_seed_metrics
+    from roversim.versions import versions
+
+    metrics = {}
+    for key, label, unit, scale in METRICS:
+        vals = [r[key] for r in rows if r[key] is not None]
+        metrics[key] = {"label": label, "median": statistics.median(vals) if vals else None,
+                        "min": min(vals) if vals else None, "max": max(vals) if vals else None,
+                        "n": len(vals)}
+    summary = {"scenario": scen.name, "seeds": [r["seed"] for r in rows], "metrics": metrics,
+               "runs": rows, "versions": versions()}
+    write_json(out / "seeds.json", summary)
+    buf = io.StringIO()
+    w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
+    w.writeheader()
+    w.writerows(rows)
+    with atomic_writer(out / "seeds.csv") as f:
+        f.write(buf.getvalue())
+    lines = [f"# roversim run: {scen.name}, seeds {rows[0]['seed']}-{rows[-1]['seed']}", "",
+             f"{len(rows)} runs, one per seed (each in `seed_S/`). Median and range:", "",
+             "| figure | median | min | max |", "|---|---|---|---|"]
+    for key, label, unit, scale in METRICS:
+        m = metrics[key]
+        if m["median"] is not None:
+            lines.append(f"| {label} | {scale * m['median']:.3g} {unit} | "
+                         f"{scale * m['min']:.3g} {unit} | {scale * m['max']:.3g} {unit} |")
+    lines += ["", "![per seed](seeds.png)", "",
+              "Versions: " + ", ".join(f"{k} {v}" for k, v in summary["versions"].items() if v)
+              + ".", ""]
+    with atomic_writer(out / "seeds.md") as f:
+        f.write("\n".join(lines))
+    plot_seed_metrics(rows, [(k, label, unit, scale) for k, label, unit, scale in METRICS],
+                      out / "seeds.png", f"{scen.name}: {len(rows)} seeds")
+    return summary

@@ -1,0 +1,247 @@
+"""The commands as a new user meets them: every bad input is one line and exit 2 before any
+work, outputs are whole or absent, a failed drive says so, versions are recorded."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from roversim.cli import main
+from roversim.outputs import MARKER
+
+SMALL = """\
+name: small
+seed: 3
+terrain:
+  area_m: [20.0, 20.0]
+drive:
+  distance_m: {distance}
+  speed_mps: 0.3
+"""
+
+
+def cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "roversim", *args], capture_output=True,
+                          text=True, cwd=cwd)
+
+
+def one_line_exit_2(r: subprocess.CompletedProcess, *words: str) -> str:
+    """The CLI's contract for a user's mistake: exit 2, one line on stderr, no traceback."""
+    assert r.returncode == 2, (r.returncode, r.stdout, r.stderr)
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1, r.stderr
+    assert "Traceback" not in r.stderr
+    for w in words:
+        assert w in lines[0], lines[0]
+    return lines[0]
+
+
+def nothing_written(parent: Path, name: str) -> None:
+    """No folder under the target name and no staging folder beside it."""
+    assert not (parent / name).exists()
+    assert not [p for p in parent.iterdir() if p.name.startswith(f".{name}.")]
+
+
+@pytest.fixture()
+def small(tmp_path):
+    def make(distance: float = 2.0, extra: str = "") -> Path:
+        p = tmp_path / f"small_{distance:g}.yaml"
+        p.write_text(SMALL.format(distance=distance) + extra)
+        return p
+    return make
+
+
+# --- the output folder ------------------------------------------------------------------------
+
+def test_out_under_a_file_is_refused(tmp_path):
+    (tmp_path / "f").write_text("x")
+    one_line_exit_2(cli("terrain", "--out", str(tmp_path / "f" / "o")), "--out", "is a file")
+    one_line_exit_2(cli("terrain", "--out", str(tmp_path / "f")), "--out", "not a folder")
+
+
+def test_out_under_proc_is_refused():
+    one_line_exit_2(cli("run", "--out", "/proc/roversim-test-out"), "--out", "cannot write")
+
+
+def test_unwritable_out_folder_is_refused(tmp_path):
+    """A folder the user may not write into: refused up front, both a new output folder in it
+    and an old roversim output folder in it. As a user that is a folder without write
+    permission; root writes anywhere, so for root the folder is a read-only bind mount in a
+    private mount namespace (``unshare -m``)."""
+    import shlex
+    import shutil
+
+    ro = tmp_path / "ro"
+    (ro / "old").mkdir(parents=True)
+    (ro / "old" / MARKER).write_text("{}")
+    root = os.geteuid() == 0
+    if root and not shutil.which("unshare"):
+        pytest.skip("root without unshare(1): no way to make a folder read-only")
+    if not root:
+        (ro / "old").chmod(0o555)
+        ro.chmod(0o555)
+    try:
+        for target in (ro / "new", ro / "old"):
+            cmd = [sys.executable, "-m", "roversim", "run", "--out", str(target)]
+            if root:
+                q = shlex.quote(str(ro))
+                cmd = ["unshare", "-m", "sh", "-c", f"mount --bind {q} {q} && mount -o "
+                       f"remount,bind,ro {q} && exec {shlex.join(cmd)}"]
+            r = subprocess.run(cmd, capture_output=True, text=True)
+            if root and r.returncode != 2 and "mount" in r.stderr:
+                pytest.skip(f"cannot make a read-only mount here: {r.stderr.strip()}")
+            one_line_exit_2(r, "--out", "cannot write")
+        assert sorted(p.name for p in ro.iterdir()) == ["old"]
+    finally:
+        ro.chmod(0o755)
+        (ro / "old").chmod(0o755)
+
+
+def test_empty_out_and_the_current_folder_are_refused(tmp_path):
+    one_line_exit_2(cli("terrain", "--out", ""), "--out", "empty")
+    one_line_exit_2(cli("terrain", "--out", ".", cwd=tmp_path), "--out", "current folder")
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_a_folder_of_other_files_is_never_replaced(tmp_path, small):
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "thesis.tex").write_text("precious")
+    one_line_exit_2(cli("terrain", str(small()), "--out", str(mine)), "did not write")
+    assert (mine / "thesis.tex").read_text() == "precious"
+
+
+def test_a_rerun_replaces_the_old_output_whole(tmp_path, small):
+    """A longer then a shorter capture drive into one folder: the second leaves exactly its
+    own local maps (one PLY per row of poses.csv), no file of the first."""
+    out = tmp_path / "o"
+    long_, short = small(4.0), small(1.0)
+    assert main(["--quiet", "drive", str(long_), "--capture", "--out", str(out)]) == 0
+    n_long = len(list((out / "localmaps").glob("*.ply")))
+    (out / "note_from_first_run.txt").write_text("stale")
+    assert main(["--quiet", "drive", str(short), "--capture", "--out", str(out)]) == 0
+    plys = sorted((out / "localmaps").glob("[0-9]*.ply"))
+    rows = (out / "localmaps" / "poses.csv").read_text().strip().splitlines()[1:]
+    assert len(plys) == len(rows) < n_long
+    assert not (out / "note_from_first_run.txt").exists()
+    assert (out / MARKER).is_file()
+    assert not [p for p in tmp_path.iterdir() if p.name.startswith(".o.")]
+
+
+def test_a_run_that_fails_midway_leaves_nothing(tmp_path, small):
+    """A rock list with a bad row fails inside the job (after the checks): no output folder,
+    no staging folder."""
+    csvf = tmp_path / "rocks.csv"
+    csvf.write_text("x_m,y_m,diameter_m,height_m,shape\n5,5,0.5,0.2,irregular\n6,6,0.5,-1,cylinder\n")
+    scen = small()
+    scen.write_text(scen.read_text().replace("terrain:\n", f"terrain:\n  rocks_csv: {csvf}\n"))
+    one_line_exit_2(cli("terrain", str(scen), "--out", str(tmp_path / "o")), "line 3",
+                    "height_m")
+    nothing_written(tmp_path, "o")
+
+
+# --- values out of range, before any work -----------------------------------------------------
+
+def test_slip_of_one_is_refused_for_the_main_job(tmp_path):
+    one_line_exit_2(cli("run", "--slip", "1", "--out", str(tmp_path / "o")), "--slip",
+                    "no progress")
+    nothing_written(tmp_path, "o")
+
+
+def test_nan_is_reported_as_not_a_number(tmp_path):
+    f = tmp_path / "nan.yaml"
+    f.write_text("terrain:\n  area_m: [.nan, 100]\n")
+    line = one_line_exit_2(cli("terrain", str(f), "--out", str(tmp_path / "o")), "nan.yaml",
+                           "terrain.area_m", "finite")
+    assert "10000" not in line
+
+
+def test_rocks_outside_the_field_are_refused(tmp_path):
+    csvf = tmp_path / "rocks.csv"
+    csvf.write_text("x_m,y_m,diameter_m,height_m,shape\n5,5,0.5,0.2,irregular\n25,5,0.5,0.2,prism3\n")
+    f = tmp_path / "s.yaml"
+    f.write_text(f"terrain:\n  area_m: [20.0, 20.0]\n  rocks_csv: {csvf}\n")
+    one_line_exit_2(cli("terrain", str(f), "--out", str(tmp_path / "o")), "rocks.csv",
+                    "line 3", "x_m", "outside the field", "[0, 20]")
+    nothing_written(tmp_path, "o")
+
+
+@pytest.mark.parametrize("yaml_text,command", [
+    ("terrain:\n  area_m: [10000, 10000]\n", "terrain"),
+    ("terrain:\n  area_m: [1000, 1000]\n", "run"),
+    ("camera:\n  width_px: 8192\n  height_px: 8192\n", "run"),
+])
+def test_work_too_large_for_the_machine_is_refused_with_its_needs(tmp_path, yaml_text, command):
+    """A 10 km or 1 km field (10^8 or 10^6 rocks) and an 8192^2 camera need far more than
+    this machine's memory: refused at once, saying how much, and --force is named."""
+    f = tmp_path / "big.yaml"
+    f.write_text(yaml_text)
+    line = one_line_exit_2(cli(command, str(f), "--out", str(tmp_path / "o")), "GB of memory",
+                           "--force")
+    needed = float(line.split("need about ")[1].split(" GB")[0])
+    from roversim.experiments.resources import GB, available_memory
+
+    assert needed > available_memory() / GB
+    nothing_written(tmp_path, "o")
+
+
+def test_the_estimate_predicts_the_default_run(tmp_path):
+    """The estimate's inputs agree with what the default run really does: its expected rock
+    count is the law's (10,533 for Surveyor VII on 100 m x 100 m, 0.1-2 m) and its station
+    count the planned one (27 for 30 m at 70 % overlap and 10 % slip)."""
+    from roversim.config import load_scenario
+    from roversim.experiments.resources import estimate
+    from roversim.terrain.sfd import law_for
+
+    scen = load_scenario(None)
+    est = estimate(scen, "run")
+    law = law_for("surveyor_vii")
+    assert est.rocks == pytest.approx(law.expected_count(1e4, 0.1, 2.0), rel=1e-9)
+    assert est.stations == 27
+    assert 0.5e9 < est.memory_bytes < 4e9
+
+
+# --- a drive that fails, versions, flags ------------------------------------------------------
+
+def test_a_stuck_drive_exits_3_and_its_report_says_so(tmp_path, small):
+    """At 95 % slip the base makes 5 % of the wheels' travel, under the 10 % stuck threshold:
+    the drive ends stuck, the command exits 3, and the report says where the errors are."""
+    out = tmp_path / "o"
+    r = cli("run", str(small(3.0)), "--slip", "0.95", "--out", str(out))
+    assert r.returncode == 3, r.stderr
+    assert "ended stuck" in r.stderr
+    s = json.loads((out / "summary.json").read_text())
+    assert s["drive"]["end_reason"] == "stuck" and not s["drive"]["completed"]
+    report = (out / "report.md").read_text()
+    assert "did not complete" in report and "stuck" in report
+    drive = json.loads((out / "drive.json").read_text())
+    assert s["drive"]["odometry_error_at_end_m"] == drive["final_odometry_error"]["horizontal_m"]
+    assert f"{drive['final_odometry_error']['horizontal_m']:.3f} m off" in report
+
+
+def test_versions_are_recorded_and_printed(tmp_path, small):
+    import numpy
+    import pybullet  # noqa: F401
+    import scipy
+
+    from roversim import __version__
+
+    r = cli("--version")
+    assert r.returncode == 0 and r.stdout.startswith(f"roversim {__version__} (")
+    assert f"numpy {numpy.__version__}" in r.stdout and f"scipy {scipy.__version__}" in r.stdout
+    assert main(["--quiet", "terrain", str(small()), "--out", str(tmp_path / "t")]) == 0
+    v = json.loads((tmp_path / "t" / "terrain.json").read_text())["versions"]
+    assert v["numpy"] == numpy.__version__ and v["python"] == sys.version.split()[0]
+    assert {"roversim", "scipy", "pybullet", "open3d", "small_gicp", "platform"} <= set(v)
+
+
+def test_quiet_prints_nothing_on_success(tmp_path, small):
+    r = cli("--quiet", "terrain", str(small()), "--out", str(tmp_path / "t"))
+    assert r.returncode == 0 and r.stdout == "" and r.stderr == ""
+    r = cli("terrain", str(small()), "--out", str(tmp_path / "t"))
+    assert r.returncode == 0 and "roversim terrain:" in r.stdout
