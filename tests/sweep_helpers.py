@@ -1,4 +1,5 @@
-"""Shared by the sweep tests: run a sweep in its own process group and kill -9 it mid-way."""
+"""Shared by the sweep tests: run a sweep in its own process group, kill -9 it mid-way (the
+whole group, or the coordinator alone), and read the process table from ``/proc``."""
 
 from __future__ import annotations
 
@@ -10,20 +11,105 @@ import time
 from pathlib import Path
 
 
+def start_sweep(scenario: Path, out: Path, *, workers: int, cwd: Path,
+                args: tuple[str, ...] = ()) -> subprocess.Popen:
+    """``roversim sweep`` in a new session (so a test can always clean up its whole group)."""
+    return subprocess.Popen([sys.executable, "-m", "roversim", "sweep", str(scenario), "--out",
+                             str(out), "--no-progress", "--workers", str(workers), *args],
+                            cwd=cwd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            start_new_session=True)
+
+
+def wait_rows(out: Path, rows: int, timeout_s: float = 120.0,
+              proc: subprocess.Popen | None = None) -> int:
+    """Wait until ``trials.csv`` holds more than ``rows`` trial rows; return the count."""
+    trials = out / "trials.csv"
+    deadline = time.time() + timeout_s
+    n = 0
+    while time.time() < deadline:
+        n = trials.read_text().count("\n") - 1 if trials.exists() else 0
+        if n > rows or (proc is not None and proc.poll() is not None):
+            return n
+        time.sleep(0.02)
+    return n
+
+
+def kill_group(p: subprocess.Popen) -> None:
+    """SIGKILL every process of the sweep's group (a no-op once they are gone)."""
+    try:
+        os.killpg(p.pid, signal.SIGKILL)
+    except ProcessLookupError:
+        pass
+    p.wait()
+
+
 def kill_mid_sweep(scenario: Path, out: Path, *, workers: int, after_rows: int,
                    cwd: Path, timeout_s: float = 120.0) -> int:
     """Start ``roversim sweep``, SIGKILL the coordinator and its workers once ``trials.csv``
     holds more than ``after_rows`` lines; return how many trial rows survived."""
-    p = subprocess.Popen([sys.executable, "-m", "roversim", "sweep", str(scenario), "--out",
-                          str(out), "--no-progress", "--workers", str(workers)], cwd=cwd,
-                         stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                         start_new_session=True)
-    trials = out / "trials.csv"
-    deadline = time.time() + timeout_s
-    while time.time() < deadline:
-        if trials.exists() and trials.read_text().count("\n") > after_rows:
-            break
-        time.sleep(0.02)
-    os.killpg(p.pid, signal.SIGKILL)
-    p.wait()
-    return trials.read_text().count("\n") - 1
+    p = start_sweep(scenario, out, workers=workers, cwd=cwd)
+    wait_rows(out, after_rows - 1, timeout_s)
+    kill_group(p)
+    return (out / "trials.csv").read_text().count("\n") - 1
+
+
+def proc_stat(pid: int) -> tuple[str, int, int] | None:
+    """(state, ppid, start time in clock ticks) of a process from ``/proc/PID/stat``; None if
+    there is no such process."""
+    try:
+        text = Path(f"/proc/{pid}/stat").read_text()
+    except (FileNotFoundError, ProcessLookupError):
+        return None
+    rest = text[text.rindex(")") + 2:].split()  # the name in (...) may hold spaces
+    return rest[0], int(rest[1]), int(rest[19])
+
+
+def descendants(pid: int) -> dict[int, int]:
+    """{pid: start time} of every live process below ``pid`` (children, grandchildren, ...)."""
+    table = {}
+    for d in os.listdir("/proc"):
+        if d.isdigit():
+            st = proc_stat(int(d))
+            if st is not None:
+                table[int(d)] = st
+    out: dict[int, int] = {}
+    frontier = [pid]
+    while frontier:
+        parent = frontier.pop()
+        for child, (_, ppid, start) in table.items():
+            if ppid == parent and child not in out:
+                out[child] = start
+                frontier.append(child)
+    return out
+
+
+def alive(pid: int, start: int) -> bool:
+    """Whether that process (same pid and start time) still runs; a zombie counts as dead."""
+    st = proc_stat(pid)
+    return st is not None and st[2] == start and st[0] != "Z"
+
+
+def kill_coordinator_mid_sweep(scenario: Path, out: Path, *, workers: int, after_rows: int,
+                               cwd: Path, wait_s: float = 5.0, timeout_s: float = 120.0
+                               ) -> tuple[int, dict[int, int], float | None]:
+    """Start a sweep, SIGKILL its coordinator alone (not its group) once ``trials.csv`` holds
+    more than ``after_rows`` rows. Returns (rows that survived, the coordinator's descendants
+    just before the kill, seconds until the last of them was gone or None if some still live
+    after ``wait_s``). The group is killed at the end in any case: a failing test leaves no
+    orphans behind."""
+    p = start_sweep(scenario, out, workers=workers, cwd=cwd)
+    try:
+        wait_rows(out, after_rows, timeout_s, proc=p)
+        kids = descendants(p.pid)
+        os.kill(p.pid, signal.SIGKILL)
+        p.wait()
+        t0 = time.time()
+        gone_after = None
+        while time.time() - t0 < wait_s:
+            if not any(alive(k, s) for k, s in kids.items()):
+                gone_after = time.time() - t0
+                break
+            time.sleep(0.05)
+        return (out / "trials.csv").read_text().count("\n") - 1, kids, gone_after
+    finally:
+        kill_group(p)

@@ -4,6 +4,7 @@ kill -9 and resume, failures recorded, one-line errors."""
 from __future__ import annotations
 
 import csv
+import json
 import subprocess
 import sys
 from pathlib import Path
@@ -12,7 +13,7 @@ import pytest
 from sweep_helpers import kill_mid_sweep
 
 from roversim.config import load_scenario
-from roversim.experiments.study import build_tasks, trial_count, trial_spec
+from roversim.experiments.study import build_tasks, run_order, trial_count, trial_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -63,7 +64,11 @@ def test_trial_ids_decode_the_enumeration(tmp_path):
     tasks = build_tasks(scen)
     assert len(tasks) == 2 * 5
     seen = [t.trial_id for task in tasks for t in task.trials]
-    assert seen == list(range(200))
+    assert sorted(seen) == list(range(200))
+    for task in tasks:  # a task is the trials of one (shape, terrain, station)
+        assert {(t.shape, t.terrain_id, t.station_id) for t in task.trials} == \
+            {(task.shape, task.terrain_id, task.station_id)}
+        assert len(task.trials) == 10 * 2
     for tid in (0, 1, 37, 199):
         s = trial_spec(scen, tid)
         assert s.method == ["icp", "trimmed_icp"][tid % 2]
@@ -116,12 +121,83 @@ def test_kill_9_then_resume_runs_every_trial_exactly_once(reference, tmp_path):
     assert _rows(out) == ref
 
 
-def test_trials_flag_runs_the_first_n_then_the_rest(reference, tmp_path):
+def test_run_order_spans_every_shape_and_method_and_keeps_tasks_together(tmp_path):
+    scen = load_scenario(_scenario(tmp_path))
+    order = run_order(scen)
+    assert sorted(order) == list(range(200))  # every trial exactly once
+    combos = {("prism3", "icp"), ("prism3", "trimmed_icp"), ("cylinder", "icp"),
+              ("cylinder", "trimmed_icp")}
+    specs = [trial_spec(scen, i) for i in order]
+    assert {(s.shape, s.method) for s in specs[:4]} == combos  # shapes x methods trials
+    for n in (4, 7, 25, 40):  # within the first (terrain, station): one task per shape
+        tasks = build_tasks(scen, n)
+        assert sum(len(t.trials) for t in tasks) == n
+        assert sorted((t.shape, t.terrain_id, t.station_id) for t in tasks) == \
+            [("cylinder", 0, 0), ("prism3", 0, 0)]
+    # every method of an initial error runs on the same pair, before the next error
+    for a, b in zip(specs[:-1:2], specs[1::2]):
+        assert (a.shape, a.terrain_id, a.station_id, a.error_id) == (
+            b.shape, b.terrain_id, b.station_id, b.error_id)
+        assert (a.method, b.method) == ("icp", "trimmed_icp")
+    # a resumed larger N skips the finished trials and runs only the new ones
+    first = {s.trial_id for t in build_tasks(scen, 25) for s in t.trials}
+    more = {s.trial_id for t in build_tasks(scen, 60, skip=first) for s in t.trials}
+    assert not first & more and len(more) == 35
+
+
+def test_trials_flag_spans_the_study_then_a_larger_n_continues(reference, tmp_path):
     scen, ref, _ = reference
-    r = _sweep(scen, tmp_path / "part", "--workers", "1", "--trials", "25")
+    out = tmp_path / "part"
+    r = _sweep(scen, out, "--workers", "2", "--trials", "6")
     assert r.returncode == 0, r.stderr
-    part = _rows(tmp_path / "part")
-    assert set(part) == set(range(25)) and all(part[i] == ref[i] for i in part)
+    assert r.stdout.startswith(f"roversim sweep: 6/6 trials in {out}"), r.stdout
+    part = _rows(out)
+    assert len(part) == 6 and all(part[i] == ref[i] for i in part)  # same ids, same results
+    assert {(row["shape"], row["method"]) for row in part.values()} == {
+        (sh, m) for sh in ("prism3", "cylinder") for m in ("icp", "trimmed_icp")}
+    r = _sweep(scen, out, "--workers", "1", "--trials", "50")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"roversim sweep: 50/50 trials in {out} (44 run now"), r.stdout
+    more = _rows(out)  # _rows asserts that no trial id is there twice
+    assert len(more) == 50 and set(part) < set(more) and all(more[i] == ref[i] for i in more)
+    assert json.loads((out / "summary.json").read_text())["trials_done"] == 50
+
+
+def test_summary_counts_each_trial_once(reference, tmp_path):
+    """Even from a trials.csv holding every row twice (two writers), one row per trial id."""
+    scen_path, ref, out = reference
+    from roversim.experiments.store import read_trials
+    from roversim.report.registration_study import summarize
+
+    lines = (out / "trials.csv").read_text().splitlines(keepends=True)
+    doubled = tmp_path / "trials.csv"
+    doubled.write_text("".join(lines + lines[1:]))
+    rows = read_trials(doubled)
+    assert len(rows) == 200 == len({r["trial_id"] for r in rows})
+    twice = list(csv.DictReader(open(doubled, newline="")))
+    assert len(twice) == 400
+    s = summarize(load_scenario(scen_path), twice)
+    assert s["trials_done"] == 200
+    assert sum(g["trials"] for g in s["groups"]) == 200
+    for g in s["groups"]:  # each group's count is its share of the study, not twice that
+        assert g["trials"] == 50
+        assert g["successes"] == sum(1 for r in ref.values() if r["shape"] == g["shape"]
+                                     and r["method"] == g["method"] and r["success"] == "1")
+
+
+def test_summary_records_the_versions(reference):
+    import platform
+
+    import numpy
+    import scipy
+
+    _, _, out = reference
+    v = json.loads((out / "summary.json").read_text())["versions"]
+    # the sweep ran in this interpreter (sys.executable): the same packages
+    assert v["numpy"] == numpy.__version__ and v["scipy"] == scipy.__version__
+    assert v["python"] == platform.python_version()
+    md = (out / "summary.md").read_text()
+    assert f"numpy {numpy.__version__}" in md and f"python {platform.python_version()}" in md
 
 
 def test_a_trial_that_raises_is_recorded_and_the_sweep_goes_on(tmp_path):

@@ -3,21 +3,30 @@
 from __future__ import annotations
 
 import argparse
-import json
-import time
 from pathlib import Path
 
 from roversim.errors import ConfigError
 
 
+TRIALS_HELP = (
+    "run only the first N trials of the study's run order, which spans the whole study: "
+    "registration studies take each (terrain, station) in turn and, within it, each initial "
+    "error for every shape and method; traversal sweeps take seed 0 of every axis combination "
+    "(all methods), then seed 1, ... A later run with a larger N continues; trial ids, seeds "
+    "and results do not depend on N or on the worker count")
+
+
 def add_parser(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("sweep", help="run (or resume) a Monte Carlo study: trials.csv, summary, figures")
+    p = sub.add_parser("sweep", help="run (or resume) a Monte Carlo study: trials.csv, summary, figures",
+                       description="Run (or resume) a Monte Carlo study into a folder. One sweep "
+                       "at a time per folder: a second one into a folder in use exits 2.")
     p.add_argument("scenario", help="study scenario YAML (e.g. scenarios/study_table1.yaml)")
-    p.add_argument("--out", required=True, help="study folder (created; resumed if it has trials)")
+    p.add_argument("--out", required=True, help="study folder (created; resumed if it has "
+                   "trials; locked while the sweep runs)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--executor", choices=["local", "ray"], default="local")
     p.add_argument("--address", default=None, help="Ray cluster address (default: a local Ray)")
-    p.add_argument("--trials", type=int, default=None, help="run only the first N trials")
+    p.add_argument("--trials", type=int, default=None, metavar="N", help=TRIALS_HELP)
     p.add_argument("--seed", type=int, default=None, help="override the study seed")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
@@ -25,7 +34,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from roversim.config import load_scenario
-    from roversim.experiments.study import kind_module, run_study, trial_count
+    from roversim.experiments.study import kind_module, run_study
 
     if args.workers is not None and args.workers < 1:
         raise ConfigError("must be at least 1", key="--workers", value=args.workers)
@@ -40,20 +49,16 @@ def run(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir():
         raise ConfigError("exists and is not a folder", key="--out", value=str(out))
     out.mkdir(parents=True, exist_ok=True)
-    t0 = time.perf_counter()
-    summary = run_study(scen, out, workers=args.workers, executor=args.executor,
-                        address=args.address, max_trials=args.trials,
-                        progress=not args.no_progress)
-    dt = time.perf_counter() - t0
-    n = min(trial_count(scen), args.trials or trial_count(scen))
-    ran = max(0, summary["trials_done"] - summary["resumed_from_trials"])
-    print(f"roversim sweep: {summary['trials_done']}/{n} trials in {out} "
-          f"({ran} run now in {dt:.1f} s)")
-    for g in summary.get("groups", []):
+    s = run_study(scen, out, workers=args.workers, executor=args.executor,
+                  address=args.address, max_trials=args.trials,
+                  progress=not args.no_progress)
+    extra = ""
+    if s["trials_done"] != s["trials_selected_done"] or s["trials_selected"] != s["trials_total"]:
+        extra = f"; the study: {s['trials_done']}/{s['trials_total']}"
+    print(f"roversim sweep: {s['trials_selected_done']}/{s['trials_selected']} trials in {out} "
+          f"({s['trials_run']} run now in {s['seconds']:.1f} s{extra})")
+    for g in s.get("groups", []):
         if "rate" in g:
             print(f"  {g['shape']:>10s} {g['method']:>14s}: {g['successes']}/{g['trials']} = "
                   f"{100 * g['rate']:.1f} % [{100 * g['ci95_low']:.1f}, {100 * g['ci95_high']:.1f}]")
-    (out / "sweep_timing.json").write_text(json.dumps({"seconds": dt, "trials_run": ran,
-                                                       "workers": args.workers,
-                                                       "executor": args.executor}) + "\n")
     return 0

@@ -25,6 +25,14 @@ def _single_threaded_env() -> None:
         os.environ.setdefault(v, "1")
 
 
+def _worker_init(parent_pid: int) -> None:
+    """A pool worker's initializer: one thread, and end with the coordinator (no orphans)."""
+    from roversim.experiments.parent_watch import die_with_parent
+
+    _single_threaded_env()
+    die_with_parent(parent_pid)
+
+
 def _progress(total: int, desc: str, enabled: bool):  # noqa: ANN202
     from tqdm import tqdm
 
@@ -35,7 +43,8 @@ def _progress(total: int, desc: str, enabled: bool):  # noqa: ANN202
 def run_local(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callable[[Any], None],
               workers: int, *, desc: str = "trials", progress: bool = True,
               weight: Callable[[Any], int] = lambda t: 1) -> None:
-    """Run tasks in the calling process (workers == 1) or a spawn-started process pool."""
+    """Run tasks in the calling process (workers == 1) or a spawn-started process pool whose
+    workers end within a fraction of a second if this process dies (``parent_watch``)."""
     bar = _progress(sum(weight(t) for t in tasks), desc, progress)
     try:
         if workers <= 1:
@@ -48,7 +57,7 @@ def run_local(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callabl
 
         ctx = mp.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                 initializer=_single_threaded_env) as pool:
+                                 initializer=_worker_init, initargs=(os.getpid(),)) as pool:
             pending: dict[Any, Any] = {}
             it = iter(tasks)
             limit = 2 * workers

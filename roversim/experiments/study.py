@@ -14,8 +14,19 @@ a worker, so a killed sweep loses at most the tasks in flight.
 That is the registration kind's enumeration. Another kind enumerates its own trials by giving
 its module ``trial_count(scen)``, ``trial_spec(scen, trial_id)``, ``task_key(spec)`` (trials
 with equal keys share a task) and ``make_task(scenario_dict, spec)``, and optionally
-``columns(scen)`` (the trials.csv header, instead of ``COLUMNS``); see
-``roversim.experiments.traversal_trials``.
+``columns(scen)`` (the trials.csv header, instead of ``COLUMNS``) and ``run_order(scen)``;
+see ``roversim.experiments.traversal_trials``.
+
+Run order. Trials run in :func:`run_order`, a fixed permutation of the ids that depends on the
+study only (never on the worker count or the executor), so ``--trials N`` (the first N of that
+order) is a sample of the whole study, and a larger N later continues it. The registration kind
+takes the (terrain, station) blocks in id order; within a block, each initial error in turn for
+every shape and every method (method innermost). So the first ``shapes x methods`` trials hold
+every shape and method, and a block's trials of one shape stay one task (one captured pair per
+shape and station in any run). Ids, seeds and results do not change with the order.
+
+One sweep per folder: :func:`run_study` holds ``roversim.experiments.folder_lock`` on the folder
+for the whole run and refuses (``ConfigError``) a folder another live sweep is using.
 """
 
 from __future__ import annotations
@@ -92,19 +103,36 @@ def trial_spec(scen: Scenario, trial_id: int) -> TrialSpec:
     return TrialSpec(trial_id, s.shapes[sh], te, st, e, s.methods[m])
 
 
+def run_order(scen: Scenario) -> list[int]:
+    """Every trial id once, in the order a sweep runs them (see the module docstring)."""
+    mod = kind_module(scen)
+    if hasattr(mod, "run_order"):
+        return [int(i) for i in mod.run_order(scen)]
+    s = scen.study
+    S, T, ST, E, M = (len(s.shapes), s.terrains, s.stations_per_terrain, s.errors_per_station,
+                      len(s.methods))
+    return [(((sh * T + te) * ST + st) * E + e) * M + m
+            for te in range(T) for st in range(ST) for e in range(E)
+            for sh in range(S) for m in range(M)]
+
+
+def selected_trials(scen: Scenario, max_trials: int | None = None) -> list[int]:
+    """The trial ids a sweep with ``--trials max_trials`` covers: the first N of the run order."""
+    order = run_order(scen)
+    return order if max_trials is None else order[:max(0, max_trials)]
+
+
 def build_tasks(scen: Scenario, max_trials: int | None = None,
                 skip: set[int] | None = None) -> list[Task]:
-    """All tasks of the study (only the first ``max_trials`` trials; minus finished ones)."""
-    n = trial_count(scen)
-    if max_trials is not None:
-        n = min(n, max_trials)
+    """The tasks of the first ``max_trials`` trials of the run order (all by default), minus
+    the finished ones in ``skip``; tasks in order of their first trial, trials in run order."""
     skip = skip or set()
     dumped = scen.model_dump(mode="json")
     mod = kind_module(scen)
     task_key = getattr(mod, "task_key", lambda sp: (sp.shape, sp.terrain_id, sp.station_id))
     make_task = getattr(mod, "make_task", lambda d, sp: Task(d, *task_key(sp)))
     tasks: dict[Any, Any] = {}
-    for tid in range(n):
+    for tid in selected_trials(scen, max_trials):
         if tid in skip:
             continue
         spec = trial_spec(scen, tid)
@@ -152,31 +180,46 @@ def _write_scenario(scen: Scenario, out: Path) -> None:
 def run_study(scen: Scenario, out: Path, *, workers: int | None = None, executor: str = "local",
               address: str | None = None, max_trials: int | None = None,
               progress: bool = True) -> dict[str, Any]:
-    """Run (or resume) a study into ``out``: trials.csv, then summary.json/.md and figures."""
-    from roversim.experiments.executors import execute
-    from roversim.experiments.store import TrialStore
+    """Run (or resume) a study into ``out``: trials.csv, then summary.json/.md, figures and
+    sweep_timing.json, all under the folder's lock (``ConfigError`` if another sweep holds it).
 
+    The returned summary adds ``trials_selected`` (N of ``--trials N``, at most the study),
+    ``trials_selected_done`` (how many of those are in trials.csv), ``trials_run`` (rows written
+    by this call), ``resumed_from_trials`` and ``seconds``."""
+    from roversim.experiments.executors import execute
+    from roversim.experiments.folder_lock import FolderLock
+    from roversim.experiments.store import TrialStore, read_trials
+    from roversim.io import write_json
+
+    t0 = time.perf_counter()
     mod = kind_module(scen)
     mod.validate(scen)
     out.mkdir(parents=True, exist_ok=True)
-    _write_scenario(scen, out)
-    columns = mod.columns(scen) if hasattr(mod, "columns") else mod.COLUMNS
-    store = TrialStore(out / "trials.csv", columns).open()
-    try:
-        tasks = build_tasks(scen, max_trials, store.done)
-        n_before = len(store.done)
+    with FolderLock(out):
+        _write_scenario(scen, out)
+        columns = mod.columns(scen) if hasattr(mod, "columns") else mod.COLUMNS
+        selected = selected_trials(scen, max_trials)
+        store = TrialStore(out / "trials.csv", columns).open()
+        try:
+            n_before = len(store.done)
+            tasks = build_tasks(scen, max_trials, store.done)
 
-        def on_result(rows: list[dict[str, Any]]) -> None:
-            for row in rows:
-                store.append(row)
+            def on_result(rows: list[dict[str, Any]]) -> None:
+                for row in rows:
+                    store.append(row)
 
-        execute(run_task_safely, tasks, on_result, executor=executor, workers=workers,
-                address=address, desc=f"{scen.name}", progress=progress,
-                weight=lambda t: len(t.trials))
-    finally:
-        store.close()
-    from roversim.experiments.store import read_trials
-
-    summary = mod.write_report(scen, out, read_trials(out / "trials.csv"))
-    summary["resumed_from_trials"] = n_before
+            execute(run_task_safely, tasks, on_result, executor=executor, workers=workers,
+                    address=address, desc=f"{scen.name}", progress=progress,
+                    weight=lambda t: len(t.trials))
+            done = set(store.done)
+        finally:
+            store.close()
+        summary = mod.write_report(scen, out, read_trials(out / "trials.csv"))
+        dt = time.perf_counter() - t0
+        ran = len(done) - n_before
+        summary.update({"trials_selected": len(selected),
+                        "trials_selected_done": len(done.intersection(selected)),
+                        "trials_run": ran, "resumed_from_trials": n_before, "seconds": dt})
+        write_json(out / "sweep_timing.json", {"seconds": dt, "trials_run": ran,
+                                               "workers": workers, "executor": executor})
     return summary

@@ -8,6 +8,10 @@ traversal.drive``), and every method places the same maps: ``none`` with odometr
 others by registering each map onto the previous one (``register_maps``). So the comparison with
 and without registration is paired, one row per (drive, method).
 
+Run order (``run_order``; ``--trials N`` runs its first N): seed 0 of every combination, then
+seed 1 of every combination, and so on, each drive's methods together. So the first
+``combinations x methods`` trials hold every combination and every method, one drive each.
+
 Random inputs: the trial's scenario takes the seed ``derive_seed(study seed, "traversal",
 seed_id)``, from which the field, the start pose, the slip and gyro streams and the camera noise
 derive (``roversim.rng``). The seed depends on the seed index only, so seed k is the same field
@@ -107,6 +111,14 @@ def trial_spec(scen: Scenario, trial_id: int) -> TraversalSpec:
     rest, m = divmod(trial_id, len(ts.methods))
     combo, seed_id = divmod(rest, ts.seeds)
     return TraversalSpec(trial_id, combo, seed_id, ts.methods[m], combo_values(scen, combo))
+
+
+def run_order(scen: Scenario) -> list[int]:
+    """Every trial id once, seed-major: all combinations' drives of seed k before seed k+1."""
+    ts = scen.traversal_study
+    M = len(ts.methods)
+    return [(combo * ts.seeds + seed) * M + m
+            for seed in range(ts.seeds) for combo in range(combo_count(scen)) for m in range(M)]
 
 
 def task_key(spec: TraversalSpec) -> tuple[int, int]:

@@ -1,7 +1,8 @@
 """Summaries and figures of a registration Monte Carlo study.
 
 ``summary.json``: per group (shape x method) successes, trials, convergence rate, its Wilson
-95 % interval and the station-resampled interval (``roversim.stats.cluster_interval``), plus the convergence basin (rate against initial yaw and initial translation).
+95 % interval and the station-resampled interval (``roversim.stats.cluster_interval``), plus the convergence basin (rate against initial yaw and initial translation), and the
+software ``versions``; one row per trial id (``store.unique_trials``).
 ``summary.md``: a table like the study's Table 1. Figures: ``convergence_rate.png`` (rate per
 shape with interval bars, like the study's Figs. 4 and 6), ``basin_yaw.png`` and
 ``basin_translation.png`` (success against the initial error).
@@ -22,6 +23,8 @@ import roversim.report  # noqa: F401  (Agg backend)
 from roversim.rng import generator
 from roversim.stats import cluster_interval, rate_summary
 from roversim.io import atomic_writer, save_figure, write_json
+from roversim.report.provenance import versions_line
+from roversim.versions import versions
 
 
 def _f(row: dict[str, str], key: str) -> float:
@@ -43,8 +46,10 @@ def _order(values: list[str], preferred: list[str]) -> list[str]:
 def summarize(scen, rows: list[dict[str, str]]) -> dict[str, Any]:  # noqa: ANN001
     """Group rows by (shape, method) with Wilson intervals; the basin by yaw and translation."""
     s = scen.study
+    from roversim.experiments.store import unique_trials
     from roversim.experiments.study import trial_count
 
+    rows = unique_trials(rows)  # one row per trial id, whoever passed the rows
     ok_rows = [r for r in rows if not r.get("error")]
     groups = []
     for (shape, method), rs in sorted(_groups(rows, ("shape", "method")).items(),
@@ -91,6 +96,7 @@ def summarize(scen, rows: list[dict[str, str]]) -> dict[str, Any]:  # noqa: ANN0
                           "translation_uniform_m": [-s.translation_error_m, s.translation_error_m]},
         "overlap_target": s.overlap, "units_note": s.units_note,
         "groups": groups, "by_yaw": by_yaw, "by_translation": by_t,
+        "versions": versions(),
     }
 
 
@@ -117,6 +123,7 @@ def summary_markdown(summary: dict[str, Any]) -> str:
     lines += ["", "The Wilson interval treats every trial as independent; the trials of one "
               "station share its rocks, so the interval from resampling whole stations "
               "(percentile bootstrap, 2,000 replicates) is the one to quote."]
+    lines += ["", versions_line(summary.get("versions"))]
     return "\n".join(lines) + "\n"
 
 

@@ -8,7 +8,8 @@ fraction of registrations converged, plus the paired reduction of the final posi
 against odometry on the same drives (the interval of the mean difference, narrower than two
 separate intervals because seed k is the same drive for both).
 
-Outputs: ``summary.json``, ``summary.md`` (one table row per combination and method) and, per
+Every trial id counts once (``store.unique_trials``). Outputs: ``summary.json`` (with the
+software ``versions``), ``summary.md`` (one table row per combination and method) and, per
 swept axis, ``position_error_vs_<axis>.png``, ``heading_error_vs_<axis>.png`` and
 ``map_rmse_vs_<axis>.png``: the mean against the axis value with its 95 % band, one line per
 method (and per value of the other axes).
@@ -28,6 +29,8 @@ import numpy as np
 import roversim.report  # noqa: F401  (Agg backend)
 from roversim.io import atomic_writer, save_figure, write_json
 from roversim.stats import mean_interval
+from roversim.report.provenance import versions_line
+from roversim.versions import versions
 
 BASELINE = "none"
 METRICS = {  # summary key: (method's column, odometry's column)
@@ -77,8 +80,11 @@ def summarize(scen, rows: list[dict[str, str]]) -> dict[str, Any]:  # noqa: ANN0
     """Group rows by axis combination and method (see the module docstring)."""
     from roversim.experiments.study import trial_count
 
+    from roversim.experiments.store import unique_trials
+
     ts = scen.traversal_study
     axes = list(ts.axes.items())
+    rows = unique_trials(rows)  # one row per trial id, whoever passed the rows
     ok = [r for r in rows if not r.get("error")]
     by: dict[tuple[int, str], list[dict[str, str]]] = defaultdict(list)
     drives: dict[int, dict[int, dict[str, str]]] = defaultdict(dict)
@@ -116,6 +122,7 @@ def summarize(scen, rows: list[dict[str, str]]) -> dict[str, Any]:  # noqa: ANN0
         "distance_m": ts.distance_m if ts.distance_m is not None else scen.drive.distance_m,
         "interval": "mean across seeds, normal 95 % interval (roversim.stats.mean_interval)",
         "groups": groups,
+        "versions": versions(),
     }
 
 
@@ -147,6 +154,7 @@ def summary_markdown(s: dict[str, Any]) -> str:
             _ci(g.get("position_error_reduction_m")), _ci(g.get("final_heading_error_deg")),
             _ci(g.get("map_rmse_m"), 100.0, 2), _ci(g.get("converged_fraction"), 1.0, 2),
             _ci(g.get("measured_slip"), 1.0, 3)]) + " |")
+    lines += ["", versions_line(s.get("versions"))]
     return "\n".join(lines) + "\n"
 
 
