@@ -10,7 +10,8 @@ import sys
 from pathlib import Path
 
 import pytest
-from sweep_helpers import kill_mid_sweep
+from sweep_helpers import (alive, kill_coordinator_mid_sweep, kill_group, kill_mid_sweep,
+                           start_sweep, wait_rows)
 
 from roversim.config import load_scenario
 from roversim.experiments.study import build_tasks, run_order, trial_count, trial_spec
@@ -209,6 +210,114 @@ def test_a_trial_that_raises_is_recorded_and_the_sweep_goes_on(tmp_path):
     failed = [row for row in rows.values() if row["error"]]
     assert failed and all(row["success"] == "0" for row in failed)
     assert "too few points" in failed[0]["error"]
+
+
+@pytest.fixture(scope="module")
+def big(tmp_path_factory):
+    """A 1000-trial study (about 10 s on one core): long enough to act on a running sweep."""
+    d = tmp_path_factory.mktemp("big")
+    scen = _scenario(d, terrains=25)
+    r = _sweep(scen, d / "ref", "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    return scen, _rows(d / "ref")
+
+
+def test_a_second_sweep_into_a_folder_in_use_is_refused(big, tmp_path):
+    scen, ref = big
+    out = tmp_path / "shared"
+    first = start_sweep(scen, out, workers=1, cwd=ROOT)
+    try:
+        assert wait_rows(out, 0, proc=first) > 0 and first.poll() is None
+        before = {f: (out / f).read_bytes() for f in ("scenario.yaml", "sweep.lock")}
+        second = _sweep(scen, out, "--workers", "1")
+        assert first.poll() is None, "the first sweep ended before the second was tried"
+        assert second.returncode == 2, second.stderr
+        assert len(second.stderr.strip().splitlines()) == 1 and "Traceback" not in second.stderr
+        assert str(out) in second.stderr and f"pid {first.pid}" in second.stderr
+        assert second.stdout == ""
+        assert {f: (out / f).read_bytes() for f in before} == before
+        assert before["sweep.lock"] == f"{first.pid}\n".encode()
+        stdout, stderr = first.communicate(timeout=300)
+    finally:
+        kill_group(first)
+    assert first.returncode == 0, stderr
+    assert stdout.startswith(f"roversim sweep: 1000/1000 trials in {out}"), stdout
+    rows = _rows(out)  # asserts every trial id is there once
+    assert rows == ref
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["trials_done"] == summary["trials_total"] == 1000
+    assert sum(g["trials"] for g in summary["groups"]) == 1000
+
+
+def test_kill_9_of_the_coordinator_alone_leaves_no_workers_then_resumes(big, tmp_path):
+    scen, ref = big
+    out = tmp_path / "orphans"
+    n, kids, gone_after = kill_coordinator_mid_sweep(scen, out, workers=2, after_rows=100,
+                                                     cwd=ROOT, wait_s=5.0)
+    assert 100 < n < 1000, n
+    assert len(kids) >= 3, kids  # two pool workers and the resource tracker
+    still = [k for k, start in kids.items() if alive(k, start)]
+    assert gone_after is not None and not still, f"alive 5 s after kill -9: {still}"
+    r = _sweep(scen, out, "--workers", "2")  # the lock went with the killed coordinator
+    assert r.returncode == 0, r.stderr
+    assert _rows(out) == ref
+
+
+def test_folder_lock_is_exclusive_and_released_by_kill_9(tmp_path):
+    import os
+    import signal
+
+    from roversim.errors import ConfigError
+    from roversim.experiments.folder_lock import FolderLock
+
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from pathlib import Path; "
+         "from roversim.experiments.folder_lock import FolderLock; "
+         f"FolderLock(Path({str(tmp_path)!r})).acquire(); print('held', flush=True); "
+         "time.sleep(60)"], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(ConfigError) as e:
+            FolderLock(tmp_path).acquire()
+        assert f"pid {holder.pid}" in str(e.value) and str(tmp_path) in str(e.value)
+    finally:
+        os.kill(holder.pid, signal.SIGKILL)
+        holder.wait()
+    with FolderLock(tmp_path) as lock:  # the kernel dropped the dead holder's lock
+        assert (tmp_path / "sweep.lock").read_text() == f"{os.getpid()}\n"
+        with pytest.raises(ConfigError):  # exclusive within one process too
+            FolderLock(tmp_path).acquire()
+    assert lock._fd is None and (tmp_path / "sweep.lock").read_text() == ""
+
+
+def test_the_watchdog_alone_ends_an_orphan(tmp_path):
+    """Without the kernel's death signal (other systems): polling getppid ends the orphan."""
+    import os
+    import signal
+    import time
+
+    from sweep_helpers import proc_stat
+
+    child = ("import os, sys, time; from roversim.experiments import parent_watch as w; "
+             "w._set_pdeathsig = lambda sig: False; w.die_with_parent(os.getppid(), 0.1); "
+             "print(os.getpid(), flush=True); time.sleep(60)")
+    parent = subprocess.Popen(
+        [sys.executable, "-c", "import subprocess, sys, time; "
+         f"subprocess.Popen([sys.executable, '-c', {child!r}]); time.sleep(60)"],
+        cwd=ROOT, stdout=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        pid = int(parent.stdout.readline())
+        start = proc_stat(pid)[2]
+        assert alive(pid, start)
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait()
+        t0 = time.time()
+        while alive(pid, start) and time.time() - t0 < 5.0:
+            time.sleep(0.02)
+        assert not alive(pid, start), "the orphan outlived its parent by 5 s"
+        assert time.time() - t0 < 1.0
+    finally:
+        kill_group(parent)
 
 
 @pytest.mark.parametrize("text,needle", [
