@@ -79,10 +79,18 @@ def test_enumeration_one_drive_per_combination_and_seed(tmp_path):
     assert trial_count(scen) == 3 * 2 * 2 * 2 == 24
     tasks = build_tasks(scen)
     assert len(tasks) == 3 * 2 * 2  # combinations x seeds: one drive each
-    assert [s.trial_id for t in tasks for s in t.trials] == list(range(24))
+    assert sorted(s.trial_id for t in tasks for s in t.trials) == list(range(24))
     for t in tasks:
         assert [s.method for s in t.trials] == ["none", "default"]
         assert len({s.values for s in t.trials}) == 1
+    # run order: seed 0 of all six combinations (both methods of a drive together), then seed 1
+    first = build_tasks(scen, 12)
+    assert [t.seed_id for t in first] == [0] * 6
+    assert sorted(t.combo_id for t in first) == list(range(6))
+    assert all([s.method for s in t.trials] == ["none", "default"] for t in first)
+    assert [len(t.trials) for t in build_tasks(scen, 3)] == [2, 1]  # drives in order
+    rest = build_tasks(scen, 24, skip={s.trial_id for t in first for s in t.trials})
+    assert [t.seed_id for t in rest] == [1] * 6 and sum(len(t.trials) for t in rest) == 12
     s = trial_spec(scen, 13)  # 13 = ((combo 3) * 2 seeds + seed 0) * 2 methods + 1
     assert (s.combo_id, s.seed_id, s.method) == (3, 0, "default")
     assert dict(s.values) == {"slip.ratio": 0.2, "odometry.encoder_scale_error": 0.02}
@@ -151,6 +159,13 @@ def test_report_tables_and_figures(reference):
         float(r["final_position_error_odometry_m"]) - float(r["final_position_error_m"]))
     md = (out / "summary.md").read_text()
     assert md.count("| 0.3 |") == 2 and "reduction vs odometry" in md
+    import platform
+
+    import numpy
+
+    assert s["versions"]["numpy"] == numpy.__version__  # the sweep ran in this interpreter
+    assert s["versions"]["python"] == platform.python_version()
+    assert f"numpy {numpy.__version__}" in md
     for stem in ("position_error", "heading_error", "map_rmse"):
         assert (out / f"{stem}_vs_slip_ratio.png").stat().st_size > 5000
 
