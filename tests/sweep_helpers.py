@@ -90,14 +90,16 @@ def alive(pid: int, start: int) -> bool:
 
 
 def kill_coordinator_mid_sweep(scenario: Path, out: Path, *, workers: int, after_rows: int,
-                               cwd: Path, wait_s: float = 5.0, timeout_s: float = 120.0
+                               cwd: Path, wait_s: float = 5.0, timeout_s: float = 120.0,
+                               args: tuple[str, ...] = ()
                                ) -> tuple[int, dict[int, int], float | None]:
     """Start a sweep, SIGKILL its coordinator alone (not its group) once ``trials.csv`` holds
     more than ``after_rows`` rows. Returns (rows that survived, the coordinator's descendants
     just before the kill, seconds until the last of them was gone or None if some still live
-    after ``wait_s``). The group is killed at the end in any case: a failing test leaves no
-    orphans behind."""
-    p = start_sweep(scenario, out, workers=workers, cwd=cwd)
+    after ``wait_s``). The group and every recorded descendant are killed at the end in any
+    case: a failing test leaves no orphans behind."""
+    p = start_sweep(scenario, out, workers=workers, cwd=cwd, args=args)
+    kids: dict[int, int] = {}
     try:
         wait_rows(out, after_rows, timeout_s, proc=p)
         kids = descendants(p.pid)
@@ -113,3 +115,6 @@ def kill_coordinator_mid_sweep(scenario: Path, out: Path, *, workers: int, after
         return (out / "trials.csv").read_text().count("\n") - 1, kids, gone_after
     finally:
         kill_group(p)
+        for k, start in kids.items():  # also any that left the group (a new session)
+            if alive(k, start):
+                os.kill(k, signal.SIGKILL)

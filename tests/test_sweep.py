@@ -263,6 +263,62 @@ def test_kill_9_of_the_coordinator_alone_leaves_no_workers_then_resumes(big, tmp
     assert _rows(out) == ref
 
 
+@pytest.mark.heavy
+def test_kill_9_of_a_ray_sweep_leaves_no_ray_processes_then_resumes(big, tmp_path, monkeypatch):
+    pytest.importorskip("ray")
+    monkeypatch.setenv("RAY_AUTH_MODE", "disabled")  # a local test cluster (Ray 2.x)
+    scen, ref = big
+    out = tmp_path / "ray_orphans"
+    n, kids, gone_after = kill_coordinator_mid_sweep(
+        scen, out, workers=2, after_rows=100, cwd=ROOT, wait_s=5.0,
+        args=("--executor", "ray"))
+    assert 100 < n < 1000, n
+    assert len(kids) >= 6, kids  # GCS, raylet, agents, workers, ...
+    still = [k for k, start in kids.items() if alive(k, start)]
+    assert gone_after is not None and not still, f"alive 5 s after kill -9: {still}"
+    r = _sweep(scen, out, "--workers", "2")
+    assert r.returncode == 0, r.stderr
+    assert _rows(out) == ref
+
+
+def test_ray_reaper_kills_what_a_killed_driver_started(tmp_path):
+    """The reaper ends the processes a SIGKILLed driver leaves (and nothing after ``done``)."""
+    import os
+    import signal
+    import time
+
+    from sweep_helpers import proc_stat
+
+    driver = ("import subprocess, sys, time; from roversim.experiments import ray_reaper; "
+              "r = ray_reaper.start(); c = subprocess.Popen(['sleep', '60']); "
+              "print(c.pid, r.proc.pid, flush=True); "
+              "time.sleep(1.5 if sys.argv[1] == 'kill' else 1.0); "
+              "r.done() if sys.argv[1] == 'done' else None; print('ok', flush=True); "
+              "time.sleep(60)")
+    for mode in ("kill", "done"):
+        p = subprocess.Popen([sys.executable, "-c", driver, mode], cwd=ROOT,
+                             stdout=subprocess.PIPE, text=True, start_new_session=True)
+        try:
+            child, reaper = (int(v) for v in p.stdout.readline().split())
+            starts = {pid: proc_stat(pid)[2] for pid in (child, reaper)}
+            assert p.stdout.readline().strip() == "ok"  # the reaper has seen the child
+            if mode == "done":  # the driver said done: the reaper leaves, the child stays
+                time.sleep(0.3)
+                assert not alive(reaper, starts[reaper]) and alive(child, starts[child])
+                continue
+            os.kill(p.pid, signal.SIGKILL)
+            p.wait()
+            t0 = time.time()
+            while alive(child, starts[child]) and time.time() - t0 < 5.0:
+                time.sleep(0.02)
+            assert not alive(child, starts[child]) and time.time() - t0 < 1.5
+            while alive(reaper, starts[reaper]) and time.time() - t0 < 5.0:
+                time.sleep(0.02)
+            assert not alive(reaper, starts[reaper])  # and the reaper has gone too
+        finally:
+            kill_group(p)
+
+
 def test_folder_lock_is_exclusive_and_released_by_kill_9(tmp_path):
     import os
     import signal

@@ -82,7 +82,10 @@ def run_local(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callabl
 def run_ray(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callable[[Any], None],
             workers: int | None, address: str | None, *, desc: str = "trials",
             progress: bool = True, weight: Callable[[Any], int] = lambda t: 1) -> None:
-    """Run tasks as Ray remote functions: a local Ray instance, or a cluster at ``address``."""
+    """Run tasks as Ray remote functions: a local Ray instance, or a cluster at ``address``.
+
+    A local instance started here is watched by ``ray_reaper``: if this process is killed,
+    every Ray process it started ends within a second."""
     try:
         import ray
     except ImportError:
@@ -90,6 +93,11 @@ def run_ray(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callable[
                           allowed="pip install 'roversim[ray]', or --executor local") from None
     _single_threaded_env()
     owns = not ray.is_initialized()
+    reaper = None
+    if owns and not address:  # our own local Ray: it must not outlive a killed sweep
+        from roversim.experiments import ray_reaper
+
+        reaper = ray_reaper.start()
     if owns:
         kw: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False,
                               "configure_logging": True, "logging_level": "ERROR"}
@@ -102,6 +110,8 @@ def run_ray(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callable[
         try:
             ray.init(**kw)
         except ConnectionError as e:
+            if reaper is not None:
+                reaper.done()
             raise ConfigError(f"cannot reach the Ray cluster: {e}", key="--address",
                               value=address) from None
     bar = _progress(sum(weight(t) for t in tasks), desc, progress)
@@ -128,6 +138,8 @@ def run_ray(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callable[
         bar.close()
         if owns:
             ray.shutdown()
+        if reaper is not None:
+            reaper.done()
 
 
 def execute(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callable[[Any], None], *,
