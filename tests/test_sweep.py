@@ -4,15 +4,17 @@ kill -9 and resume, failures recorded, one-line errors."""
 from __future__ import annotations
 
 import csv
+import json
 import subprocess
 import sys
 from pathlib import Path
 
 import pytest
-from sweep_helpers import kill_mid_sweep
+from sweep_helpers import (alive, kill_coordinator_mid_sweep, kill_group, kill_mid_sweep,
+                           start_sweep, wait_rows)
 
 from roversim.config import load_scenario
-from roversim.experiments.study import build_tasks, trial_count, trial_spec
+from roversim.experiments.study import build_tasks, run_order, trial_count, trial_spec
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -63,7 +65,11 @@ def test_trial_ids_decode_the_enumeration(tmp_path):
     tasks = build_tasks(scen)
     assert len(tasks) == 2 * 5
     seen = [t.trial_id for task in tasks for t in task.trials]
-    assert seen == list(range(200))
+    assert sorted(seen) == list(range(200))
+    for task in tasks:  # a task is the trials of one (shape, terrain, station)
+        assert {(t.shape, t.terrain_id, t.station_id) for t in task.trials} == \
+            {(task.shape, task.terrain_id, task.station_id)}
+        assert len(task.trials) == 10 * 2
     for tid in (0, 1, 37, 199):
         s = trial_spec(scen, tid)
         assert s.method == ["icp", "trimmed_icp"][tid % 2]
@@ -116,12 +122,83 @@ def test_kill_9_then_resume_runs_every_trial_exactly_once(reference, tmp_path):
     assert _rows(out) == ref
 
 
-def test_trials_flag_runs_the_first_n_then_the_rest(reference, tmp_path):
+def test_run_order_spans_every_shape_and_method_and_keeps_tasks_together(tmp_path):
+    scen = load_scenario(_scenario(tmp_path))
+    order = run_order(scen)
+    assert sorted(order) == list(range(200))  # every trial exactly once
+    combos = {("prism3", "icp"), ("prism3", "trimmed_icp"), ("cylinder", "icp"),
+              ("cylinder", "trimmed_icp")}
+    specs = [trial_spec(scen, i) for i in order]
+    assert {(s.shape, s.method) for s in specs[:4]} == combos  # shapes x methods trials
+    for n in (4, 7, 25, 40):  # within the first (terrain, station): one task per shape
+        tasks = build_tasks(scen, n)
+        assert sum(len(t.trials) for t in tasks) == n
+        assert sorted((t.shape, t.terrain_id, t.station_id) for t in tasks) == \
+            [("cylinder", 0, 0), ("prism3", 0, 0)]
+    # every method of an initial error runs on the same pair, before the next error
+    for a, b in zip(specs[:-1:2], specs[1::2]):
+        assert (a.shape, a.terrain_id, a.station_id, a.error_id) == (
+            b.shape, b.terrain_id, b.station_id, b.error_id)
+        assert (a.method, b.method) == ("icp", "trimmed_icp")
+    # a resumed larger N skips the finished trials and runs only the new ones
+    first = {s.trial_id for t in build_tasks(scen, 25) for s in t.trials}
+    more = {s.trial_id for t in build_tasks(scen, 60, skip=first) for s in t.trials}
+    assert not first & more and len(more) == 35
+
+
+def test_trials_flag_spans_the_study_then_a_larger_n_continues(reference, tmp_path):
     scen, ref, _ = reference
-    r = _sweep(scen, tmp_path / "part", "--workers", "1", "--trials", "25")
+    out = tmp_path / "part"
+    r = _sweep(scen, out, "--workers", "2", "--trials", "6")
     assert r.returncode == 0, r.stderr
-    part = _rows(tmp_path / "part")
-    assert set(part) == set(range(25)) and all(part[i] == ref[i] for i in part)
+    assert r.stdout.startswith(f"roversim sweep: 6/6 trials in {out}"), r.stdout
+    part = _rows(out)
+    assert len(part) == 6 and all(part[i] == ref[i] for i in part)  # same ids, same results
+    assert {(row["shape"], row["method"]) for row in part.values()} == {
+        (sh, m) for sh in ("prism3", "cylinder") for m in ("icp", "trimmed_icp")}
+    r = _sweep(scen, out, "--workers", "1", "--trials", "50")
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith(f"roversim sweep: 50/50 trials in {out} (44 run now"), r.stdout
+    more = _rows(out)  # _rows asserts that no trial id is there twice
+    assert len(more) == 50 and set(part) < set(more) and all(more[i] == ref[i] for i in more)
+    assert json.loads((out / "summary.json").read_text())["trials_done"] == 50
+
+
+def test_summary_counts_each_trial_once(reference, tmp_path):
+    """Even from a trials.csv holding every row twice (two writers), one row per trial id."""
+    scen_path, ref, out = reference
+    from roversim.experiments.store import read_trials
+    from roversim.report.registration_study import summarize
+
+    lines = (out / "trials.csv").read_text().splitlines(keepends=True)
+    doubled = tmp_path / "trials.csv"
+    doubled.write_text("".join(lines + lines[1:]))
+    rows = read_trials(doubled)
+    assert len(rows) == 200 == len({r["trial_id"] for r in rows})
+    twice = list(csv.DictReader(open(doubled, newline="")))
+    assert len(twice) == 400
+    s = summarize(load_scenario(scen_path), twice)
+    assert s["trials_done"] == 200
+    assert sum(g["trials"] for g in s["groups"]) == 200
+    for g in s["groups"]:  # each group's count is its share of the study, not twice that
+        assert g["trials"] == 50
+        assert g["successes"] == sum(1 for r in ref.values() if r["shape"] == g["shape"]
+                                     and r["method"] == g["method"] and r["success"] == "1")
+
+
+def test_summary_records_the_versions(reference):
+    import platform
+
+    import numpy
+    import scipy
+
+    _, _, out = reference
+    v = json.loads((out / "summary.json").read_text())["versions"]
+    # the sweep ran in this interpreter (sys.executable): the same packages
+    assert v["numpy"] == numpy.__version__ and v["scipy"] == scipy.__version__
+    assert v["python"] == platform.python_version()
+    md = (out / "summary.md").read_text()
+    assert f"numpy {numpy.__version__}" in md and f"python {platform.python_version()}" in md
 
 
 def test_a_trial_that_raises_is_recorded_and_the_sweep_goes_on(tmp_path):
@@ -133,6 +210,170 @@ def test_a_trial_that_raises_is_recorded_and_the_sweep_goes_on(tmp_path):
     failed = [row for row in rows.values() if row["error"]]
     assert failed and all(row["success"] == "0" for row in failed)
     assert "too few points" in failed[0]["error"]
+
+
+@pytest.fixture(scope="module")
+def big(tmp_path_factory):
+    """A 1000-trial study (about 10 s on one core): long enough to act on a running sweep."""
+    d = tmp_path_factory.mktemp("big")
+    scen = _scenario(d, terrains=25)
+    r = _sweep(scen, d / "ref", "--workers", "1")
+    assert r.returncode == 0, r.stderr
+    return scen, _rows(d / "ref")
+
+
+def test_a_second_sweep_into_a_folder_in_use_is_refused(big, tmp_path):
+    scen, ref = big
+    out = tmp_path / "shared"
+    first = start_sweep(scen, out, workers=1, cwd=ROOT)
+    try:
+        assert wait_rows(out, 0, proc=first) > 0 and first.poll() is None
+        before = {f: (out / f).read_bytes() for f in ("scenario.yaml", "sweep.lock")}
+        second = _sweep(scen, out, "--workers", "1")
+        assert first.poll() is None, "the first sweep ended before the second was tried"
+        assert second.returncode == 2, second.stderr
+        assert len(second.stderr.strip().splitlines()) == 1 and "Traceback" not in second.stderr
+        assert str(out) in second.stderr and f"pid {first.pid}" in second.stderr
+        assert second.stdout == ""
+        assert {f: (out / f).read_bytes() for f in before} == before
+        assert before["sweep.lock"] == f"{first.pid}\n".encode()
+        stdout, stderr = first.communicate(timeout=300)
+    finally:
+        kill_group(first)
+    assert first.returncode == 0, stderr
+    assert stdout.startswith(f"roversim sweep: 1000/1000 trials in {out}"), stdout
+    rows = _rows(out)  # asserts every trial id is there once
+    assert rows == ref
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["trials_done"] == summary["trials_total"] == 1000
+    assert sum(g["trials"] for g in summary["groups"]) == 1000
+
+
+def test_kill_9_of_the_coordinator_alone_leaves_no_workers_then_resumes(big, tmp_path):
+    scen, ref = big
+    out = tmp_path / "orphans"
+    n, kids, gone_after = kill_coordinator_mid_sweep(scen, out, workers=2, after_rows=100,
+                                                     cwd=ROOT, wait_s=5.0)
+    assert 100 < n < 1000, n
+    assert len(kids) >= 3, kids  # two pool workers and the resource tracker
+    still = [k for k, start in kids.items() if alive(k, start)]
+    assert gone_after is not None and not still, f"alive 5 s after kill -9: {still}"
+    r = _sweep(scen, out, "--workers", "2")  # the lock went with the killed coordinator
+    assert r.returncode == 0, r.stderr
+    assert _rows(out) == ref
+
+
+@pytest.mark.heavy
+def test_kill_9_of_a_ray_sweep_leaves_no_ray_processes_then_resumes(big, tmp_path, monkeypatch):
+    pytest.importorskip("ray")
+    monkeypatch.setenv("RAY_AUTH_MODE", "disabled")  # a local test cluster (Ray 2.x)
+    scen, ref = big
+    out = tmp_path / "ray_orphans"
+    n, kids, gone_after = kill_coordinator_mid_sweep(
+        scen, out, workers=2, after_rows=100, cwd=ROOT, wait_s=5.0,
+        args=("--executor", "ray"))
+    assert 100 < n < 1000, n
+    assert len(kids) >= 6, kids  # GCS, raylet, agents, workers, ...
+    still = [k for k, start in kids.items() if alive(k, start)]
+    assert gone_after is not None and not still, f"alive 5 s after kill -9: {still}"
+    r = _sweep(scen, out, "--workers", "2")
+    assert r.returncode == 0, r.stderr
+    assert _rows(out) == ref
+
+
+def test_ray_reaper_kills_what_a_killed_driver_started(tmp_path):
+    """The reaper ends the processes a SIGKILLed driver leaves (and nothing after ``done``)."""
+    import os
+    import signal
+    import time
+
+    from sweep_helpers import proc_stat
+
+    driver = ("import subprocess, sys, time; from roversim.experiments import ray_reaper; "
+              "r = ray_reaper.start(); c = subprocess.Popen(['sleep', '60']); "
+              "print(c.pid, r.proc.pid, flush=True); "
+              "time.sleep(1.5 if sys.argv[1] == 'kill' else 1.0); "
+              "r.done() if sys.argv[1] == 'done' else None; print('ok', flush=True); "
+              "time.sleep(60)")
+    for mode in ("kill", "done"):
+        p = subprocess.Popen([sys.executable, "-c", driver, mode], cwd=ROOT,
+                             stdout=subprocess.PIPE, text=True, start_new_session=True)
+        try:
+            child, reaper = (int(v) for v in p.stdout.readline().split())
+            starts = {pid: proc_stat(pid)[2] for pid in (child, reaper)}
+            assert p.stdout.readline().strip() == "ok"  # the reaper has seen the child
+            if mode == "done":  # the driver said done: the reaper leaves, the child stays
+                time.sleep(0.3)
+                assert not alive(reaper, starts[reaper]) and alive(child, starts[child])
+                continue
+            os.kill(p.pid, signal.SIGKILL)
+            p.wait()
+            t0 = time.time()
+            while alive(child, starts[child]) and time.time() - t0 < 5.0:
+                time.sleep(0.02)
+            assert not alive(child, starts[child]) and time.time() - t0 < 1.5
+            while alive(reaper, starts[reaper]) and time.time() - t0 < 5.0:
+                time.sleep(0.02)
+            assert not alive(reaper, starts[reaper])  # and the reaper has gone too
+        finally:
+            kill_group(p)
+
+
+def test_folder_lock_is_exclusive_and_released_by_kill_9(tmp_path):
+    import os
+    import signal
+
+    from roversim.errors import ConfigError
+    from roversim.experiments.folder_lock import FolderLock
+
+    holder = subprocess.Popen(
+        [sys.executable, "-c", "import sys, time; from pathlib import Path; "
+         "from roversim.experiments.folder_lock import FolderLock; "
+         f"FolderLock(Path({str(tmp_path)!r})).acquire(); print('held', flush=True); "
+         "time.sleep(60)"], cwd=ROOT, stdout=subprocess.PIPE, text=True)
+    try:
+        assert holder.stdout.readline().strip() == "held"
+        with pytest.raises(ConfigError) as e:
+            FolderLock(tmp_path).acquire()
+        assert f"pid {holder.pid}" in str(e.value) and str(tmp_path) in str(e.value)
+    finally:
+        os.kill(holder.pid, signal.SIGKILL)
+        holder.wait()
+    with FolderLock(tmp_path) as lock:  # the kernel dropped the dead holder's lock
+        assert (tmp_path / "sweep.lock").read_text() == f"{os.getpid()}\n"
+        with pytest.raises(ConfigError):  # exclusive within one process too
+            FolderLock(tmp_path).acquire()
+    assert lock._fd is None and (tmp_path / "sweep.lock").read_text() == ""
+
+
+def test_the_watchdog_alone_ends_an_orphan(tmp_path):
+    """Without the kernel's death signal (other systems): polling getppid ends the orphan."""
+    import os
+    import signal
+    import time
+
+    from sweep_helpers import proc_stat
+
+    child = ("import os, sys, time; from roversim.experiments import parent_watch as w; "
+             "w._set_pdeathsig = lambda sig: False; w.die_with_parent(os.getppid(), 0.1); "
+             "print(os.getpid(), flush=True); time.sleep(60)")
+    parent = subprocess.Popen(
+        [sys.executable, "-c", "import subprocess, sys, time; "
+         f"subprocess.Popen([sys.executable, '-c', {child!r}]); time.sleep(60)"],
+        cwd=ROOT, stdout=subprocess.PIPE, text=True, start_new_session=True)
+    try:
+        pid = int(parent.stdout.readline())
+        start = proc_stat(pid)[2]
+        assert alive(pid, start)
+        os.kill(parent.pid, signal.SIGKILL)
+        parent.wait()
+        t0 = time.time()
+        while alive(pid, start) and time.time() - t0 < 5.0:
+            time.sleep(0.02)
+        assert not alive(pid, start), "the orphan outlived its parent by 5 s"
+        assert time.time() - t0 < 1.0
+    finally:
+        kill_group(parent)
 
 
 @pytest.mark.parametrize("text,needle", [
