@@ -245,3 +245,44 @@ def test_quiet_prints_nothing_on_success(tmp_path, small):
     assert r.returncode == 0 and r.stdout == "" and r.stderr == ""
     r = cli("terrain", str(small()), "--out", str(tmp_path / "t"))
     assert r.returncode == 0 and "roversim terrain:" in r.stdout
+
+
+# --- the main job over seeds ------------------------------------------------------------------
+
+def _headline(s: dict) -> dict:
+    keys = ("final_position_error_corrected_m", "final_position_error_odometry_m", "map_rmse_m",
+            "map_rmse_odometry_m", "pairs_success_fraction")
+    return {k: s[k] for k in keys}
+
+
+def test_run_over_seeds_gives_each_seeds_run_and_their_median(tmp_path, small):
+    """``run --seeds 3`` on 2 workers: each seed's folder holds exactly what ``run --seed S``
+    writes alone (same numbers), seeds.json's median and range are those of the three runs,
+    and after losing one seed folder the same command reruns only that seed."""
+    import statistics
+
+    scen = small(2.5)
+    out = tmp_path / "seeds"
+    r = cli("run", str(scen), "--seeds", "3", "--workers", "2", "--out", str(out))
+    assert r.returncode == 0, r.stderr
+    assert "3 of 3 seeds to run" in r.stdout
+    summary = json.loads((out / "seeds.json").read_text())
+    assert summary["seeds"] == [3, 4, 5]
+    per_seed = {s: json.loads((out / f"seed_{s}" / "summary.json").read_text()) for s in (3, 4, 5)}
+    assert {s: p["seed"] for s, p in per_seed.items()} == {3: 3, 4: 4, 5: 5}
+    for key, m in summary["metrics"].items():
+        vals = [per_seed[s][key] for s in (3, 4, 5)]
+        assert m["median"] == statistics.median(vals)
+        assert (m["min"], m["max"]) == (min(vals), max(vals))
+    assert summary["versions"]["numpy"]
+    assert (out / "seeds.png").stat().st_size > 1000 and (out / "seeds.md").is_file()
+    alone = tmp_path / "alone"
+    assert main(["--quiet", "run", str(scen), "--seed", "4", "--out", str(alone)]) == 0
+    assert _headline(json.loads((alone / "summary.json").read_text())) == _headline(per_seed[4])
+    import shutil
+
+    shutil.rmtree(out / "seed_5")
+    r = cli("run", str(scen), "--seeds", "3", "--workers", "2", "--out", str(out))
+    assert r.returncode == 0 and "1 of 3 seeds to run" in r.stdout, r.stdout + r.stderr
+    again = json.loads((out / "seeds.json").read_text())
+    assert again["metrics"] == summary["metrics"]

@@ -11,7 +11,6 @@ with corrected and with odometry poses, final position errors, timings), ``globa
 from __future__ import annotations
 
 import argparse
-import math
 import statistics
 import time
 from pathlib import Path
@@ -20,8 +19,8 @@ from typing import Any
 from roversim.commands.common import (EXIT_DRIVE_FAILED, add_scenario_args, out_dir, preflight,
                                       progress_bar, say, scenario_from_args)
 from roversim.config import Scenario
-from roversim.errors import ConfigError
 from roversim.outputs import staged_out_dir
+from roversim.report.provenance import versions_line
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -168,6 +167,6 @@ def report_markdown(s: dict) -> str:
         "Files: `summary.json` (all numbers), `global_map.npz` (elevation, variance, count), "
         "`trajectory.csv`, `drive.json`, `localmaps/`, `scene.ply`.", "",
         f"Timings (s): {', '.join(f'{k} {v:.1f}' for k, v in s['timings_s'].items())}.", "",
-        "Versions: " + ", ".join(f"{k} {v}" for k, v in s["versions"].items() if v) + ".", "",
+        versions_line(s["versions"]), "",
     ]
     return "\n".join(lines)

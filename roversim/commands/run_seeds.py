@@ -18,6 +18,7 @@ import io
 import json
 import os
 import statistics
+import sys
 from dataclasses import replace
 from pathlib import Path
 from typing import Any
@@ -28,6 +29,7 @@ from roversim.commands.common import EXIT_DRIVE_FAILED, out_dir, preflight, quie
 from roversim.config import Scenario, scenario_source
 from roversim.errors import ConfigError
 from roversim.outputs import MARKER, staged_out_dir, write_marker
+from roversim.report.provenance import versions_line
 
 #: (summary.json key, label, unit, scale to the unit)
 METRICS = (
@@ -99,7 +101,7 @@ def run_seeds(args: argparse.Namespace, scen: Scenario, slip_flag: str | None) -
         rows[row["seed"]] = row
 
     execute(_seed_task, todo, done, executor="local", workers=workers, desc="seeds",
-            progress=not quiet(args) and __import__("sys").stderr.isatty())
+            progress=not quiet(args) and sys.stderr.isatty())
     summary = write_seed_summary(out, scen, [rows[s] for s in seeds])
     for key, label, unit, scale in METRICS:
         m = summary["metrics"][key]
@@ -108,7 +110,7 @@ def run_seeds(args: argparse.Namespace, scen: Scenario, slip_flag: str | None) -
                       f"{scale * m['min']:.3g} - {scale * m['max']:.3g} {unit}")
     failed = [r["seed"] for r in rows.values() if r["end_reason"] != "completed"]
     if failed:
-        __import__("sys").stderr.write(f"roversim run: the drives of seeds {failed} did not "
+        sys.stderr.write(f"roversim run: the drives of seeds {failed} did not "
                                        f"complete (exit status {EXIT_DRIVE_FAILED})\n")
         return EXIT_DRIVE_FAILED
     return 0
@@ -152,8 +154,7 @@ def write_seed_summary(out: Path, scen: Scenario, rows: list[dict[str, Any]]) ->
             lines.append(f"| {label} | {scale * m['median']:.3g} {unit} | "
                          f"{scale * m['min']:.3g} {unit} | {scale * m['max']:.3g} {unit} |")
     lines += ["", "![per seed](seeds.png)", "",
-              "Versions: " + ", ".join(f"{k} {v}" for k, v in summary["versions"].items() if v)
-              + ".", ""]
+              versions_line(summary["versions"]), ""]
     with atomic_writer(out / "seeds.md") as f:
         f.write("\n".join(lines))
     plot_seed_metrics(rows, [(k, label, unit, scale) for k, label, unit, scale in METRICS],

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from roversim.errors import ConfigError
+from roversim.outputs import check_out_dir
 
 
 TRIALS_HELP = (
@@ -45,9 +45,7 @@ def run(args: argparse.Namespace) -> int:
         kind_module(scen).validate(scen)
     except ConfigError as e:
         raise e.with_file(args.scenario) from None
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise ConfigError("exists and is not a folder", key="--out", value=str(out))
+    out = check_out_dir(args.out, key="--out", replace=False)  # a sweep resumes into its folder
     out.mkdir(parents=True, exist_ok=True)
     s = run_study(scen, out, workers=args.workers, executor=args.executor,
                   address=args.address, max_trials=args.trials,
