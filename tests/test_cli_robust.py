@@ -184,7 +184,7 @@ def test_work_too_large_for_the_machine_is_refused_with_its_needs(tmp_path, yaml
     line = one_line_exit_2(cli(command, str(f), "--out", str(tmp_path / "o")), "GB of memory",
                            "--force")
     needed = float(line.split("need about ")[1].split(" GB")[0])
-    from roversim.experiments.resources import GB, available_memory
+    from roversim.experiments.job_size import GB, available_memory
 
     assert needed > available_memory() / GB
     nothing_written(tmp_path, "o")
@@ -195,7 +195,7 @@ def test_the_estimate_predicts_the_default_run(tmp_path):
     count is the law's (10,533 for Surveyor VII on 100 m x 100 m, 0.1-2 m) and its station
     count the planned one (27 for 30 m at 70 % overlap and 10 % slip)."""
     from roversim.config import load_scenario
-    from roversim.experiments.resources import estimate
+    from roversim.experiments.job_size import estimate
     from roversim.terrain.sfd import law_for
 
     scen = load_scenario(None)

@@ -3,7 +3,7 @@ and the progress and messages a job shows.
 
 Order of a job (``terrain``, ``drive``, ``run``, ``nav``): parse flags -> load the scenario ->
 check the output folder (:func:`roversim.outputs.check_out_dir`) -> check the job fits the
-machine (:mod:`roversim.experiments.resources`) -> work in a staging folder that becomes
+machine (:mod:`roversim.experiments.job_size`) -> work in a staging folder that becomes
 ``--out`` when the job is done (:func:`roversim.outputs.staged_out_dir`).
 """
 
@@ -51,7 +51,7 @@ def out_dir(args: argparse.Namespace) -> Path:
 def preflight(args: argparse.Namespace, scen: Scenario, command: str, *,
               capture: bool = False, slip_flag: str | None = None) -> None:
     """Refuse, before any work, a job that cannot plan its stations or would not fit."""
-    from roversim.experiments.resources import check_fits, check_plannable_slip, estimate
+    from roversim.experiments.job_size import check_fits, check_plannable_slip, estimate
 
     if capture or command == "run":
         check_plannable_slip(scen, slip_flag)

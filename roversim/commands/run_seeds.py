@@ -117,7 +117,7 @@ def run_seeds(args: argparse.Namespace, scen: Scenario, slip_flag: str | None) -
 
 
 def _check_workers_fit(args: argparse.Namespace, scen: Scenario, workers: int) -> None:
-    from roversim.experiments.resources import check_fits, estimate
+    from roversim.experiments.job_size import check_fits, estimate
 
     est = estimate(scen, "run")
     check_fits(replace(est, memory_bytes=est.memory_bytes * workers), f"run on {workers} workers",
