@@ -14,7 +14,7 @@ import warnings
 
 from roversim.errors import ConfigError
 
-COMMANDS = ["terrain", "drive", "run", "sweep", "trial", "nav"]
+COMMANDS = ["terrain", "drive", "run", "sweep", "trial", "nav", "scenarios"]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -1,8 +1,9 @@
 """Typed scenario schema, YAML loading and command-line overrides.
 
-A scenario is a YAML file under ``scenarios/``; every key has a default, so an empty file is a
-valid scenario. Units are in the key names (``_m``, ``_deg``, ``_s``); degrees and centimetres
-appear only here and are converted to SI by the code that reads them.
+A scenario is a YAML file (the shipped ones are package data, ``roversim/scenarios/``, see
+:mod:`roversim.resources`); every key has a default, so an empty file is a valid scenario.
+Units are in the key names (``_m``, ``_deg``, ``_s``); degrees and centimetres appear only here
+and are converted to SI by the code that reads them.
 
 Any mistake (unknown key, wrong type, value out of range, malformed YAML, missing file) raises
 :class:`roversim.errors.ConfigError` naming the file, the key path, the value and what is allowed.
@@ -19,10 +20,6 @@ from pydantic import (BaseModel, ConfigDict, Field, PrivateAttr, ValidationError
                       model_validator)
 
 from roversim.errors import ConfigError
-
-REPO_ROOT = Path(__file__).resolve().parent.parent
-SCENARIO_DIR = REPO_ROOT / "scenarios"
-DEFAULT_SCENARIO = SCENARIO_DIR / "default.yaml"
 
 SHAPE_PATTERN = re.compile(r"^(prism(\d+)|cylinder|irregular)$")
 SHAPES_ALLOWED = "prismN (N >= 3, e.g. prism3, prism6), cylinder, irregular"
@@ -240,7 +237,9 @@ class StudyConfig(Strict):
 class RoverConfig(Strict):
     """The rover (``roversim.rover``, ``docs/rover.md``): model, drive limits, hazard limits.
 
-    ``urdf`` is resolved against the scenario's folder, then the repository root. A real rover
+    ``urdf``: null (the default) is the packaged model ``roversim/assets/rover/rover.urdf``; a
+    path is absolute, else relative to the scenario file's folder, else to the working
+    directory (``roversim.rover.rover.resolve_urdf``). A real rover
     drives at a few centimetres per second (Yutu about 0.055 m/s [E]); the limits here bound
     every command. ``wheel_friction`` is the tyre-ground Coulomb coefficient (about tan 40 deg
     for regolith's internal friction angle [E]). Tip-over: roll or pitch beyond ``tip_over_deg``;
@@ -251,7 +250,7 @@ class RoverConfig(Strict):
     rest drift and penetration figures (``docs/rover.md``).
     """
 
-    urdf: str = "assets/rover/rover.urdf"
+    urdf: Optional[str] = None
     max_speed_mps: float = Field(0.3, gt=0.0, le=5.0)
     max_yaw_rate_deg_s: float = Field(20.0, gt=0.0, le=360.0)
     max_accel_mps2: float = Field(0.2, gt=0.0, le=20.0)
@@ -597,14 +596,34 @@ def set_dotted(data: dict[str, Any], dotted: str, value: Any) -> None:
     cur[parts[-1]] = value
 
 
+def scenario_file(path: str | Path | None) -> Path:
+    """The file a scenario argument names: None is the packaged default; an existing file is
+    itself; else a shipped scenario's name (``study_table1`` or ``study_table1.yaml``). Anything
+    else is a ConfigError (never a silent fallback to the defaults)."""
+    from roversim import resources
+
+    if path is None:
+        return resources.default_scenario()
+    p = Path(path)
+    if p.exists():
+        return p
+    name = resources.shipped_scenario_name(str(path))
+    if name is not None:
+        return resources.scenario_path(name)
+    raise ConfigError("file not found and not a shipped scenario", file=str(path),
+                      allowed="a YAML file or a shipped scenario name ("
+                      + ", ".join(resources.shipped_scenarios()) + "; `roversim scenarios`)")
+
+
 def load_scenario(path: str | Path | None = None,
                   overrides: dict[str, Any] | None = None) -> Scenario:
-    """Load a scenario file (default ``scenarios/default.yaml``) and apply dotted overrides.
+    """Load a scenario (a file, a shipped scenario's name, or None for the packaged default,
+    see :func:`scenario_file`) and apply dotted overrides.
 
     Overrides come from command-line flags, e.g. ``{"terrain.site": "surveyor_i", "seed": 3}``.
     """
-    p = Path(path) if path is not None else DEFAULT_SCENARIO
-    data = read_yaml(p) if (path is not None or p.is_file()) else {}
+    p = scenario_file(path)
+    data = read_yaml(p)
     for k, v in (overrides or {}).items():
         if v is not None:
             set_dotted(data, k, v)

@@ -10,15 +10,15 @@ import numpy as np
 import pytest
 import trimesh
 
-from roversim.config import REPO_ROOT
+from roversim.resources import rover_urdf
 from roversim.rover.urdf import RoverGeometry, link_solids, urdf_text
 
-URDF = REPO_ROOT / "assets" / "rover" / "rover.urdf"
+URDF = rover_urdf()  # the packaged model (roversim/assets/rover/rover.urdf)
 
 
 def test_asset_is_the_generated_urdf():
     assert URDF.read_text(encoding="utf-8") == urdf_text(), \
-        "assets/rover/rover.urdf is stale: run python -m roversim.rover.urdf"
+        "roversim/assets/rover/rover.urdf is stale: run python -m roversim.rover.urdf"
 
 
 def _solid_mesh(kind: str, centre, dims) -> trimesh.Trimesh:  # noqa: ANN001

@@ -13,7 +13,8 @@ from roversim.errors import ConfigError
 def add_scenario_args(p: argparse.ArgumentParser) -> None:
     """``[SCENARIO] --seed N --out DIR``, the flags every run command takes."""
     p.add_argument("scenario", nargs="?", default=None,
-                   help="scenario YAML (default: scenarios/default.yaml)")
+                   help="scenario YAML file or shipped scenario name (default: the shipped "
+                   "`default`; list: `roversim scenarios`)")
     p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     p.add_argument("--out", required=True, help="output folder (created)")
 

@@ -12,7 +12,8 @@ from roversim.errors import ConfigError
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sweep", help="run (or resume) a Monte Carlo study: trials.csv, summary, figures")
-    p.add_argument("scenario", help="study scenario YAML (e.g. scenarios/study_table1.yaml)")
+    p.add_argument("scenario", help="study scenario: a YAML file or a shipped "
+                   "scenario name (e.g. study_table1; list: `roversim scenarios`)")
     p.add_argument("--out", required=True, help="study folder (created; resumed if it has trials)")
     p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
     p.add_argument("--executor", choices=["local", "ray"], default="local")

@@ -35,22 +35,24 @@ from roversim.rover.odometry import Odometry
 from roversim.rover.slip import SlipModel
 
 
-def resolve_urdf(value: str, scen=None) -> Path:  # noqa: ANN001
-    """A rover URDF path: absolute, else relative to the scenario's folder, else the repo root."""
-    from roversim.config import REPO_ROOT, resolve_path, scenario_source
+def resolve_urdf(value: str | None, scen=None) -> Path:  # noqa: ANN001
+    """The rover URDF of the scenario key ``rover.urdf``: None is the packaged model
+    (:func:`roversim.resources.rover_urdf`); a path is absolute, else relative to the scenario
+    file's folder, else to the working directory. A missing file is a ConfigError."""
+    from roversim.config import resolve_path, scenario_source
+    from roversim.resources import rover_urdf
 
+    if value is None:
+        return rover_urdf()
     p = Path(value)
-    cands = [p] if p.is_absolute() else []
-    if not p.is_absolute():
-        if scen is not None:
-            cands.append(resolve_path(scen, value))
-        cands.append(REPO_ROOT / p)
-    for c in cands:
-        if c.is_file():
-            return c
+    cand = p if p.is_absolute() else (resolve_path(scen, value) if scen is not None
+                                       else Path.cwd() / p)
+    if cand.is_file():
+        return cand
     raise ConfigError("rover URDF not found", file=scenario_source(scen) if scen else None,
                       key="rover.urdf", value=value,
-                      allowed="a URDF path (absolute, relative to the scenario or the repository)")
+                      allowed="null (the packaged model) or a URDF path (absolute, relative to "
+                      "the scenario file or to the working directory)")
 
 
 class Rover:

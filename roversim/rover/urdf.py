@@ -1,4 +1,4 @@
-"""The rover model: its dimensions and the generator of ``assets/rover/rover.urdf``.
+"""The rover model: its dimensions and the generator of ``roversim/assets/rover/rover.urdf``.
 
 A small six-wheeled, all-wheel-steered planetary rover (the ExoMars Rosalind Franklin rover
 also steers all six wheels) on a rigid chassis. Every link is a box or a cylinder of uniform
@@ -260,13 +260,18 @@ def urdf_text(g: RoverGeometry | None = None) -> str:
 
 
 def default_urdf_path() -> Path:
-    from roversim.config import REPO_ROOT
+    """Where the packaged model lives (``roversim/assets/rover/rover.urdf``): the generator
+    writes there, so an editable install's source tree gets the new file."""
+    from roversim.resources import rover_urdf_resource
 
-    return REPO_ROOT / "assets" / "rover" / "rover.urdf"
+    t = rover_urdf_resource()
+    if not isinstance(t, Path):
+        raise RuntimeError(f"the package is not a folder on disk, cannot write {t}")
+    return t
 
 
 def write_urdf(path: str | Path | None = None, g: RoverGeometry | None = None) -> Path:
-    """Write the URDF (default ``assets/rover/rover.urdf``) atomically."""
+    """Write the URDF (default: the packaged ``roversim/assets/rover/rover.urdf``) atomically."""
     from roversim.io import atomic_writer
 
     path = Path(path) if path is not None else default_urdf_path()
