@@ -248,7 +248,7 @@ def test_test_extra_installs_what_the_tests_import():
     tomllib = pytest.importorskip("tomllib")
     test_extra = _requirement_names(tomllib.loads(
         (REPO / "pyproject.toml").read_text(encoding="utf-8"))["project"]["optional-dependencies"]["test"])
-    assert {"pytest", "shapely", "rtree"} <= test_extra  # trimesh sections, trimesh ray queries
-    import rtree  # noqa: F401
-    import shapely  # noqa: F401
+    # trimesh's sections need shapely and networkx, its ray queries rtree (found missing on a
+    # fresh venv: test_shapes.py, test_world.py)
+    assert {"pytest", "shapely", "networkx", "rtree"} <= test_extra
 
