@@ -25,7 +25,8 @@ EXIT_DRIVE_FAILED = 3
 def add_scenario_args(p: argparse.ArgumentParser) -> None:
     """``[SCENARIO] --seed N --out DIR --force``, the flags every run command takes."""
     p.add_argument("scenario", nargs="?", default=None,
-                   help="scenario YAML (default: the shipped default scenario)")
+                   help="scenario YAML file or shipped scenario name (default: the shipped "
+                   "`default`; list: `roversim scenarios`)")
     p.add_argument("--seed", type=int, default=None, help="override the scenario's seed")
     p.add_argument("--out", required=True,
                    help="output folder (created; a previous roversim output there is replaced)")
