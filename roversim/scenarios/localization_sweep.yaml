@@ -1,4 +1,4 @@
-# Localization-error sweep (issue 8): yaw-gyro bias x drive-encoder scale error, 8 seeds per
+# Localization-error sweep: yaw-gyro bias x drive-encoder scale error, 8 seeds per
 # combination, the slip sweep's 10 m drive at 10 % constant slip; odometry only ("none")
 # against registration ("default") on the same drives. Gyro bias 0 to 5e-4 rad/s (0 to
 # 100 deg/h: from a tactical-grade IMU, about 1 deg/h [E], to a poor MEMS gyro); encoder scale

@@ -1,4 +1,4 @@
-# Slip sweep (issue 8): constant wheel slip 0 to 0.5, 20 seeds per value, a 10 m straight drive
+# Slip sweep: constant wheel slip 0 to 0.5, 20 seeds per value, a 10 m straight drive
 # (odometry distance) over a Surveyor VII field of irregular rocks, local maps at 70 % overlap,
 # each registered onto the previous one; odometry only ("none") against registration
 # ("default": the registration section below) on the same drives.

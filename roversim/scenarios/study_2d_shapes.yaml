@@ -1,4 +1,4 @@
-# The study's 2D shape experiment (NOTES.md section 3, Figs. 3-4): N-gons from the triangle up
+# The study's 2D shape experiment (Takeuchi, section 3, Figs. 3-4): N-gons from the triangle up
 # to the circle, 50 terrains x 50 initial errors = 2,500 registrations per shape. 2D studies use
 # a planar range scan (a 360-degree horizontal fan of rays at scan_height_m above the base) and
 # the 2D (x, y, yaw) registration. Irregular rocks (their section at the scan height) are added.

@@ -1,4 +1,4 @@
-# The study's 3D shape experiment (NOTES.md section 3, Figs. 5-6): N-gonal prisms from the
+# The study's 3D shape experiment (Takeuchi, section 3, Figs. 5-6): N-gonal prisms from the
 # triangle up to the cylinder, 50 terrains x 50 initial errors = 2,500 registrations per shape,
 # each started from the true alignment plus the drawn error. Success: final error within 5 cm.
 # Irregular rocks are added as a further shape (the study's open question).

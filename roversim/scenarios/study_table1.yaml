@@ -1,4 +1,4 @@
-# The study's Table 1 (NOTES.md section 4): cylinder vs triangular prism, 100 random measurement
+# The study's Table 1 (Takeuchi, section 4): cylinder vs triangular prism, 100 random measurement
 # stations x 50 random initial errors within +/-70 cm, registered by the study's iterative
 # overlap estimation around point-to-point ICP (Besl-McKay). The study reports 520/5000 = 10.4 %
 # (cylinder) and 2668/5000 = 53.3 % (triangular prism). Irregular rocks are added as a third
