@@ -222,6 +222,9 @@ def test_a_stuck_drive_exits_3_and_its_report_says_so(tmp_path, small):
     drive = json.loads((out / "drive.json").read_text())
     assert s["drive"]["odometry_error_at_end_m"] == drive["final_odometry_error"]["horizontal_m"]
     assert f"{drive['final_odometry_error']['horizontal_m']:.3f} m off" in report
+    import numpy
+
+    assert s["versions"]["numpy"] == drive["versions"]["numpy"] == numpy.__version__
 
 
 def test_versions_are_recorded_and_printed(tmp_path, small):
@@ -286,3 +289,21 @@ def test_run_over_seeds_gives_each_seeds_run_and_their_median(tmp_path, small):
     assert r.returncode == 0 and "1 of 3 seeds to run" in r.stdout, r.stdout + r.stderr
     again = json.loads((out / "seeds.json").read_text())
     assert again["metrics"] == summary["metrics"]
+
+
+def test_progress_bar_on_a_terminal_and_none_in_a_log(tmp_path, small):
+    """On a pseudo-terminal the drive shows a bar with elapsed<remaining time; piped to a log
+    the same command prints its result line only."""
+    import shutil
+    import shlex
+
+    if not shutil.which("script"):
+        pytest.skip("script(1) is needed for a pseudo-terminal")
+    cmd = shlex.join([sys.executable, "-m", "roversim", "drive", str(small(1.0)), "--out",
+                      str(tmp_path / "tty")])
+    log = tmp_path / "tty.log"
+    subprocess.run(["script", "-qc", cmd, str(log)], check=True, capture_output=True)
+    text = log.read_text(errors="replace")
+    assert "drive: 100%|" in text and "1.0/1.0 m [" in text and "<00:00]" in text
+    r = cli("drive", str(small(1.0)), "--out", str(tmp_path / "log"))
+    assert r.returncode == 0 and "%|" not in r.stderr + r.stdout

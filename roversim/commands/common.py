@@ -74,10 +74,13 @@ def say(args: argparse.Namespace, message: str) -> None:
 
 def progress_bar(args: argparse.Namespace, total: float, desc: str, unit: str):  # noqa: ANN201
     """A tqdm bar with ETA on stderr when it is a terminal; silent in logs and with --quiet."""
+    import shutil
+
     from tqdm import tqdm
 
     enabled = not quiet(args) and sys.stderr.isatty()
+    size = shutil.get_terminal_size((100, 20))  # a pty of size 0 (tqdm would hide the bar)
     return tqdm(total=total, desc=desc, unit=unit, disable=not enabled, mininterval=0.5,
-                dynamic_ncols=True, file=sys.stderr,
+                ncols=size.columns, nrows=size.lines, file=sys.stderr,
                 bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} {unit} "
                            "[{elapsed}<{remaining}]")
