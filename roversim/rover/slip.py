@@ -1,13 +1,15 @@
 """Slip models: the longitudinal slip ratio s = 1 - v / (r omega) applied to the wheels.
 
-How slip is made physical (see ``docs/rover.md``): the drive motor turns at omega and its
-encoder counts omega; between the motor and the ground sits a slip layer (the sheared regolith
-under the tyre) that absorbs s * omega, so the tyre link rolls at (1 - s) * omega and the contact
-solver, with ordinary Coulomb friction bounded by mu * N, moves the chassis (1 - s) * r * omega
-per second. Where the terrain resists more than friction allows (a rock face, a wheel in the
-air) PyBullet adds its own physical slip on top, and the measured slip shows it.
+Slip is prescribed, not computed from a soil model (see ``docs/rover.md``): a model here sets
+s, and ``roversim.rover.rover`` applies it. The drive motor turns at omega and its encoder counts
+omega; between the motor and the ground sits a notional slip layer (standing for the sheared
+regolith under the tyre) that absorbs s * omega, so each tyre's velocity servo is commanded at
+(1 - s) * omega, the encoder is credited with s * omega * dt, and the contact solver, with
+ordinary Coulomb friction bounded by mu * N, moves the chassis (1 - s) * r * omega per second.
+Where the terrain resists more than friction allows (a rock face, a wheel in the air) the
+solver's own sliding adds to the prescribed slip, and the measured slip shows it.
 
-Models (``shared/reference/terrain_and_slip.md`` section 6):
+Models (s as in terramechanics, Bekker / Wong):
 - ``none``: s = 0; ``constant``: s = ratio.
 - ``stochastic``: s redrawn every ``segment_m`` of wheel travel, normal(mean, std) or
   uniform(low, high), clipped to [low, high].
