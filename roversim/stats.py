@@ -1,9 +1,10 @@
 """Statistics for success rates: the Wilson score interval, a cluster bootstrap, summaries.
 
 The Wilson interval (Wilson 1927) keeps its coverage near 95 % for small counts and rates near
-0 or 1, where the normal approximation fails; with 15 trials a cell it is about +/-0.2 wide,
-so claims need 50-100 trials a cell (shared/reference/registration.md). It assumes independent
-trials. The study's design (50 initial errors at each of 100 stations) is clustered: whether a
+0 or 1, where the normal approximation fails; with 15 trials a cell it is about +/-0.2 wide
+(7/15 gives 0.25-0.70), so claims need 50-100 trials a cell (50/100 gives 0.40-0.60). It
+assumes independent trials. The study's design (N. Takeuchi's registration evaluation: 50
+initial errors at each of 100 stations) is clustered: whether a
 station sees enough rocks decides most of its 50 outcomes, so the rate's real uncertainty comes
 from the stations. :func:`cluster_interval` resamples whole stations (a percentile bootstrap,
 Davison & Hinkley 1997, section 3.8) and gives that wider interval.

@@ -8,14 +8,14 @@ raises :class:`roversim.errors.ConfigError` naming the keyword, the value and wh
 Defaults that differ from a scenario's, and why (see ``docs/envs.md``):
 
 - ``slip``: stochastic, uniform in [0, 0.05], redrawn every metre of wheel travel: firm flat
-  regolith, 0-5 % [E], consistent with Opportunity's flat-plains maximum of 2.5 % [P]
-  (``shared/reference/terrain_and_slip.md`` section 6). The scenario default (constant 0.1, loose
+  regolith, 0-5 % (a commonly quoted engineering figure [E]), consistent with Opportunity's
+  flat-plains maximum of 2.5 % (a MER flight value [P]). The scenario default (constant 0.1, loose
   regolith) makes dead reckoning overestimate the distance driven by 11 %, i.e. 2-6 m over
   the 20-50 m to the goal, more than the goal radius; pass ``slip=0.1`` for that harder task.
-- physics at 60 Hz (a scenario uses 120 Hz, the rover tests 240 Hz) and control at 5 Hz: the
-  rover's measured slip (0.114 against 0.112 at 240 Hz over 30 m at slip 0.1) and its deepest
-  penetration into rocks (3.2 mm against 2.6 mm) barely change, and a step needs 4x fewer
-  physics steps than at 240 Hz.
+- physics at 60 Hz (a scenario's default step is 1/120 s) and control at 5 Hz: against 240 Hz
+  physics the rover's measured slip (0.114 against 0.112 over 30 m at slip 0.1) and its deepest
+  penetration into rocks (3.2 mm against 2.6 mm) barely change, and a step needs 2x fewer
+  physics steps than at 120 Hz, 4x fewer than at 240 Hz.
 - ``goal_radius_m`` 2 m: the order of the default dead-reckoning drift (about 4 % of the
   distance driven) at the far end of the 20-50 m goal range.
 - the depth camera is the scenario's 640 x 480 pair with its depth image decimated 4x to

@@ -3,8 +3,9 @@
 Tip-over: |roll| or |pitch| beyond a threshold (the static stability limit of the default rover
 is about 53 deg: half track 0.5 m over a centre of mass 0.38 m up, ``docs/rover.md``).
 Stuck: over the last ``window_s`` the wheels rolled at least ``min_travel_m`` but the base made
-good less than ``fraction`` of that (slip above 1 - fraction: MER drives ran with a 40 % slip limit,
-which Opportunity tripped at 44.5 % [P]). Both are edge-triggered: an event is emitted when the condition starts; a new one only after it has cleared.
+good less than ``fraction`` of that (slip above 1 - fraction: MER drives ran with a 40 % slip
+limit, which Opportunity tripped at 44.5 % [P]). Both are edge-triggered: an event is emitted
+when the condition starts; a new one only after it has cleared.
 """
 
 from __future__ import annotations
