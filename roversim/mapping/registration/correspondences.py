@@ -3,7 +3,7 @@
 One :class:`NNTree` is built per map and reused for every iteration and every
 overlap-estimation round; queries are batched over all source points and always single-threaded,
 so results and timings are the same on any machine. The study uses a k-d tree for the same
-reason: correspondence search dominates ICP's cost [seed NOTES, section 4].
+reason: correspondence search dominates ICP's cost (the study, section 4).
 
 Nearest-neighbour queries go to small_gicp's k-d tree (nanoflann-style, exact, C++), measured
 2.5x faster here than :class:`scipy.spatial.cKDTree` on 3,000-point maps with identical indices

@@ -1,8 +1,8 @@
 """Generalized ICP (Segal, Haehnel & Thrun 2009) through small_gicp (Koide 2024, MIT).
 
 small_gicp estimates per-point covariances from neighbours and minimises the plane-to-plane
-distribution distance; measured here it was the fastest robust method (85/90 at +/-30 deg and
-+/-0.7 m, 73 ms at 13k points, ``shared/reference/registration.md`` [E]). It solves all six
+distribution distance; it was the fastest robust method in the synthetic test of the package
+docstring (85/90 at +/-30 deg and +/-0.7 m, 73 ms at 13k points). It solves all six
 degrees of freedom; for the ``3d`` (x, y, z, yaw) and ``2d`` variants the result is projected
 onto that subspace (roll and pitch dropped, and z too in 2D), which for levelled maps only removes
 the small tilt the solver picked up. ``downsampling_resolution`` is never 0 (small_gicp prints a

@@ -17,11 +17,11 @@ Planar scans (``dof="2d"``) carry no height: their grids are occupancy (1 where 
 Heights make the search blind to how each sensor sampled the ground (a flat patch is flat
 whatever the pixel pattern), which is what traps point-based ICP on flat ground: two captures
 from one camera share their sampling pattern, so point-to-point distances are smallest when the
-two footprints coincide. Measured in ``shared/reference/registration.md`` [E]: grid search
+two footprints coincide. In the synthetic test of the package docstring: grid search
 (yaw +/-35 deg in 1 deg steps, 10 cm max-height grids) then point-to-plane or GICP, 90/90.
 
 **FPFH + FGR**: Open3D's Fast Global Registration (Zhou, Park & Koltun 2016) on FPFH features of
-10 cm voxels (90/90 in the same reference; 57 % on a symmetric cylinder field).
+10 cm voxels (90/90 in the same test; 57 % on a symmetric field of cylinders on flat ground).
 """
 
 from __future__ import annotations

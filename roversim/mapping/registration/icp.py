@@ -1,7 +1,7 @@
 """The ICP loop shared by every numpy method here: correspond -> weight -> solve -> repeat.
 
 Plain ICP (method ``icp``) is this loop with point-to-point steps, nearest neighbours from one
-k-d tree on the target and no distance cap: the study's Besl-McKay form [seed NOTES, section 4].
+k-d tree on the target and no distance cap: the study's Besl-McKay form (the study, section 4).
 The same loop runs the point-to-plane robust steps, the inner step of overlap estimation and the
 trimmed selection of Trimmed ICP (a ``select`` hook).
 

@@ -1,8 +1,8 @@
 """Open3D's ``registration_icp``: point-to-point, or point-to-plane with a robust kernel.
 
 A shrinking schedule of correspondence distances (1.0 / 0.5 / 0.2 / 0.1 m by default), each stage
-from the last pose, with the Tukey kernel scaled to the stage's distance for point-to-plane (the
-reference measured 80/90 at +/-30 deg with this recipe, ``shared/reference/registration.md`` [E]).
+from the last pose, with the Tukey kernel scaled to the stage's distance for point-to-plane
+(80/90 at +/-30 deg with this recipe in the synthetic test of the package docstring).
 Open3D solves all six degrees of freedom; ``3d`` / ``2d`` results are projected onto
 (x, y, z, yaw) / (x, y, yaw). Also the fair yardstick of the benchmark: one point-to-point run.
 """

@@ -1,6 +1,8 @@
 """Iterative overlap estimation around ICP: the study's registration method.
 
-Hasegawa & Kunii (2006, the study's ref. [3]; restated in ``shared/seed/NOTES.md``, section 4):
+Hasegawa & Kunii, "Accuracy evaluation and improvement of an environment-map registration method
+using iterative overlap estimation", Robotics and Mechatronics Conference 2006 (the study's
+ref. [3]), as the study's section 4 describes it:
 
 1. register the two maps by shape alone, ignoring that they cover different areas;
 2. the parts that really overlap end up close together, so delete from each map the points that

@@ -9,8 +9,8 @@ where the geometry leaves a direction unobserved (flat ground says nothing about
 
 Why this and not point-to-point: on a 70 % overlap, non-overlap points match the other map's
 border; a plane residual lets points slide along the ground instead of dragging the footprint
-(measured here: point-to-point 0/90, robust point-to-plane 80/90 at +/-30 deg,
-``shared/reference/registration.md`` [E]).
+(in the synthetic test of the package docstring: point-to-point 0/90, robust point-to-plane
+80/90 at +/-30 deg).
 """
 
 from __future__ import annotations

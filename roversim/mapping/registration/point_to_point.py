@@ -2,7 +2,7 @@
 
 Given paired points ``p_i`` (moving) and ``x_i`` (fixed) with weights ``w_i``, find the rigid
 transform minimising ``f(q) = (1/N) sum_i w_i ||x_i - R(q_R) p_i - q_T||^2`` - the study's ICP
-objective [seed NOTES, section 4]. Degrees of freedom (``dof``):
+objective (the study, section 4). Degrees of freedom (``dof``):
 
 - ``"6dof"``: Besl-McKay's unit-quaternion solution: the optimal ``q_R`` is the eigenvector of the
   largest eigenvalue of the symmetric 4x4 matrix built from the cross-covariance ``Sigma_px``;

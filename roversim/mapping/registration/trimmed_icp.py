@@ -6,8 +6,8 @@ Each iteration sorts the nearest-neighbour distances of all source points and ke
 ``psi(xi) = e(xi) / xi^(1 + lambda)`` with ``e(xi)`` the trimmed mean squared distance
 (``lambda = 2`` as in the papers). All candidate ``xi`` are scored at once from one sorted,
 cumulatively summed distance array. The closed-form point-to-point step then uses the kept pairs.
-Measured here: the estimated overlap was 0.70 at a true 0.70, but it converged only from 0-5 deg
-of yaw (``shared/reference/registration.md`` [E]); it needs a rough initial alignment.
+In the synthetic test of the package docstring the estimated overlap was 0.70 at a true 0.70,
+but it converged only from 0-5 deg of yaw; it needs a rough initial alignment.
 """
 
 from __future__ import annotations
