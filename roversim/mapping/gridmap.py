@@ -5,7 +5,8 @@ global maps; ``grid_map`` convention: NaN = unobserved): ``elevation`` (m), ``va
 and ``count`` (points fused). Cell (row i, column j) covers
 ``[x0 + j r, x0 + (j+1) r) x [y0 + i r, y0 + (i+1) r)``.
 
-Fusion follows ANYbotics ``elevation_mapping`` (``shared/reference/registration.md``):
+Fusion follows ANYbotics ``elevation_mapping`` (Fankhauser et al. 2014/2018, robot-centric
+elevation mapping):
 each scan first reduces to one height per cell (the highest point: the top surface, what an
 obstacle map needs) with the measurement variance ``point_sigma_m^2``; across scans a cell's
 height is updated by a 1-D Kalman filter when the new height lies within ``gate_sigma``

@@ -8,8 +8,8 @@ origin at ``origin`` in its own frame (the rover's base at capture, (0, 0, 0) fo
 - success: ``error_m < success_error_m`` (5 cm, half a 10 cm map cell, as in the study) and
   ``yaw_error_deg < success_yaw_deg`` (0.5 deg).
 
-Success rates come with Wilson 95 % score intervals (``shared/reference/registration.md``:
-with 15 trials a cell the interval is about +/-0.2, so claims need 50-100).
+Success rates come with Wilson 95 % score intervals (Wilson 1927: with 15 trials a cell the
+interval is about +/-0.2, so claims need 50-100).
 """
 
 from __future__ import annotations

@@ -5,7 +5,7 @@ the plane z = 0 when flat with no craters. Heights between grid nodes are biline
 exactly the surface of the triangulated grid mesh along the cell diagonal split used here only
 approximately; the mesh itself is the geometry the physics and the sensors see.
 
-Models (``shared/reference/terrain_and_slip.md`` sections 4 and 5):
+Models (sources tagged [S] published, [E] commonly quoted engineering figures):
 - Roughness: spectral synthesis of fractional Brownian surfaces, power spectrum
   P(k) ~ k^-(2H + 2), Hurst exponent H ~ 0.5-0.7 below about 1 m (Helfenstein & Shepard 1999
   [S]); the amplitude is set so the RMS slope over ``slope_baseline_m`` (about a wheelbase)

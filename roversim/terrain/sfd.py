@@ -1,7 +1,6 @@
 """Rock size-frequency laws as data, and sampling rock diameters from them.
 
-Every preset is a data row (law, parameters, diameter range of validity, source), from
-``shared/reference/terrain_and_slip.md`` section 1 and 3:
+Every preset is a data row (law, parameters, diameter range of validity, source):
 
 - Surveyor I, III, VI, VII and Chang'E-3: cumulative power laws N(>=D) = K D^gamma per m^2,
   D in metres; in-situ fits of Li et al. 2017 as compiled in a public rock-SFD-vs-age compilation
