@@ -177,7 +177,7 @@ def test_summary_counts_each_trial_once(reference, tmp_path):
     assert len(rows) == 200 == len({r["trial_id"] for r in rows})
     twice = list(csv.DictReader(open(doubled, newline="")))
     assert len(twice) == 400
-    s = summarize(load_scenario(scen_path), twice)
+    s = summarize(load_scenario(scen_path), twice, 200)
     assert s["trials_done"] == 200
     assert sum(g["trials"] for g in s["groups"]) == 200
     for g in s["groups"]:  # each group's count is its share of the study, not twice that

@@ -186,7 +186,7 @@ def test_summary_means_and_intervals_across_seeds(tmp_path):
                              "slip.ratio": ["0.0", "0.3"][c],
                              "final_position_error_odometry_m": str(odo[c][k]),
                              "final_position_error_m": str(e)})
-    s = summarize(scen, rows)
+    s = summarize(scen, rows, len({r["combo_id"] + "/" + r["seed_id"] for r in rows}) * 2)
     for g in s["groups"]:
         c = g["combo_id"]
         v = np.array(odo[c] if g["method"] == "none" else reg[c])

@@ -30,7 +30,7 @@ import numpy as np
 
 from roversim.config import RegistrationConfig, Scenario
 from roversim.errors import ConfigError
-from roversim.experiments.study import Task, TrialSpec
+from roversim.experiments.trials import Task, TrialSpec
 from roversim.geometry import pose
 from roversim.rng import generator
 
@@ -39,6 +39,50 @@ COLUMNS = ["trial_id", "shape", "terrain_id", "station_id", "error_id", "method"
            "init_dyaw_deg", "init_error_m", "final_error_m", "final_yaw_error_deg", "success",
            "converged", "iterations", "overlap_estimated", "overlap_true", "rmse_m", "n_source",
            "n_target", "seconds", "error"]
+
+
+# --------------------------------------------------------------------------------------------
+# enumeration (the protocol of roversim.experiments.study): shape x terrain x station x
+# initial error x method, method innermost
+
+def columns(scen: Scenario) -> list[str]:
+    return list(COLUMNS)
+
+
+def trial_count(scen: Scenario) -> int:
+    s = scen.study
+    return (len(s.shapes) * s.terrains * s.stations_per_terrain * s.errors_per_station
+            * len(s.methods))
+
+
+def trial_spec(scen: Scenario, trial_id: int) -> TrialSpec:
+    """Decode a trial id (range-checked by ``study.trial_spec``)."""
+    s = scen.study
+    rest, m = divmod(trial_id, len(s.methods))
+    rest, e = divmod(rest, s.errors_per_station)
+    rest, st = divmod(rest, s.stations_per_terrain)
+    sh, te = divmod(rest, s.terrains)
+    return TrialSpec(trial_id, s.shapes[sh], te, st, e, s.methods[m])
+
+
+def run_order(scen: Scenario) -> list[int]:
+    """(terrain, station) blocks in id order; within a block each initial error in turn for
+    every shape and method (see ``roversim.experiments.study``)."""
+    s = scen.study
+    S, T, ST, E, M = (len(s.shapes), s.terrains, s.stations_per_terrain, s.errors_per_station,
+                      len(s.methods))
+    return [(((sh * T + te) * ST + st) * E + e) * M + m
+            for te in range(T) for st in range(ST) for e in range(E)
+            for sh in range(S) for m in range(M)]
+
+
+def task_key(spec: TrialSpec) -> tuple[str, int, int]:
+    """Trials of one (shape, terrain, station) share a captured pair of maps."""
+    return (spec.shape, spec.terrain_id, spec.station_id)
+
+
+def make_task(scenario: dict[str, Any], spec: TrialSpec) -> Task:
+    return Task(scenario, *task_key(spec))
 TIMING_COLUMNS = ("seconds",)
 INITIALIZERS = ("none", "grid", "fpfh_fgr")
 
@@ -241,12 +285,11 @@ def failed_row(scen: Scenario, task: Task, spec: TrialSpec, message: str, second
 def write_report(scen: Scenario, out: Path, rows: list[dict[str, str]]) -> dict[str, Any]:
     from roversim.report.registration_study import write_registration_report
 
-    return write_registration_report(scen, out, rows)
+    return write_registration_report(scen, out, rows, trial_count(scen))
 
 
 def rerun_trial(scen: Scenario, spec: TrialSpec, out: Path) -> dict[str, Any]:
     """Rerun one trial alone; write ``trial.json`` and ``trial.png`` (maps before / after)."""
-    from roversim.experiments.study import Task
     from roversim.io import write_json
     from roversim.report.trial_figs import plot_trial
 

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from roversim.errors import ConfigError
+from roversim.report.trial_rows import unique_trials
 
 
 def _fmt(v: Any) -> str:
@@ -108,25 +109,8 @@ class TrialStore:
         self.close()
 
 
-def unique_trials(rows: Iterable[dict[str, str]], key: str = "trial_id") -> list[dict[str, str]]:
-    """One row per trial id (the first written, as :meth:`TrialStore.open` keeps), dropping
-    rows without an integer id or with missing cells (a torn line): a summary must never count
-    a trial twice, whatever wrote the file."""
-    seen: set[int] = set()
-    out = []
-    for r in rows:
-        try:
-            tid = int(r.get(key) or "")
-        except ValueError:
-            continue
-        if tid in seen or None in r.values() or None in r:
-            continue
-        seen.add(tid)
-        out.append(r)
-    return out
-
-
 def read_trials(path: Path) -> list[dict[str, str]]:
-    """The rows of a trials.csv as dicts of strings, one per trial id (``unique_trials``)."""
+    """The rows of a trials.csv as dicts of strings, one per trial id
+    (:func:`roversim.report.trial_rows.unique_trials`)."""
     with open(path, newline="", encoding="utf-8") as f:
         return unique_trials(csv.DictReader(f))

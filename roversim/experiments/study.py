@@ -11,11 +11,12 @@ Trials that share (shape, terrain, station) form one *task*: the pair of local m
 once and registered from every initial error by every method. A task is the unit of work sent to
 a worker, so a killed sweep loses at most the tasks in flight.
 
-That is the registration kind's enumeration. Another kind enumerates its own trials by giving
-its module ``trial_count(scen)``, ``trial_spec(scen, trial_id)``, ``task_key(spec)`` (trials
-with equal keys share a task) and ``make_task(scenario_dict, spec)``, and optionally
-``columns(scen)`` (the trials.csv header, instead of ``COLUMNS``) and ``run_order(scen)``;
-see ``roversim.experiments.traversal_trials``.
+That is the registration kind's enumeration (``roversim.experiments.registration_trials``).
+Every kind is a module listed in :data:`STUDY_KINDS` that gives ``trial_count(scen)``,
+``trial_spec(scen, trial_id)``, ``run_order(scen)``, ``task_key(spec)`` (trials with equal keys
+share a task), ``make_task(scenario_dict, spec)``, ``columns(scen)`` (the trials.csv header),
+``validate``, ``run_task``, ``failed_row``, ``write_report`` and ``rerun_trial``; see
+``roversim.experiments.traversal_trials`` for the traversal kind.
 
 Run order. Trials run in :func:`run_order`, a fixed permutation of the ids that depends on the
 study only (never on the worker count or the executor), so ``--trials N`` (the first N of that
@@ -31,89 +32,39 @@ for the whole run and refuses (``ConfigError``) a folder another live sweep is u
 
 from __future__ import annotations
 
-import importlib
 import time
 import traceback
-from dataclasses import dataclass, field
 from pathlib import Path
+from types import ModuleType
 from typing import Any
 
 from roversim.config import Scenario
 from roversim.errors import ConfigError
-from roversim.rng import derive_seed
+from roversim.experiments import registration_trials, traversal_trials
+from roversim.experiments.trials import Task
 
-STUDY_KINDS = {
-    "registration": "roversim.experiments.registration_trials",
-    "traversal": "roversim.experiments.traversal_trials",
+#: every kind of study, by the name ``study.kind`` gives
+STUDY_KINDS: dict[str, ModuleType] = {
+    "registration": registration_trials,
+    "traversal": traversal_trials,
 }
 
 
-@dataclass(frozen=True)
-class TrialSpec:
-    """One trial's indices (all inputs derive from these and the study seed)."""
-
-    trial_id: int
-    shape: str
-    terrain_id: int
-    station_id: int
-    error_id: int
-    method: str
-
-
-@dataclass
-class Task:
-    """Trials sharing one (shape, terrain, station): one unit of work for a worker."""
-
-    scenario: dict[str, Any]
-    shape: str
-    terrain_id: int
-    station_id: int
-    trials: list[TrialSpec] = field(default_factory=list)
-
-    @property
-    def study_seed(self) -> int:
-        return int(self.scenario["seed"])
-
-    def trial_seed(self, spec: TrialSpec) -> int:
-        return derive_seed(self.study_seed, "trial", spec.trial_id)
-
-
 def trial_count(scen: Scenario) -> int:
-    mod = kind_module(scen)
-    if hasattr(mod, "trial_count"):
-        return int(mod.trial_count(scen))
-    s = scen.study
-    return (len(s.shapes) * s.terrains * s.stations_per_terrain * s.errors_per_station
-            * len(s.methods))
+    return int(kind_module(scen).trial_count(scen))
 
 
-def trial_spec(scen: Scenario, trial_id: int) -> TrialSpec:
+def trial_spec(scen: Scenario, trial_id: int) -> Any:
     """Decode a trial id into its indices (the inverse of the enumeration order)."""
-    s = scen.study
-    if not 0 <= trial_id < trial_count(scen):
-        raise ConfigError("no such trial", key="--id", value=trial_id,
-                          allowed=f"0 .. {trial_count(scen) - 1}")
-    mod = kind_module(scen)
-    if hasattr(mod, "trial_spec"):
-        return mod.trial_spec(scen, trial_id)
-    rest, m = divmod(trial_id, len(s.methods))
-    rest, e = divmod(rest, s.errors_per_station)
-    rest, st = divmod(rest, s.stations_per_terrain)
-    sh, te = divmod(rest, s.terrains)
-    return TrialSpec(trial_id, s.shapes[sh], te, st, e, s.methods[m])
+    n = trial_count(scen)
+    if not 0 <= trial_id < n:
+        raise ConfigError("no such trial", key="--id", value=trial_id, allowed=f"0 .. {n - 1}")
+    return kind_module(scen).trial_spec(scen, trial_id)
 
 
 def run_order(scen: Scenario) -> list[int]:
     """Every trial id once, in the order a sweep runs them (see the module docstring)."""
-    mod = kind_module(scen)
-    if hasattr(mod, "run_order"):
-        return [int(i) for i in mod.run_order(scen)]
-    s = scen.study
-    S, T, ST, E, M = (len(s.shapes), s.terrains, s.stations_per_terrain, s.errors_per_station,
-                      len(s.methods))
-    return [(((sh * T + te) * ST + st) * E + e) * M + m
-            for te in range(T) for st in range(ST) for e in range(E)
-            for sh in range(S) for m in range(M)]
+    return [int(i) for i in kind_module(scen).run_order(scen)]
 
 
 def selected_trials(scen: Scenario, max_trials: int | None = None) -> list[int]:
@@ -129,8 +80,7 @@ def build_tasks(scen: Scenario, max_trials: int | None = None,
     skip = skip or set()
     dumped = scen.model_dump(mode="json")
     mod = kind_module(scen)
-    task_key = getattr(mod, "task_key", lambda sp: (sp.shape, sp.terrain_id, sp.station_id))
-    make_task = getattr(mod, "make_task", lambda d, sp: Task(d, *task_key(sp)))
+    task_key, make_task = mod.task_key, mod.make_task
     tasks: dict[Any, Any] = {}
     for tid in selected_trials(scen, max_trials):
         if tid in skip:
@@ -143,9 +93,9 @@ def build_tasks(scen: Scenario, max_trials: int | None = None,
     return list(tasks.values())
 
 
-def kind_module(scen: Scenario):  # noqa: ANN201
-    """The module that runs this kind of study (``COLUMNS``, ``run_task``, ``validate``)."""
-    return importlib.import_module(STUDY_KINDS[scen.study.kind])
+def kind_module(scen: Scenario) -> ModuleType:
+    """The module that runs this kind of study (see the module docstring for its functions)."""
+    return STUDY_KINDS[scen.study.kind]
 
 
 def run_task_safely(task: Task) -> list[dict[str, Any]]:
@@ -197,7 +147,7 @@ def run_study(scen: Scenario, out: Path, *, workers: int | None = None, executor
     out.mkdir(parents=True, exist_ok=True)
     with FolderLock(out):
         _write_scenario(scen, out)
-        columns = mod.columns(scen) if hasattr(mod, "columns") else mod.COLUMNS
+        columns = mod.columns(scen)
         selected = selected_trials(scen, max_trials)
         store = TrialStore(out / "trials.csv", columns).open()
         try:

@@ -305,7 +305,7 @@ def failed_row(scen: Scenario, task: TraversalTask, spec: TraversalSpec, message
 def write_report(scen: Scenario, out: Path, rows: list[dict[str, str]]) -> dict[str, Any]:
     from roversim.report.traversal_study import write_traversal_report
 
-    return write_traversal_report(scen, out, rows)
+    return write_traversal_report(scen, out, rows, trial_count(scen))
 
 
 def rerun_trial(scen: Scenario, spec: TraversalSpec, out: Path) -> dict[str, Any]:

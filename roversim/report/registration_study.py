@@ -2,7 +2,7 @@
 
 ``summary.json``: per group (shape x method) successes, trials, convergence rate, its Wilson
 95 % interval and the station-resampled interval (``roversim.stats.cluster_interval``), plus the convergence basin (rate against initial yaw and initial translation), and the
-software ``versions``; one row per trial id (``store.unique_trials``).
+software ``versions``; one row per trial id (``trial_rows.unique_trials``).
 ``summary.md``: a table like the study's Table 1. Figures: ``convergence_rate.png`` (rate per
 shape with interval bars, like the study's Figs. 4 and 6), ``basin_yaw.png`` and
 ``basin_translation.png`` (success against the initial error).
@@ -22,6 +22,7 @@ import numpy as np
 import roversim.report  # noqa: F401  (Agg backend)
 from roversim.rng import generator
 from roversim.stats import cluster_interval, rate_summary
+from roversim.report.trial_rows import unique_trials
 from roversim.io import atomic_writer, save_figure, write_json
 from roversim.report.provenance import versions_line
 from roversim.versions import versions
@@ -43,12 +44,9 @@ def _order(values: list[str], preferred: list[str]) -> list[str]:
     return [v for v in preferred if v in values] + sorted(v for v in values if v not in preferred)
 
 
-def summarize(scen, rows: list[dict[str, str]]) -> dict[str, Any]:  # noqa: ANN001
+def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, Any]:  # noqa: ANN001
     """Group rows by (shape, method) with Wilson intervals; the basin by yaw and translation."""
     s = scen.study
-    from roversim.experiments.store import unique_trials
-    from roversim.experiments.study import trial_count
-
     rows = unique_trials(rows)  # one row per trial id, whoever passed the rows
     ok_rows = [r for r in rows if not r.get("error")]
     groups = []
@@ -88,7 +86,7 @@ def summarize(scen, rows: list[dict[str, str]]) -> dict[str, Any]:  # noqa: ANN0
                              **rate_summary(succ[sel])})
     return {
         "study": scen.name, "seed": scen.seed, "kind": s.kind, "dims": s.dims,
-        "trials_total": trial_count(scen), "trials_done": len(rows),
+        "trials_total": trials_total, "trials_done": len(rows),
         "trials_failed": sum(1 for r in rows if r.get("error")),
         "success_definition": {"error_m_below": s.success_error_m,
                                "yaw_error_deg_below": s.success_yaw_deg},
@@ -181,8 +179,9 @@ def plot_basin(summary: dict[str, Any], key: str, path: Path) -> None:
     save_figure(fig, path)
 
 
-def write_registration_report(scen, out: Path, rows: list[dict[str, str]]) -> dict[str, Any]:  # noqa: ANN001
-    summary = summarize(scen, rows)
+def write_registration_report(scen, out: Path, rows: list[dict[str, str]],  # noqa: ANN001
+                              trials_total: int) -> dict[str, Any]:
+    summary = summarize(scen, rows, trials_total)
     write_json(out / "summary.json", summary)
     with atomic_writer(out / "summary.md") as f:
         f.write(summary_markdown(summary))

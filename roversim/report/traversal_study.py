@@ -8,7 +8,7 @@ fraction of registrations converged, plus the paired reduction of the final posi
 against odometry on the same drives (the interval of the mean difference, narrower than two
 separate intervals because seed k is the same drive for both).
 
-Every trial id counts once (``store.unique_trials``). Outputs: ``summary.json`` (with the
+Every trial id counts once (``trial_rows.unique_trials``). Outputs: ``summary.json`` (with the
 software ``versions``), ``summary.md`` (one table row per combination and method) and, per
 swept axis, ``position_error_vs_<axis>.png``, ``heading_error_vs_<axis>.png`` and
 ``map_rmse_vs_<axis>.png``: the mean against the axis value with its 95 % band, one line per
@@ -27,6 +27,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import roversim.report  # noqa: F401  (Agg backend)
+from roversim.report.trial_rows import unique_trials
 from roversim.io import atomic_writer, save_figure, write_json
 from roversim.stats import mean_interval
 from roversim.report.provenance import versions_line
@@ -76,12 +77,8 @@ def _num(s: str) -> float:
         return math.nan
 
 
-def summarize(scen, rows: list[dict[str, str]]) -> dict[str, Any]:  # noqa: ANN001
+def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, Any]:  # noqa: ANN001
     """Group rows by axis combination and method (see the module docstring)."""
-    from roversim.experiments.study import trial_count
-
-    from roversim.experiments.store import unique_trials
-
     ts = scen.traversal_study
     axes = list(ts.axes.items())
     rows = unique_trials(rows)  # one row per trial id, whoever passed the rows
@@ -115,7 +112,7 @@ def summarize(scen, rows: list[dict[str, str]]) -> dict[str, Any]:  # noqa: ANN0
             groups.append(g)
     return {
         "study": scen.name, "seed": scen.seed, "kind": scen.study.kind,
-        "trials_total": trial_count(scen), "trials_done": len(rows),
+        "trials_total": trials_total, "trials_done": len(rows),
         "trials_failed": sum(1 for r in rows if r.get("error")),
         "drives": sum(len(d) for d in drives.values()),
         "axes": {k: v for k, v in axes}, "methods": methods, "seeds": ts.seeds,
@@ -201,8 +198,9 @@ def plot_axis(s: dict[str, Any], axis: str, metric: str, label: str, path: Path)
     save_figure(fig, path)
 
 
-def write_traversal_report(scen, out: Path, rows: list[dict[str, str]]) -> dict[str, Any]:  # noqa: ANN001
-    s = summarize(scen, rows)
+def write_traversal_report(scen, out: Path, rows: list[dict[str, str]],  # noqa: ANN001
+                           trials_total: int) -> dict[str, Any]:
+    s = summarize(scen, rows, trials_total)
     write_json(out / "summary.json", s)
     with atomic_writer(out / "summary.md") as f:
         f.write(summary_markdown(s))
