@@ -21,6 +21,13 @@ from pydantic import (BaseModel, ConfigDict, Field, PrivateAttr, ValidationError
 
 from roversim.errors import ConfigError
 
+#: the size-frequency laws a scenario may name (``terrain.site``): the presets of
+#: ``roversim.terrain.sfd`` (which checks at import that it defines exactly these) and the two
+#: parametric laws
+SITE_NAMES: tuple[str, ...] = ("surveyor_i", "surveyor_iii", "surveyor_vi", "surveyor_vii",
+                               "change3", "synthterrain_low", "viper_spec", "synthterrain_high",
+                               "golombek", "power_law")
+
 SHAPE_PATTERN = re.compile(r"^(prism(\d+)|cylinder|irregular)$")
 SHAPES_ALLOWED = "prismN (N >= 3, e.g. prism3, prism6), cylinder, irregular"
 
@@ -83,8 +90,6 @@ class TerrainConfig(Strict):
     @field_validator("site")
     @classmethod
     def _site(cls, v: str) -> str:
-        from roversim.terrain.sfd import SITE_NAMES
-
         if v not in SITE_NAMES:
             raise ValueError(f"unknown site; allowed: {', '.join(SITE_NAMES)}")
         return v

@@ -30,6 +30,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.special import expn
 
+from roversim.config import SITE_NAMES
+
 MAX_VALID_DIAMETER_M = 2.0
 
 
@@ -83,7 +85,8 @@ PRESETS: dict[str, SizeFrequencyLaw] = {
     "synthterrain_high": SizeFrequencyLaw("synthterrain_high", "power", K=2.0e-3, gamma=-2.661,
                                           source="NASA Ames synthterrain, high blockiness [S]"),
 }
-SITE_NAMES: tuple[str, ...] = tuple(PRESETS) + ("golombek", "power_law")
+if tuple(PRESETS) + ("golombek", "power_law") != SITE_NAMES:  # the schema lists the same sites
+    raise ImportError("roversim.config.SITE_NAMES and roversim.terrain.sfd.PRESETS disagree")
 
 
 def law_for(site: str, *, golombek_k: float = 0.07, K: float | None = None,
