@@ -9,13 +9,14 @@ tipped over or timed out (its outputs are written and say so); 130 interrupted.
 from __future__ import annotations
 
 import argparse
-import importlib
 import sys
 import warnings
 
+from roversim.commands import drive, nav, run, scenarios, sweep, terrain, trial
 from roversim.errors import ConfigError
 
-COMMANDS = ["terrain", "drive", "run", "sweep", "trial", "nav", "scenarios"]
+#: the sub-commands, in the order ``roversim --help`` lists them
+COMMANDS = [terrain, drive, run, sweep, trial, nav, scenarios]
 
 
 class _Parser(argparse.ArgumentParser):
@@ -35,8 +36,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="no progress bars or progress lines (errors and warnings still)")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", parser_class=_Parser)
     sub.required = True
-    for name in COMMANDS:
-        importlib.import_module(f"roversim.commands.{name}").add_parser(sub)
+    for command in COMMANDS:
+        command.add_parser(sub)
     return parser
 
 

@@ -26,6 +26,7 @@ from typing import Any
 import yaml
 
 from roversim.commands.common import EXIT_DRIVE_FAILED, out_dir, preflight, quiet, say
+from roversim.commands.run_job import run_job
 from roversim.config import Scenario, scenario_source
 from roversim.errors import ConfigError
 from roversim.outputs import MARKER, staged_out_dir, write_marker
@@ -43,8 +44,6 @@ METRICS = (
 
 def _seed_task(task: tuple[dict[str, Any], str, int, str]) -> dict[str, Any]:
     """Run one seed into its folder (a worker's unit of work)."""
-    from roversim.commands.run import run_job
-
     data, source, seed, folder = task
     scen = Scenario.model_validate({**data, "seed": seed})
     scen._source = source  # type: ignore[attr-defined]  # paths inside resolve as in the file
