@@ -14,6 +14,7 @@ import warnings
 
 from roversim.commands import drive, nav, run, scenarios, sweep, terrain, trial
 from roversim.errors import ConfigError
+from roversim.versions import versions
 
 #: the sub-commands, in the order ``roversim --help`` lists them
 COMMANDS = [terrain, drive, run, sweep, trial, nav, scenarios]
@@ -51,7 +52,6 @@ class _Version(argparse.Action):
 
 def version_line() -> str:
     """``roversim X (python ..., numpy ..., ...)``: the versions that decide the numbers."""
-    from roversim.versions import versions
 
     v = versions()
     deps = ", ".join(f"{k} {x}" for k, x in v.items() if k not in ("roversim", "implementation") and x)

@@ -12,6 +12,7 @@ import tempfile
 from pathlib import Path
 from typing import Any, Iterator, TextIO
 
+import matplotlib.pyplot as plt
 import numpy as np
 
 _UMASK = os.umask(0)
@@ -96,7 +97,6 @@ def read_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
 
 def save_figure(fig: Any, path: str | Path, dpi: int = 120) -> None:
     """Save a matplotlib figure atomically as PNG and close it."""
-    import matplotlib.pyplot as plt
 
     with atomic_writer(path, "wb") as f:
         fig.savefig(f, format="png", dpi=dpi, bbox_inches="tight")

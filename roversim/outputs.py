@@ -21,6 +21,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from roversim.errors import ConfigError
+from roversim.versions import versions
 
 #: written into every output folder roversim made; only such folders are replaced by a rerun
 MARKER = ".roversim"
@@ -84,7 +85,6 @@ def _probe_writable(folder: Path, key: str, text: str) -> None:
 
 def write_marker(folder: Path, command: str) -> None:
     """Mark ``folder`` as written by roversim's ``command`` (with the versions used)."""
-    from roversim.versions import versions
 
     (folder / MARKER).write_text(json.dumps({"command": command, "versions": versions()}) + "\n",
                                  encoding="utf-8")

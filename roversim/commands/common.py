@@ -10,11 +10,15 @@ machine (:mod:`roversim.experiments.job_size`) -> work in a staging folder that 
 from __future__ import annotations
 
 import argparse
+import shutil
 import sys
 from pathlib import Path
 from typing import Any
 
+from tqdm import tqdm
+
 from roversim.config import Scenario, load_scenario
+from roversim.experiments.job_size import check_fits, check_plannable_slip, estimate
 from roversim.outputs import check_out_dir
 
 #: exit status of a job whose drive ended stuck, tipped over or timed out (its outputs are
@@ -52,7 +56,6 @@ def out_dir(args: argparse.Namespace) -> Path:
 def preflight(args: argparse.Namespace, scen: Scenario, command: str, *,
               capture: bool = False, slip_flag: str | None = None) -> None:
     """Refuse, before any work, a job that cannot plan its stations or would not fit."""
-    from roversim.experiments.job_size import check_fits, check_plannable_slip, estimate
 
     if capture or command == "run":
         check_plannable_slip(scen, slip_flag)
@@ -74,9 +77,6 @@ def say(args: argparse.Namespace, message: str) -> None:
 
 def progress_bar(args: argparse.Namespace, total: float, desc: str, unit: str):  # noqa: ANN201
     """A tqdm bar with ETA on stderr when it is a terminal; silent in logs and with --quiet."""
-    import shutil
-
-    from tqdm import tqdm
 
     enabled = not quiet(args) and sys.stderr.isatty()
     size = shutil.get_terminal_size((100, 20))  # a pty of size 0 (tqdm would hide the bar)

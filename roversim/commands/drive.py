@@ -13,10 +13,20 @@ from __future__ import annotations
 import argparse
 import math
 
-from roversim.commands.common import (EXIT_DRIVE_FAILED, add_scenario_args, out_dir, preflight,
-                                      progress_bar, say, scenario_from_args)
+from roversim.commands.common import (
+    EXIT_DRIVE_FAILED,
+    add_scenario_args,
+    out_dir,
+    preflight,
+    progress_bar,
+    say,
+    scenario_from_args,
+)
 from roversim.errors import ConfigError
+from roversim.experiments.traversal import drive
+from roversim.io import write_json, write_ply
 from roversim.outputs import staged_out_dir
+from roversim.report.drive_figs import plot_trajectory
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -44,8 +54,6 @@ def _overrides(args: argparse.Namespace) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    from roversim.experiments.traversal import drive
-
     scen = scenario_from_args(args, _overrides(args))
     out = out_dir(args)
     preflight(args, scen, "drive", capture=args.capture,
@@ -78,8 +86,6 @@ def run(args: argparse.Namespace) -> int:
 
 def write_drive_outputs(trav, out) -> None:  # noqa: ANN001
     """trajectory.csv, drive.json, scene.ply, trajectory.png and (if captured) localmaps/."""
-    from roversim.io import write_json, write_ply
-    from roversim.report.drive_figs import plot_trajectory
 
     if trav.capture is not None:
         trav.capture.write(out)

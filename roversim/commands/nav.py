@@ -14,7 +14,15 @@ import csv
 import math
 import time
 
+import gymnasium as gym
+
+from roversim.commands.common import out_dir, progress_bar, say
+from roversim.envs.agents import AGENTS, make_agent, run_episode
 from roversim.errors import ConfigError
+from roversim.io import atomic_writer, write_json
+from roversim.outputs import staged_out_dir
+from roversim.report.nav_figs import plot_episode_images, plot_paths
+from roversim.versions import versions
 
 ENVS = ("roversim/LunarNav-v0", "roversim/LunarNavMapped-v0")
 MAX_PICTURES = 20
@@ -57,8 +65,6 @@ def _env_kwargs(args: argparse.Namespace) -> dict:
 
 
 def _check(args: argparse.Namespace) -> None:
-    from roversim.envs.agents import AGENTS
-
     if args.episodes < 1:
         raise ConfigError("must be at least 1", key="--episodes", value=args.episodes)
     if args.agent not in AGENTS:
@@ -104,14 +110,6 @@ def summarize(results: list, goal_radius_m: float) -> dict:  # noqa: ANN001
 def run(args: argparse.Namespace) -> int:
     _check(args)
     kwargs = _env_kwargs(args)
-    from roversim.commands.common import out_dir, progress_bar, say
-    from roversim.envs.agents import make_agent, run_episode
-    import gymnasium as gym
-
-    import roversim  # noqa: F401  (registers the ids)
-
-    from roversim.outputs import staged_out_dir
-    from roversim.versions import versions
 
     out = out_dir(args)
     env = gym.make(args.env, render_mode="rgb_array", **kwargs)
@@ -156,8 +154,6 @@ def run(args: argparse.Namespace) -> int:
 
 def write_nav_outputs(out, args, cfg, summary, results, images, labels) -> None:  # noqa: ANN001
     """nav.json, episodes.csv, paths.png, episodes.png."""
-    from roversim.io import atomic_writer, write_json
-    from roversim.report.nav_figs import plot_episode_images, plot_paths
 
     write_json(out / "nav.json", summary)
     rows = [r.summary() for r in results]

@@ -15,8 +15,14 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from roversim.commands.common import (EXIT_DRIVE_FAILED, add_scenario_args, out_dir, preflight,
-                                      say, scenario_from_args)
+from roversim.commands.common import (
+    EXIT_DRIVE_FAILED,
+    add_scenario_args,
+    out_dir,
+    preflight,
+    say,
+    scenario_from_args,
+)
 from roversim.commands.drive import _overrides
 from roversim.commands.run_job import run_job
 from roversim.commands.run_seeds import run_seeds

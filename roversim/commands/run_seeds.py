@@ -29,8 +29,13 @@ from roversim.commands.common import EXIT_DRIVE_FAILED, out_dir, preflight, quie
 from roversim.commands.run_job import run_job
 from roversim.config import Scenario, scenario_source
 from roversim.errors import ConfigError
+from roversim.experiments.executors import execute
+from roversim.experiments.job_size import check_fits, estimate
+from roversim.io import atomic_writer, write_json
 from roversim.outputs import MARKER, staged_out_dir, write_marker
 from roversim.report.provenance import versions_line
+from roversim.report.run_figs import plot_seed_metrics
+from roversim.versions import versions
 
 #: (summary.json key, label, unit, scale to the unit)
 METRICS = (
@@ -63,7 +68,6 @@ def _row(seed: int, s: dict[str, Any]) -> dict[str, Any]:
 
 def run_seeds(args: argparse.Namespace, scen: Scenario, slip_flag: str | None) -> int:
     """Run the seeds not yet done, then write the summary; exit 3 if a drive failed."""
-    from roversim.experiments.executors import execute
 
     n = args.seeds
     if n < 1:
@@ -116,8 +120,6 @@ def run_seeds(args: argparse.Namespace, scen: Scenario, slip_flag: str | None) -
 
 
 def _check_workers_fit(args: argparse.Namespace, scen: Scenario, workers: int) -> None:
-    from roversim.experiments.job_size import check_fits, estimate
-
     est = estimate(scen, "run")
     check_fits(replace(est, memory_bytes=est.memory_bytes * workers), f"run on {workers} workers",
                force=getattr(args, "force", False))
@@ -125,9 +127,6 @@ def _check_workers_fit(args: argparse.Namespace, scen: Scenario, workers: int) -
 
 def write_seed_summary(out: Path, scen: Scenario, rows: list[dict[str, Any]]) -> dict[str, Any]:
     """seeds.json, seeds.csv, seeds.md and seeds.png from the per-seed rows."""
-    from roversim.io import atomic_writer, write_json
-    from roversim.report.run_figs import plot_seed_metrics
-    from roversim.versions import versions
 
     metrics = {}
     for key, label, unit, scale in METRICS:

@@ -12,6 +12,7 @@ import argparse
 from pathlib import Path
 
 from roversim.errors import ConfigError
+from roversim.resources import scenario_path, shipped_scenarios
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -35,8 +36,6 @@ def first_comment_line(text: str) -> str:
 
 
 def run(args: argparse.Namespace) -> int:
-    from roversim.resources import scenario_path, shipped_scenarios
-
     shipped = shipped_scenarios()
     if args.action in (None, "list"):
         width = max(len(n) for n in shipped)

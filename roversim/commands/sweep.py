@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import argparse
 
+from roversim.config import load_scenario
 from roversim.errors import ConfigError
+from roversim.experiments.study import kind_module, run_study
 from roversim.outputs import check_out_dir
-
 
 TRIALS_HELP = (
     "run only the first N trials of the study's run order, which spans the whole study: "
@@ -34,9 +35,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from roversim.config import load_scenario
-    from roversim.experiments.study import kind_module, run_study
-
     if args.workers is not None and args.workers < 1:
         raise ConfigError("must be at least 1", key="--workers", value=args.workers)
     if args.trials is not None and args.trials < 1:

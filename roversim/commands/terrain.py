@@ -5,11 +5,20 @@ from __future__ import annotations
 import argparse
 import time
 
-from roversim.commands.common import (add_scenario_args, out_dir, preflight, progress_bar, say,
-                                      scenario_from_args)
+from roversim.commands.common import (
+    add_scenario_args,
+    out_dir,
+    preflight,
+    progress_bar,
+    say,
+    scenario_from_args,
+)
 from roversim.io import write_json, write_ply
 from roversim.outputs import staged_out_dir
+from roversim.report.terrain_figs import plot_rocks_top, plot_size_frequency
+from roversim.terrain.field import generate_field, write_rocks_csv
 from roversim.versions import versions
+from roversim.world import build_world
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -35,9 +44,6 @@ def run(args: argparse.Namespace) -> int:
 def write_terrain(scen, out, bar) -> tuple[int, int]:  # noqa: ANN001
     """Draw, build and write the field into ``out``; (rocks, triangles). ``bar`` counts the
     four steps: field, meshes, PyBullet world, files."""
-    from roversim.report.terrain_figs import plot_rocks_top, plot_size_frequency
-    from roversim.terrain.field import generate_field, write_rocks_csv
-    from roversim.world import build_world
 
     t0 = time.perf_counter()
     field = generate_field(scen.terrain, scen.seed)

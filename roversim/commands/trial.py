@@ -5,7 +5,11 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
+import yaml
+
+from roversim.config import Scenario
 from roversim.errors import ConfigError
+from roversim.experiments.study import kind_module, trial_spec
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -17,10 +21,6 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from roversim.config import Scenario
-    from roversim.experiments.study import kind_module, trial_spec
-    import yaml
-
     d = Path(args.dir)
     src = d / "scenario.yaml"
     if not src.is_file():

@@ -14,7 +14,10 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
 
+from tqdm import tqdm
+
 from roversim.errors import ConfigError
+from roversim.experiments.parent_watch import die_with_parent
 
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
@@ -27,14 +30,12 @@ def _single_threaded_env() -> None:
 
 def _worker_init(parent_pid: int) -> None:
     """A pool worker's initializer: one thread, and end with the coordinator (no orphans)."""
-    from roversim.experiments.parent_watch import die_with_parent
 
     _single_threaded_env()
     die_with_parent(parent_pid)
 
 
 def _progress(total: int, desc: str, enabled: bool):  # noqa: ANN202
-    from tqdm import tqdm
 
     return tqdm(total=total, desc=desc, unit="task", disable=not enabled, mininterval=1.0,
                 dynamic_ncols=True, file=sys.stderr)

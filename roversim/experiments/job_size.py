@@ -27,8 +27,12 @@ from pathlib import Path
 
 import numpy as np
 
-from roversim.config import Scenario, resolve_path
+from roversim.config import Scenario, resolve_path, scenario_source
 from roversim.errors import ConfigError
+from roversim.mapping.capture import nominal_slip, plan_stations
+from roversim.mapping.stations import station_distances
+from roversim.terrain.sfd import law_for
+from roversim.terrain.shapes import irregular_subdivisions, polygon_sides
 
 MB = 1024.0 ** 2
 GB = 1024.0 ** 3
@@ -78,7 +82,6 @@ def _duration(s: float) -> str:
 
 def _triangles_of(shape: str, diameter: float) -> int:
     """Triangles of one rock's mesh (``roversim.terrain.shapes``)."""
-    from roversim.terrain.shapes import irregular_subdivisions, polygon_sides
 
     if shape == "irregular":
         return 20 * 4 ** irregular_subdivisions(diameter)
@@ -90,7 +93,6 @@ def rock_load(scen: Scenario) -> tuple[float, float]:
     tc = scen.terrain
     if tc.rocks_csv:
         return _csv_load(scen)
-    from roversim.terrain.sfd import law_for
 
     law = law_for(tc.site, golombek_k=tc.golombek_k, K=tc.power_law_K_per_m2,
                   gamma=tc.power_law_gamma)
@@ -156,9 +158,6 @@ def estimate(scen: Scenario, command: str, *, capture: bool = False) -> Estimate
 
 
 def _station_count(scen: Scenario) -> int:
-    from roversim.mapping.capture import plan_stations
-    from roversim.mapping.stations import station_distances
-
     if scen.drive.stations_m:
         return len(scen.drive.stations_m)
     slip = check_plannable_slip(scen)
@@ -178,8 +177,6 @@ def _station_count(scen: Scenario) -> int:
 
 def check_plannable_slip(scen: Scenario, flag: str | None = None) -> float:
     """The slip stations are planned for; a ConfigError if it is 1 or more (no progress)."""
-    from roversim.config import scenario_source
-    from roversim.mapping.capture import nominal_slip
 
     lm = scen.localmap
     slip = lm.planning_slip if lm.planning_slip is not None else nominal_slip(scen.slip)

@@ -38,10 +38,16 @@ from pathlib import Path
 from types import ModuleType
 from typing import Any
 
+import yaml
+
 from roversim.config import Scenario
 from roversim.errors import ConfigError
 from roversim.experiments import registration_trials, traversal_trials
+from roversim.experiments.executors import execute
+from roversim.experiments.folder_lock import FolderLock
+from roversim.experiments.store import TrialStore, read_trials
 from roversim.experiments.trials import Task
+from roversim.io import atomic_writer, write_json
 
 #: every kind of study, by the name ``study.kind`` gives
 STUDY_KINDS: dict[str, ModuleType] = {
@@ -114,9 +120,6 @@ def run_task_safely(task: Task) -> list[dict[str, Any]]:
 
 def _write_scenario(scen: Scenario, out: Path) -> None:
     """Keep the exact study definition beside its results (for resume checks and ``trial``)."""
-    import yaml
-
-    from roversim.io import atomic_writer
 
     text = yaml.safe_dump(scen.model_dump(mode="json"), sort_keys=False)
     path = out / "scenario.yaml"
@@ -136,10 +139,6 @@ def run_study(scen: Scenario, out: Path, *, workers: int | None = None, executor
     The returned summary adds ``trials_selected`` (N of ``--trials N``, at most the study),
     ``trials_selected_done`` (how many of those are in trials.csv), ``trials_run`` (rows written
     by this call), ``resumed_from_trials`` and ``seconds``."""
-    from roversim.experiments.executors import execute
-    from roversim.experiments.folder_lock import FolderLock
-    from roversim.experiments.store import TrialStore, read_trials
-    from roversim.io import write_json
 
     t0 = time.perf_counter()
     mod = kind_module(scen)

@@ -20,11 +20,11 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import roversim.report  # noqa: F401  (Agg backend)
-from roversim.rng import generator
-from roversim.stats import cluster_interval, rate_summary
-from roversim.report.trial_rows import unique_trials
 from roversim.io import atomic_writer, save_figure, write_json
 from roversim.report.provenance import versions_line
+from roversim.report.trial_rows import unique_trials
+from roversim.rng import generator
+from roversim.stats import cluster_interval, rate_summary
 from roversim.versions import versions
 
 

@@ -10,6 +10,7 @@ import numpy as np
 
 import roversim.report  # noqa: F401  (Agg backend)
 from roversim.io import save_figure
+from roversim.rover.log import COLUMNS
 
 
 def hillshade(z: np.ndarray, res: float, azimuth_deg: float = 315.0, altitude_deg: float = 35.0
@@ -27,7 +28,6 @@ def hillshade(z: np.ndarray, res: float, azimuth_deg: float = 315.0, altitude_de
 def plot_global_map(grid, log, poses: dict[str, list[np.ndarray]], path: Path,  # noqa: ANN001
                     title: str = "") -> None:
     """``poses``: station base poses by name (``true``, ``odom``, ``corrected``)."""
-    from roversim.rover.log import COLUMNS
 
     fig, ax = plt.subplots(figsize=(9, 9))
     ny, nx = grid.shape

@@ -9,6 +9,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.collections import PatchCollection
 from matplotlib.patches import Polygon
+from scipy.spatial import ConvexHull
 
 import roversim.report  # noqa: F401  (Agg backend)
 from roversim.io import save_figure
@@ -18,7 +19,6 @@ from roversim.terrain.field import RockField
 def rock_patches(field: RockField, meshes: list[tuple[np.ndarray, np.ndarray]] | None = None,
                  ax=None, color: str = "0.35") -> PatchCollection:  # noqa: ANN001
     """Footprint polygons of all rocks (convex hull of each mesh's vertices, top view)."""
-    from scipy.spatial import ConvexHull
 
     meshes = field.rock_meshes() if meshes is None else meshes
     polys = []

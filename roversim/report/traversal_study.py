@@ -27,10 +27,10 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import roversim.report  # noqa: F401  (Agg backend)
-from roversim.report.trial_rows import unique_trials
 from roversim.io import atomic_writer, save_figure, write_json
-from roversim.stats import mean_interval
 from roversim.report.provenance import versions_line
+from roversim.report.trial_rows import unique_trials
+from roversim.stats import mean_interval
 from roversim.versions import versions
 
 BASELINE = "none"
