@@ -17,14 +17,14 @@ from __future__ import annotations
 import time
 
 from roversim.config import load_scenario
-from roversim.rover import drive_straight, setup_drive
-from roversim.terrain.field import generate_field
+from roversim.rover import drive_straight
+from roversim.sim import build_field, build_simulation
 
 DISTANCE_M = 20.0
 
 
 def _drive(scen, field, meshes) -> tuple[float, float, float, float]:  # noqa: ANN001
-    with setup_drive(scen, field=field, meshes=meshes, distance_m=DISTANCE_M) as s:
+    with build_simulation(scen, field=field, meshes=meshes, distance_m=DISTANCE_M) as s:
         c0, w0 = time.process_time(), time.perf_counter()
         log = drive_straight(s.world, s.rover, DISTANCE_M, scen.drive.speed_mps,
                              heading_hold=scen.drive.heading_hold, settle_s=scen.drive.settle_s)
@@ -37,8 +37,7 @@ def _drive(scen, field, meshes) -> tuple[float, float, float, float]:  # noqa: A
 def run() -> dict[str, float]:
     scen = load_scenario()
     t0 = time.perf_counter()
-    field = generate_field(scen.terrain, scen.seed)
-    meshes = field.rock_meshes()
+    field, meshes = build_field(scen)
     t_field = time.perf_counter() - t0
     sim, wall, cpu, t_world = _drive(scen, field, meshes)
     base = scen.model_copy(deep=True)

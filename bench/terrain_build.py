@@ -5,7 +5,8 @@ Metrics: ``seconds`` (draw the field, make the meshes and build the PyBullet wor
 and, against the naive baseline of one static PyBullet body per rock built in the same run:
 ``build_ratio_vs_per_rock`` (baseline build time / ours) and ``step_speedup_vs_per_rock`` (time of
 200 physics steps with one dynamic sphere resting on the field, baseline / ours; the per-rock
-world pays for 10,000 broad-phase entries at every step).
+world pays for 10,000 broad-phase entries at every step). Both worlds come from the simulation
+builder (``roversim.sim.build_world_for``) with the default scenario's gravity and time step.
 """
 
 from __future__ import annotations
@@ -14,52 +15,39 @@ import statistics
 import time
 
 from roversim.config import load_scenario
-from roversim.terrain.field import generate_field
-from roversim.world import build_world
-from roversim.world._pybullet import p
+from roversim.sim import build_field, build_world_for
+from roversim.world import World
 
 STEPS = 200
 
 
-def _time_steps(client: int) -> float:
-    sph = p.createCollisionShape(p.GEOM_SPHERE, radius=0.3, physicsClientId=client)
-    p.createMultiBody(10.0, sph, basePosition=[50.0, 50.0, 1.0], physicsClientId=client)
+def _time_steps(world: World) -> float:
+    """Wall time of ``STEPS`` physics steps with one 0.3 m, 10 kg sphere dropped on the field."""
+    world.add_sphere(0.3, 10.0, (50.0, 50.0, 1.0))
     t0 = time.perf_counter()
-    for _ in range(STEPS):
-        p.stepSimulation(physicsClientId=client)
+    world.step(STEPS)
     return time.perf_counter() - t0
-
-
-def _per_rock_world(meshes) -> tuple[int, float]:  # noqa: ANN001
-    client = p.connect(p.DIRECT)
-    p.setGravity(0, 0, -1.62, physicsClientId=client)
-    t0 = time.perf_counter()
-    plane = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=client)
-    p.createMultiBody(0.0, plane, physicsClientId=client)
-    for V, F in meshes:
-        s = p.createCollisionShape(p.GEOM_MESH, vertices=V.tolist(), indices=F.ravel().tolist(),
-                                   physicsClientId=client)
-        p.createMultiBody(0.0, s, physicsClientId=client)
-    return client, time.perf_counter() - t0
 
 
 def run() -> dict[str, float]:
     scen = load_scenario(None)
     times, builds = [], []
-    for _ in range(3):
+    for k in range(3):
         t0 = time.perf_counter()
-        field = generate_field(scen.terrain, scen.seed)
-        meshes = field.rock_meshes()
+        field, meshes = build_field(scen)
         t1 = time.perf_counter()
-        w = build_world(field, meshes=meshes, keep_scene=False)
+        w = build_world_for(field, scen.world, meshes=meshes, keep_scene=False)
         t2 = time.perf_counter()
         times.append(t2 - t0)
         builds.append(t2 - t1)
-    ours_step = _time_steps(w.client)
+        if k < 2:
+            w.close()  # the last one is kept for the stepping test
+    ours_step = _time_steps(w)
     w.close()
-    client, base_build = _per_rock_world(meshes)
-    base_step = _time_steps(client)
-    p.disconnect(client)
+    t0 = time.perf_counter()
+    with build_world_for(field, scen.world, meshes=meshes, keep_scene=False, per_rock=True) as base:
+        base_build = time.perf_counter() - t0
+        base_step = _time_steps(base)
     return {"seconds": statistics.median(times), "rocks": float(len(field)),
             "build_ratio_vs_per_rock": base_build / statistics.median(builds),
             "step_speedup_vs_per_rock": base_step / ours_step}

@@ -107,7 +107,7 @@ def test_bad_scenario_values_are_one_line_errors(tmp_path, capsys):
 def test_default_drive_on_the_surveyor_vii_field(tmp_path):
     """The full default: 30 m on 100 m x 100 m Surveyor VII, penetration checked every step."""
     from roversim.config import load_scenario
-    from roversim.rover import run_drive
+    from roversim.sim import run_drive
 
     scen = load_scenario()
     res = run_drive(scen, track_penetration=True)

@@ -37,7 +37,7 @@ def write_terrain(scen, out, bar) -> tuple[int, int]:  # noqa: ANN001
     four steps: field, meshes, PyBullet world, files."""
     from roversim.report.terrain_figs import plot_rocks_top, plot_size_frequency
     from roversim.terrain.field import generate_field, write_rocks_csv
-    from roversim.world import build_world
+    from roversim.sim import build_world_for
 
     t0 = time.perf_counter()
     field = generate_field(scen.terrain, scen.seed)
@@ -45,8 +45,7 @@ def write_terrain(scen, out, bar) -> tuple[int, int]:  # noqa: ANN001
     meshes = field.rock_meshes()
     bar.update(1)
     t1 = time.perf_counter()
-    with build_world(field, gravity_body=scen.world.gravity_body, timestep_s=scen.world.timestep_s,
-                     tile_m=scen.world.tile_m, meshes=meshes) as world:
+    with build_world_for(field, scen.world, meshes=meshes) as world:
         t2 = time.perf_counter()
         V, F, _ = world.scene
         n_bodies = len(world.static_bodies)

@@ -6,9 +6,9 @@ episode, with fresh random streams), the decimated depth camera, the rover's pos
 (:mod:`roversim.envs.localization`) and its elevation memory. The task
 (:mod:`roversim.envs.task`) reads it and never the other way round, as in dm_control.
 
-Contacts with rocks are read from PyBullet after every control step (``RockContact``): a
-*body strike* is any contact of a rock with a link that is not a wheel (chassis, steering
-brackets, mast, camera bar); a *wheel strike* is a wheel touching a rock that stands more than
+Contacts with rocks are read from the rover (``Rover.contacts``) after every control step
+(``RockContact``): a *body strike* is any contact of a rock with a link that is not a wheel
+(chassis, steering brackets, mast, camera bar); a *wheel strike* is a wheel touching a rock that stands more than
 ``hit_rock_height_m`` (0.15 m, half the chassis clearance) above the ground. Rocks are merged
 into tile bodies, so a contact is assigned to the rocks whose footprint (plus 5 cm) holds its
 point. Wheels rolling over lower rocks are ordinary driving, not collisions.
@@ -27,10 +27,16 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from roversim.config import WorldConfig
 from roversim.envs.config import NavConfig
 from roversim.envs.elevation import ElevationMemory, PatchSampler
-from roversim.geometry import yaw_of
+from roversim.geometry import rot_z, yaw_of
 from roversim.rng import generator
+from roversim.rover.start import exposed_height
+from roversim.sensors import DepthCamera
+from roversim.sim import Simulation, build_episode_simulation, start_episode
+from roversim.terrain.field import generate_field
+from roversim.world import Contact
 
 STUCK_MIN_TRAVEL_M = 0.05
 MAP_MARGIN_M = 20.0           # the memory grid reaches this far past the field (drift)
@@ -49,23 +55,19 @@ class RockContact:
         return self.body or self.wheel
 
 
-def rock_contacts(client: int, rover_id: int, rocks: set[int], wheels: set[int],
+def rock_contacts(contacts: list[Contact], rocks: set[int], wheels: set[int],
                   tall_xyr: np.ndarray) -> RockContact:
-    """Classify the contacts of body ``rover_id`` with the bodies ``rocks`` (see the module
-    docstring); ``wheels`` are the wheel link indices, ``tall_xyr`` (K, 3) the centres and
-    radii of the rocks higher than the obstacle height.
-
-    One of the environment's two PyBullet calls (with :func:`deterministic_pairs`): the rover
-    and world packages have no contact listing or engine switch for them yet."""
-    from roversim.world._pybullet import p
-
+    """Classify the rover's contacts (``Rover.contacts()``) with the bodies ``rocks`` (see the
+    module docstring); ``wheels`` are the wheel link indices, ``tall_xyr`` (K, 3) the centres
+    and radii of the rocks higher than the obstacle height. Only touching contacts (separation
+    at most 1 mm) count."""
     out = RockContact()
     wheel_pts = []
-    for cp in p.getContactPoints(bodyA=rover_id, physicsClientId=client):
-        if cp[2] not in rocks or cp[8] > 1e-3:
+    for c in contacts:
+        if c.other not in rocks or c.distance_m > 1e-3:
             continue
-        if cp[3] in wheels:
-            wheel_pts.append(cp[6][:2])
+        if c.link in wheels:
+            wheel_pts.append(c.point_other[:2])
         else:
             out.body = True
     if wheel_pts and len(tall_xyr):
@@ -73,16 +75,6 @@ def rock_contacts(client: int, rover_id: int, rocks: set[int], wheels: set[int],
         d = np.hypot(P[:, 0, None] - tall_xyr[None, :, 0], P[:, 1, None] - tall_xyr[None, :, 1])
         out.wheel = bool(np.any(d <= tall_xyr[None, :, 2] + FOOTPRINT_SLACK_M))
     return out
-
-
-def deterministic_pairs(client: int) -> None:
-    """Sort PyBullet's overlapping pairs, so that a world reused for a new episode (the old
-    rover removed, a new one loaded) steps bit for bit like a freshly built one; without it the
-    broadphase's history changes the solver's order and the first reused episode drifts by
-    about a millimetre in 4 s."""
-    from roversim.world._pybullet import p
-
-    p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=client)
 
 
 class StuckMonitor:
@@ -118,16 +110,27 @@ class StuckMonitor:
 
 @dataclass
 class LoadedField:
-    """One field's world, camera and rover, kept for the environment's lifetime."""
+    """One field's simulation (world and rover) and camera, kept for the environment's
+    lifetime."""
 
     seed: int
-    field: object
-    world: object
-    camera: object
-    rover: object
-    rocks: set
-    wheels: set
+    sim: Simulation
+    camera: DepthCamera
+    rocks: set[int]
+    wheels: set[int]
     tall_xyr: np.ndarray
+
+    @property
+    def field(self):  # noqa: ANN201
+        return self.sim.field
+
+    @property
+    def world(self):  # noqa: ANN201
+        return self.sim.world
+
+    @property
+    def rover(self):  # noqa: ANN201
+        return self.sim.rover
 
 
 class NavPhysics:
@@ -138,7 +141,9 @@ class NavPhysics:
     client disconnects (about 200 bytes per triangle, bullet3 issue 2898), so rebuilding worlds
     would grow the process by tens of MB per episode. The rover is reset in place at each
     episode (a new body would leak its collision shapes too); with sorted overlapping pairs
-    (:func:`deterministic_pairs`) a reused world and rover step bit for bit like new ones.
+    (``World.sort_overlapping_pairs``) a reused world and rover step bit for bit like new ones.
+    The world and rover come from :func:`roversim.sim.build_episode_simulation`, on the Moon
+    with the environment's physics rate.
     """
 
     def __init__(self, cfg: NavConfig, localizer_factory=None) -> None:  # noqa: ANN001
@@ -151,6 +156,8 @@ class NavPhysics:
         self.localizer = None
         self.terrain_cfg = cfg.terrain_config()
         self.camera_cfg = cfg.camera_config()
+        # the environment's world: the Moon at its physics rate (default tiling)
+        self.world_cfg = WorldConfig(gravity_body="moon", timestep_s=1.0 / cfg.physics_hz)
         ax, ay = cfg.field_area_m
         M = MAP_MARGIN_M
         self.memory = ElevationMemory((-M, ax + M, -M, ay + M), cfg.patch_resolution_m,
@@ -201,51 +208,34 @@ class NavPhysics:
         if index in self._pool:
             self.active = self._pool[index]
             return False
-        from roversim.rover import Rover, spawn_pose
-        from roversim.rover.start import exposed_height
-        from roversim.sensors import DepthCamera
-        from roversim.terrain.field import generate_field
-        from roversim.world import build_world
-
         cfg = self.cfg
         seed = cfg.field_seeds()[index]
         field = generate_field(self.terrain_cfg, seed)
-        world = build_world(field, gravity_body="moon", timestep_s=1.0 / cfg.physics_hz)
+        side = cfg.field_side_m
+        sim = build_episode_simulation(field, self.world_cfg, rover_cfg=cfg.rover,
+                                       slip_cfg=cfg.slip, odom_cfg=cfg.odometry,
+                                       control_rate_hz=cfg.control_hz, x=0.5 * side,
+                                       y=0.5 * side, yaw=0.0, spawn_height_m=0.45)
         try:
-            deterministic_pairs(world.client)
-            camera = DepthCamera.from_config(self.camera_cfg, world, backend="embree")
-            side = cfg.field_side_m
-            rover = Rover(world, spawn_pose(field, 0.5 * side, 0.5 * side, 0.0, 0.45),
-                          rover_cfg=cfg.rover, slip_cfg=cfg.slip, odom_cfg=cfg.odometry,
-                          control_rate_hz=cfg.control_hz)
+            camera = DepthCamera.from_config(self.camera_cfg, sim.world, backend="embree")
             tall = exposed_height(field) > cfg.hit_rock_height_m if len(field) else \
                 np.zeros(0, bool)
             tall_xyr = np.column_stack([field.x[tall], field.y[tall], 0.5 * field.diameter[tall]])
         except BaseException:
-            world.close()
+            sim.close()
             raise
-        self._pool[index] = LoadedField(seed, field, world, camera, rover, set(world.rock_bodies),
-                                        set(rover.body.layout.wheel_links), tall_xyr)
+        self._pool[index] = LoadedField(seed, sim, camera, set(sim.world.rock_bodies),
+                                        set(sim.rover.body.layout.wheel_links), tall_xyr)
         self.active = self._pool[index]
         return True
 
     def spawn(self, x: float, y: float, yaw: float, episode_seed: int) -> None:
         """Put the active field's rover at (x, y, yaw), at rest, with fresh slip and gyro
         streams; settle it; odometry and the estimate start at its pose; clear the map."""
-        from roversim.rover import spawn_pose
-        from roversim.rover.slip import SlipModel
-
         cfg = self.cfg
         rover = self.rover
-        # a new episode's random streams and travel counter (the Rover has no API for this yet)
-        rover.slip = SlipModel(cfg.slip, generator(episode_seed, "slip"))
-        rover.odometry.rng = generator(episode_seed, "gyro")
-        rover.wheel_travel_m = 0.0
-        rover.t_s = 0.0
+        start_episode(self.active.sim, x, y, yaw, episode_seed, cfg.settle_s)
         L = rover.body.layout
-        rover.reset(spawn_pose(self.field, x, y, yaw, rover.rest_height_m, L.wheel_xyz[:, :2]))
-        rover.settle(cfg.settle_s)
-        rover.reset_odometry()
         self._tick += 1
         self.t_s = 0.0
         self.steps = 0
@@ -270,7 +260,7 @@ class NavPhysics:
         self.t_s += r.dt
         self.steps += 1
         a = self.active
-        self.contact = rock_contacts(a.world.client, r.body_id, a.rocks, a.wheels, a.tall_xyr)
+        self.contact = rock_contacts(r.contacts(), a.rocks, a.wheels, a.tall_xyr)
         self.stuck_monitor.update(self.t_s, self.true_pose(), r.wheel_travel_m)
         self.localizer.step(self)
         if self.steps % self.cfg.camera_every == 0:
@@ -278,7 +268,6 @@ class NavPhysics:
 
     def look(self, pan_rad: float = 0.0) -> int:
         """One depth frame into the elevation memory (pan: mast head turned from the heading)."""
-        r = self.rover
         T_true, T_est = self.true_pose(), self.estimated_pose()
         if pan_rad:
             # a pan-tilt head turned by pan: render from the base frame turned about the
@@ -296,8 +285,6 @@ class NavPhysics:
 
     def _pan(self, pan_rad: float) -> np.ndarray:
         """Base-frame rotation by ``pan_rad`` about the vertical axis through the mast head."""
-        from roversim.geometry import rot_z
-
         m = np.array([self.camera_cfg.mast_x_m, 0.0, self.camera_cfg.mast_height_m])
         P = np.eye(4)
         P[:3, :3] = rot_z(pan_rad)

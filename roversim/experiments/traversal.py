@@ -16,7 +16,8 @@ import numpy as np
 from roversim.config import Scenario
 from roversim.mapping.capture import StationCapture, nominal_slip, plan_stations
 from roversim.mapping.pipeline import MappingPipeline
-from roversim.rover.drive import drive_straight, scenario_stations, setup_drive
+from roversim.rover.drive import drive_straight, scenario_stations
+from roversim.sim import build_simulation
 from roversim.versions import versions
 
 
@@ -44,7 +45,8 @@ class Traversal:
 
 def drive(scen: Scenario, *, capture: bool = True,
           on_progress: Callable[[float], None] | None = None) -> Traversal:
-    """Build the scenario's world, drive straight, capture a local map at every station.
+    """Build the scenario's simulation (:func:`roversim.sim.build_simulation`), drive
+    straight, capture a local map at every station.
 
     ``on_progress(odometry_m)`` is called after every control step (for a progress bar).
 
@@ -53,7 +55,7 @@ def drive(scen: Scenario, *, capture: bool = True,
     odometry distances (``roversim.mapping.capture.plan_stations``).
     """
     dc = scen.drive
-    with setup_drive(scen) as s:
+    with build_simulation(scen) as s:
         cap = StationCapture.for_world(s.world, scen, ignore_bodies=[s.rover.body_id]) \
             if capture else None
         stations, spacing = scenario_stations(scen), None

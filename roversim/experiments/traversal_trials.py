@@ -221,8 +221,10 @@ def _base_row(task: TraversalTask, spec: TraversalSpec) -> dict[str, Any]:
             "method": spec.method, "seed": task.trial_seed(spec), **dict(spec.values), "error": ""}
 
 
-def run_drive(scen: Scenario, task: TraversalTask):  # noqa: ANN201
-    """The task's drive (world built, driven, local maps captured; world closed)."""
+def task_drive(scen: Scenario, task: TraversalTask):  # noqa: ANN201
+    """The task's drive: :func:`roversim.experiments.traversal.drive` (which builds the
+    simulation with :func:`roversim.sim.build_simulation`) of the task's scenario, local maps
+    captured; the world is closed."""
     from roversim.experiments.traversal import drive
 
     values = task.trials[0].values
@@ -261,7 +263,7 @@ def drive_and_score(scen: Scenario, task: TraversalTask):  # noqa: ANN201
     from roversim.experiments.traversal import final_errors, map_rmse, odometry_only
 
     t0 = time.perf_counter()
-    trav = run_drive(scen, task)
+    trav = task_drive(scen, task)
     base = odometry_only(trav)
     fe = final_errors(base)
     t1 = time.perf_counter()

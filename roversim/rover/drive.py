@@ -3,8 +3,8 @@
 - :func:`drive_straight` drives an existing rover a given odometry distance, holding its
   believed heading, stopping at each station distance to settle and call
   ``on_station(index, true_pose_4x4, odom_pose_4x4)`` (the seam where a depth capture plugs in).
-- :func:`setup_drive` builds a scenario's field and world and spawns the rover at its start
-  pose; :func:`run_drive` does that and the drive in one call.
+- :func:`scenario_stations`: a scenario's station distances. Building the field, world and
+  rover of a scenario is :mod:`roversim.sim`'s job (``build_simulation``, ``run_drive``).
 
 The rover only knows its odometry: distances, stations and the heading hold all use it, so
 with slip s the rover really covers about (1 - s) of the commanded distance.
@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -167,29 +166,7 @@ def drive_straight(world, rover, distance_m: float, speed_mps: float, *,  # noqa
 
 
 # ----------------------------------------------------------------------------------------------
-# a whole drive from a scenario
-
-
-@dataclass
-class DriveSetup:
-    """A scenario's field, world and rover, ready to drive (close it when done)."""
-
-    scenario: object
-    field: object
-    world: object
-    rover: object
-    start_pose: np.ndarray
-    meshes: list | None = None
-    timings_s: dict = field(default_factory=dict)
-
-    def close(self) -> None:
-        self.world.close()
-
-    def __enter__(self) -> "DriveSetup":
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        self.close()
+# stations of a scenario
 
 
 def scenario_stations(scen, distance_m: float | None = None) -> list[float]:  # noqa: ANN001
@@ -197,84 +174,3 @@ def scenario_stations(scen, distance_m: float | None = None) -> list[float]:  # 
     d = scen.drive.distance_m if distance_m is None else distance_m
     return [s for s in scen.drive.stations_m if s <= d]
 
-
-def setup_drive(scen, *, field=None, meshes=None, distance_m: float | None = None,  # noqa: ANN001
-                track_penetration: bool = False) -> DriveSetup:
-    """Build the field and world of ``scen``, choose the start, spawn and settle the rover.
-
-    The start is drawn from ``generator(seed, "start_pose")`` (see ``roversim.rover.start``)
-    unless ``drive.start_xy_m`` / ``drive.start_yaw_deg`` fix it; odometry starts at the settled
-    true pose.
-    """
-    from roversim.rng import generator
-    from roversim.rover.rover import Rover, resolve_urdf
-    from roversim.rover.start import choose_start, spawn_pose
-    from roversim.terrain.field import generate_field
-    from roversim.world import build_world
-
-    dc = scen.drive
-    if dc.speed_mps > scen.rover.max_speed_mps:
-        raise ConfigError("drive speed above the rover's limit", key="drive.speed_mps",
-                          value=dc.speed_mps, allowed=f"<= rover.max_speed_mps = {scen.rover.max_speed_mps:g}")
-    resolve_urdf(scen.rover.urdf, scen)  # fail early, before building the world
-    d = dc.distance_m if distance_m is None else float(distance_m)
-    t0 = time.perf_counter()
-    if field is None:
-        field = generate_field(scen.terrain, scen.seed)
-    if meshes is None:
-        meshes = field.rock_meshes()
-    t1 = time.perf_counter()
-    yaw = None if dc.start_yaw_deg is None else math.radians(dc.start_yaw_deg)
-    x, y, h = choose_start(field, d, generator(scen.seed, "start_pose"), margin_m=dc.start_margin_m,
-                           max_rock_height_m=dc.corridor_max_rock_height_m, xy=dc.start_xy_m, yaw=yaw)
-    w = scen.world
-    world = build_world(field, gravity_body=w.gravity_body, timestep_s=w.timestep_s, tile_m=w.tile_m,
-                        meshes=meshes)
-    try:
-        t2 = time.perf_counter()
-        rover = Rover.from_scenario(world, scen, spawn_pose(field, x, y, h, 0.4),
-                                    track_penetration=track_penetration)
-        L = rover.body.layout
-        rover.reset(spawn_pose(field, x, y, h, rover.rest_height_m, L.wheel_xyz[:, :2]))
-        rover.settle(max(dc.settle_s, 1.0))
-        rover.reset_odometry()
-        start = rover.true_pose()
-        t3 = time.perf_counter()
-    except BaseException:
-        world.close()
-        raise
-    return DriveSetup(scen, field, world, rover, start, meshes,
-                      {"field": t1 - t0, "world": t2 - t1, "spawn": t3 - t2})
-
-
-@dataclass
-class DriveResult:
-    """What :func:`run_drive` returns (the world is closed)."""
-
-    log: DriveLog
-    start_pose: np.ndarray
-    field: object
-    meshes: list | None
-    scene: tuple | None
-    timings_s: dict
-
-
-def run_drive(scen, *, distance_m: float | None = None, stations_m: list[float] | None = None,  # noqa: ANN001
-              on_station: OnStation | None = None, field=None, meshes=None,  # noqa: ANN001
-              track_penetration: bool = False) -> DriveResult:
-    """Build the scenario's world, spawn the rover at its start and drive straight.
-
-    ``distance_m`` / ``stations_m`` default to the scenario's ``drive`` section."""
-    dc = scen.drive
-    d = dc.distance_m if distance_m is None else float(distance_m)
-    stations = scenario_stations(scen, d) if stations_m is None else stations_m
-    with setup_drive(scen, field=field, meshes=meshes, distance_m=d,
-                     track_penetration=track_penetration) as s:
-        t0 = time.perf_counter()
-        log = drive_straight(s.world, s.rover, d, dc.speed_mps, stations_m=stations,
-                             on_station=on_station, heading_hold=dc.heading_hold,
-                             heading_gain_per_s=dc.heading_gain_per_s, settle_s=dc.settle_s,
-                             timeout_factor=dc.timeout_factor)
-        s.timings_s["drive"] = time.perf_counter() - t0
-        scene = s.world.scene
-    return DriveResult(log, s.start_pose, s.field, s.meshes, scene, s.timings_s)

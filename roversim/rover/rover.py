@@ -217,6 +217,23 @@ class Rover:
         self.max_penetration_m = 0.0
         self.odometry.reset(self.true_pose())
 
+    def reset_episode(self, start_pose: np.ndarray, slip_rng: np.random.Generator,
+                      gyro_rng: np.random.Generator) -> None:
+        """Start a new episode in the same world: fresh slip and gyro streams (a new slip model,
+        so its segment draws restart), wheel travel and clock at zero, then :meth:`reset` to
+        ``start_pose``. A rover reset this way drives like a new one built with these streams."""
+        self.slip = SlipModel(self.slip.cfg, slip_rng)
+        self.odometry.rng = gyro_rng
+        self.wheel_travel_m = 0.0
+        self.slip_applied = 0.0
+        self.t_s = 0.0
+        self.reset(start_pose)
+
+    def contacts(self) -> list:
+        """The rover's contact points with other bodies after the last physics step
+        (:class:`roversim.world.Contact`: other body, own link index, point, distance)."""
+        return self.world.contacts(self.body.id)
+
     def reset_odometry(self, T: np.ndarray | None = None) -> None:
         """Restart dead reckoning at ``T`` (default: the true pose)."""
         self.odometry.reset(self.true_pose() if T is None else T)

@@ -2,7 +2,7 @@
 
 Slower than Embree (about 0.5 M rays/s on one core) but it is the physics engine's view of the
 same geometry, so it checks the fast backend. Bodies in ``ignore_bodies`` (the rover's own
-body and links) never occlude: a ray that hits one is cast again from just past the hit.
+body and links) never occlude: the world casts a ray that hits one again from just past the hit.
 """
 
 from __future__ import annotations
@@ -11,42 +11,20 @@ from typing import Iterable
 
 import numpy as np
 
-RECAST_STEP_M = 1e-4  # how far past an ignored hit the ray starts again
-MAX_RECASTS = 16
-
 
 class BulletCaster:
-    """First-hit ray caster through ``world.ray_test`` (PyBullet ``rayTestBatch``)."""
+    """First-hit ray caster that asks the world for its ray hits (:meth:`World.ray_hits`,
+    PyBullet ``rayTestBatch`` underneath); this module itself never calls PyBullet."""
 
     name = "bullet"
 
-    def __init__(self, world, ignore_bodies: Iterable[int] = ()) -> None:
+    def __init__(self, world, ignore_bodies: Iterable[int] = ()) -> None:  # noqa: ANN001
         self.world = world
         self.ignore = np.array(sorted(set(int(b) for b in ignore_bodies)), np.int64)
 
     def _first_hit(self, origins: np.ndarray, ends: np.ndarray) -> np.ndarray:
         """Hit fraction along each segment (NaN none), skipping ignored bodies."""
-        frac, body = self.world.ray_test(origins, ends)
-        if not len(self.ignore):
-            return frac
-        seg = ends - origins
-        length = np.linalg.norm(seg, axis=1)
-        start = np.zeros(len(origins))  # fraction where the current cast starts
-        todo = np.flatnonzero(np.isin(body, self.ignore))
-        for _ in range(MAX_RECASTS):
-            if not len(todo):
-                break
-            hit_f = start[todo] + frac[todo] * (1.0 - start[todo])
-            start[todo] = np.minimum(1.0, hit_f + RECAST_STEP_M / np.maximum(length[todo], 1e-12))
-            o = origins[todo] + seg[todo] * start[todo, None]
-            f2, b2 = self.world.ray_test(o, ends[todo])
-            frac[todo] = f2
-            again = np.isin(b2, self.ignore)
-            todo = todo[again]
-        frac[todo] = np.nan  # gave up: treat as seeing nothing
-        moved = start > 0
-        frac[moved] = start[moved] + frac[moved] * (1.0 - start[moved])
-        return frac
+        return self.world.ray_hits(origins, ends, self.ignore)
 
     def cast(self, origin: np.ndarray, dirs: np.ndarray, t_max: float
              ) -> tuple[np.ndarray, np.ndarray]:

@@ -1,7 +1,8 @@
 """The PyBullet world: a headless physics client holding the ground and the rocks.
 
 Always ``p.DIRECT`` with an explicit ``physicsClientId``, so several worlds can live in one
-process. Only this package (and the bullet sensor backend) talks to PyBullet.
+process. Only this package and the rover's body (``roversim.rover.body``) talk to PyBullet:
+sensors, environments and benches ask a :class:`World` for ray hits, contacts and test bodies.
 
 Static geometry is merged into concave triangle-mesh bodies, grouped by square tiles of
 ``world.tile_m`` so that each body stays under PyBullet's per-shape limit of 131,072 vertices
@@ -24,6 +25,18 @@ from roversim.terrain.field import RockField
 GRAVITY_MPS2 = {"moon": 1.62, "mars": 3.71, "earth": 9.81}
 MAX_VERTICES_PER_SHAPE = 100_000
 MAX_INDICES_PER_SHAPE = 400_000
+RECAST_STEP_M = 1e-4  # how far past an ignored hit a ray starts again (:meth:`World.ray_hits`)
+MAX_RECASTS = 16
+
+
+@dataclass(frozen=True)
+class Contact:
+    """One contact point of a body with another (PyBullet ``getContactPoints``)."""
+
+    other: int                 # the other body's id
+    link: int                  # link index on the queried body (-1 = base)
+    point_other: np.ndarray    # contact point on the other body, world frame (m)
+    distance_m: float          # signed separation (negative = penetration)
 
 
 @dataclass
@@ -62,6 +75,62 @@ class World:
                     frac[s + k] = r[2]
                     body[s + k] = r[0]
         return frac, body
+
+    def ray_hits(self, origins: np.ndarray, ends: np.ndarray,
+                 ignore_bodies: np.ndarray | None = None) -> np.ndarray:
+        """Hit fraction along each segment ``origins -> ends`` (NaN: none), looking through the
+        bodies ``ignore_bodies`` (e.g. the rover itself): a ray that hits one is cast again from
+        just past the hit, at most ``MAX_RECASTS`` times (then it counts as seeing nothing)."""
+        origins = np.asarray(origins, float)
+        ends = np.asarray(ends, float)
+        frac, body = self.ray_test(origins, ends)
+        ignore = np.zeros(0, np.int64) if ignore_bodies is None else np.asarray(ignore_bodies, np.int64)
+        if not len(ignore):
+            return frac
+        seg = ends - origins
+        length = np.linalg.norm(seg, axis=1)
+        start = np.zeros(len(origins))  # fraction where the current cast starts
+        todo = np.flatnonzero(np.isin(body, ignore))
+        for _ in range(MAX_RECASTS):
+            if not len(todo):
+                break
+            hit_f = start[todo] + frac[todo] * (1.0 - start[todo])
+            start[todo] = np.minimum(1.0, hit_f + RECAST_STEP_M / np.maximum(length[todo], 1e-12))
+            o = origins[todo] + seg[todo] * start[todo, None]
+            f2, b2 = self.ray_test(o, ends[todo])
+            frac[todo] = f2
+            again = np.isin(b2, ignore)
+            todo = todo[again]
+        frac[todo] = np.nan  # gave up: treat as seeing nothing
+        moved = start > 0
+        frac[moved] = start[moved] + frac[moved] * (1.0 - start[moved])
+        return frac
+
+    def contacts(self, body: int) -> list[Contact]:
+        """The contact points of ``body`` after the last step (from the solver's manifolds)."""
+        return [Contact(int(cp[2]), int(cp[3]), np.asarray(cp[6], float), float(cp[8]))
+                for cp in p.getContactPoints(bodyA=body, physicsClientId=self.client)]
+
+    def sort_overlapping_pairs(self) -> None:
+        """Sort the broadphase's overlapping pairs, so that a world reused with a new body (an
+        old one removed or reset) steps bit for bit like a freshly built one; without it the
+        broadphase's history changes the solver's order (a reused episode drifts by about a
+        millimetre in 4 s)."""
+        p.setPhysicsEngineParameter(deterministicOverlappingPairs=1, physicsClientId=self.client)
+
+    def add_sphere(self, radius_m: float, mass_kg: float, position: tuple[float, float, float]) -> int:
+        """A dynamic sphere (a probe body for tests and benchmarks); returns its body id."""
+        shape = p.createCollisionShape(p.GEOM_SPHERE, radius=float(radius_m), physicsClientId=self.client)
+        return p.createMultiBody(float(mass_kg), shape, basePosition=[float(v) for v in position],
+                                 physicsClientId=self.client)
+
+    def body_position(self, body: int) -> np.ndarray:
+        """World position of a body's base (centre of mass), metres."""
+        return np.asarray(p.getBasePositionAndOrientation(body, physicsClientId=self.client)[0], float)
+
+    @property
+    def connected(self) -> bool:
+        return bool(p.isConnected(self.client))
 
     def close(self) -> None:
         if p.isConnected(self.client):
@@ -116,8 +185,11 @@ def _tile_groups(field: RockField, tile: float) -> dict[tuple[int, int], np.ndar
 
 def build_world(field: RockField, *, gravity_body: str = "moon", timestep_s: float = 1.0 / 120.0,
                 tile_m: float = 10.0, meshes: list[tuple[np.ndarray, np.ndarray]] | None = None,
-                keep_scene: bool = True) -> World:
-    """Connect a headless client and load ground and rocks as static collision bodies."""
+                keep_scene: bool = True, per_rock: bool = False) -> World:
+    """Connect a headless client and load ground and rocks as static collision bodies.
+
+    ``per_rock``: one body per rock instead of merged tiles (the naive layout, kept as the
+    benchmark's baseline)."""
     client = p.connect(p.DIRECT)
     try:
         g = GRAVITY_MPS2[gravity_body]
@@ -131,7 +203,9 @@ def build_world(field: RockField, *, gravity_body: str = "moon", timestep_s: flo
             world.ground_bodies.append(p.createMultiBody(0.0, plane, physicsClientId=client))
         else:
             world.ground_bodies += _static_mesh_bodies(client, gV, gF)
-        for idx in _tile_groups(field, tile_m).values():
+        groups = [np.array([i]) for i in range(len(field))] if per_rock else \
+            _tile_groups(field, tile_m).values()
+        for idx in groups:
             Vs, Fs, off = [], [], 0
             for i in idx:
                 V, F = meshes[i]
@@ -147,15 +221,6 @@ def build_world(field: RockField, *, gravity_body: str = "moon", timestep_s: flo
         raise
 
 
-def world_from_scenario(scen, field: RockField | None = None) -> World:
-    """Build the world for a scenario (drawing its field when none is given)."""
-    from roversim.terrain.field import generate_field
-
-    field = generate_field(scen.terrain, scen.seed) if field is None else field
-    w = scen.world
-    return build_world(field, gravity_body=w.gravity_body, timestep_s=w.timestep_s, tile_m=w.tile_m)
-
-
 def ray_hits_top(world: World, x: np.ndarray, y: np.ndarray, z_from: float = 50.0,
                  z_to: float = -50.0) -> np.ndarray:
     """Height of the first surface hit by vertical rays at (x, y) (NaN where nothing)."""
@@ -165,4 +230,4 @@ def ray_hits_top(world: World, x: np.ndarray, y: np.ndarray, z_from: float = 50.
     return z_from + frac * (z_to - z_from)
 
 
-__all__ = ["World", "build_world", "world_from_scenario", "ray_hits_top", "GRAVITY_MPS2"]
+__all__ = ["Contact", "World", "build_world", "ray_hits_top", "GRAVITY_MPS2"]
