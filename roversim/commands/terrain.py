@@ -16,9 +16,9 @@ from roversim.commands.common import (
 from roversim.io import write_json, write_ply
 from roversim.outputs import staged_out_dir
 from roversim.report.terrain_figs import plot_rocks_top, plot_size_frequency
+from roversim.sim import build_world_for
 from roversim.terrain.field import generate_field, write_rocks_csv
 from roversim.versions import versions
-from roversim.world import build_world
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -51,8 +51,7 @@ def write_terrain(scen, out, bar) -> tuple[int, int]:  # noqa: ANN001
     meshes = field.rock_meshes()
     bar.update(1)
     t1 = time.perf_counter()
-    with build_world(field, gravity_body=scen.world.gravity_body, timestep_s=scen.world.timestep_s,
-                     tile_m=scen.world.tile_m, meshes=meshes) as world:
+    with build_world_for(field, scen.world, meshes=meshes) as world:
         t2 = time.perf_counter()
         V, F, _ = world.scene
         n_bodies = len(world.static_bodies)
