@@ -16,6 +16,8 @@ episode runner used by ``roversim nav``.
 
 from __future__ import annotations
 
+from gymnasium.envs.registration import register, registry
+
 ENV_IDS = {
     "roversim/LunarNav-v0": "roversim.envs.lunar_nav:LunarNavEnv",
     "roversim/LunarNavMapped-v0": "roversim.envs.mapped:LunarNavMappedEnv",
@@ -24,7 +26,6 @@ ENV_IDS = {
 
 def register_envs() -> None:
     """Register every roversim environment id with Gymnasium (idempotent)."""
-    from gymnasium.envs.registration import register, registry
 
     for env_id, entry_point in ENV_IDS.items():
         if env_id not in registry:

@@ -23,6 +23,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from roversim.errors import ConfigError
+
 
 class HeuristicAgent:
     """Goal seeking with corridor obstacle checks on the elevation patch (see module docstring)."""
@@ -110,7 +112,6 @@ AGENTS = {"heuristic": HeuristicAgent, "random": RandomAgent}
 
 
 def make_agent(name: str, env, seed: int = 0):  # noqa: ANN001, ANN201
-    from roversim.errors import ConfigError
 
     if name not in AGENTS:
         raise ConfigError("unknown agent", key="--agent", value=name, allowed=", ".join(AGENTS))

@@ -10,6 +10,8 @@ import numpy as np
 from roversim.envs.config import NavConfig, nav_config
 from roversim.envs.physics import NavPhysics
 from roversim.envs.task import NavTask, apply_options, sample_episode
+from roversim.errors import ConfigError
+from roversim.geometry import yaw_of
 from roversim.rng import generator
 
 SEED_HIGH = 2**63 - 1
@@ -41,7 +43,6 @@ class LunarNavEnv(gym.Env):
     ## Observation Space
 
     ``Dict`` (all float32, fresh arrays every call):
-
     - ``elevation`` (2, 64, 64): channel 0 the height (m) of 10 cm cells of the rover's local
       elevation map above its believed wheel plane, 0 where unknown; channel 1 is 1 where the
       cell is known, 0 where not. Row 0 is 4.8 m ahead, the last row 1.6 m behind the base;
@@ -81,7 +82,6 @@ class LunarNavEnv(gym.Env):
 
     ``gymnasium.make("roversim/LunarNav-v0", render_mode="rgb_array", **kwargs)``; keywords
     (``roversim.envs.config.NavConfig``, every one validated, mistakes raise ``ConfigError``):
-
     - ``site`` (``"surveyor_vii"``; any ``terrain.site``), ``shapes`` (``["irregular"]``; e.g.
       ``["prism3"]``, ``["cylinder"]``), ``terrain`` (other ``TerrainConfig`` keys: sizes,
       heights, ground roughness, craters);
@@ -111,8 +111,6 @@ class LunarNavEnv(gym.Env):
     config_model = NavConfig
 
     def __init__(self, render_mode: str | None = None, **kwargs: Any) -> None:
-        from roversim.errors import ConfigError
-
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ConfigError("unsupported render mode", key="render_mode", value=render_mode,
                               allowed=", ".join(self.metadata["render_modes"]))
@@ -170,7 +168,6 @@ class LunarNavEnv(gym.Env):
             self._renderer = TopDownRenderer(ph.field, self.cfg.field_area_m,
                                              tall_m=self.cfg.clear_rock_height_m)
             self._renderer_seed = ph.field_seed
-        from roversim.geometry import yaw_of
 
         T = ph.true_pose()
         return self._renderer.draw(self.task.goal, self.cfg.goal_radius_m,

@@ -30,6 +30,7 @@ import numpy as np
 from roversim.config import WorldConfig
 from roversim.envs.config import NavConfig
 from roversim.envs.elevation import ElevationMemory, PatchSampler
+from roversim.envs.localization import make_localizer
 from roversim.geometry import rot_z, yaw_of
 from roversim.rng import generator
 from roversim.rover.start import exposed_height
@@ -147,7 +148,6 @@ class NavPhysics:
     """
 
     def __init__(self, cfg: NavConfig, localizer_factory=None) -> None:  # noqa: ANN001
-        from roversim.envs.localization import make_localizer
 
         self.cfg = cfg
         self._localizer_factory = localizer_factory or make_localizer

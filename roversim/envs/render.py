@@ -14,6 +14,8 @@ import math
 
 import numpy as np
 
+from roversim.rover.start import exposed_height
+
 GROUND = np.array([205, 200, 190], np.uint8)
 ROCK_LOW = np.array([150, 145, 140], np.float32)
 ROCK_HIGH = np.array([60, 55, 50], np.float32)
@@ -30,8 +32,6 @@ class TopDownRenderer:
 
     def __init__(self, field, area_m: tuple[float, float], px_per_m: float = 10.0,  # noqa: ANN001
                  tall_m: float = 0.1) -> None:
-        from roversim.rover.start import exposed_height
-
         self.ppm = float(px_per_m)
         self.ax, self.ay = float(area_m[0]), float(area_m[1])
         self.W = int(math.ceil(self.ax * self.ppm))

@@ -28,7 +28,9 @@ import numpy as np
 from gymnasium import spaces
 
 from roversim.envs.config import NavConfig
+from roversim.errors import ConfigError
 from roversim.geometry import rpy_from_matrix, yaw_of
+from roversim.rover.start import exposed_height
 
 MAX_TRIES = 10_000
 
@@ -49,8 +51,6 @@ class Episode:
 def sample_episode(cfg: NavConfig, field, rng: np.random.Generator, field_seed: int,  # noqa: ANN001
                    episode_seed: int, max_speed_mps: float) -> Episode:
     """Draw a start and a goal on ``field`` (see the module docstring)."""
-    from roversim.errors import ConfigError
-    from roversim.rover.start import exposed_height
 
     side = cfg.field_side_m
     lo, hi = cfg.goal_distance_m
@@ -82,7 +82,6 @@ OPTION_KEYS = ("start_xy", "start_yaw", "goal_xy")
 
 def apply_options(cfg: NavConfig, ep: Episode, options: dict, max_speed_mps: float) -> Episode:
     """``reset`` options fixing the start, the heading or the goal (field coordinates)."""
-    from roversim.errors import ConfigError
 
     unknown = [k for k in options if k not in OPTION_KEYS]
     if unknown:

@@ -15,7 +15,8 @@ import numpy as np
 
 from roversim.config import Scenario
 from roversim.mapping.capture import StationCapture, nominal_slip, plan_stations
-from roversim.mapping.pipeline import MappingPipeline
+from roversim.mapping.gridmap import map_error
+from roversim.mapping.pipeline import MappingPipeline, level_pose
 from roversim.rover.drive import drive_straight, scenario_stations
 from roversim.sim import build_simulation
 from roversim.versions import versions
@@ -122,7 +123,6 @@ def register_maps(trav: Traversal, reg_cfg=None,  # noqa: ANN001
 def odometry_only(trav: Traversal) -> MappingPipeline:
     """The traversal's local maps placed by odometry alone (no registration): its corrected
     poses are the odometry poses, for a paired "no registration" baseline of the same drive."""
-    from roversim.mapping.pipeline import level_pose
 
     if trav.capture is None:
         raise ValueError("the traversal captured no local maps")
@@ -136,7 +136,6 @@ def odometry_only(trav: Traversal) -> MappingPipeline:
 def map_rmse(trav: Traversal, pipe: MappingPipeline, which: str = "corrected"):  # noqa: ANN201
     """(global map, its error against the true scene) with the ``which`` poses
     (``roversim.mapping.gridmap.map_error``: RMSE over observed cells)."""
-    from roversim.mapping.gridmap import map_error
 
     grid = pipe.global_map(trav.scen.gridmap, which)
     return grid, map_error(grid, trav.scene, trav.scen.gridmap.truth_samples)

@@ -18,6 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from roversim.geometry import rpy_from_matrix, wrap_angle
+from roversim.io import atomic_writer
 
 COLUMNS = ("t_s", "x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "odom_x_m", "odom_y_m",
            "odom_z_m", "odom_yaw_rad", "slip", "v_cmd_mps", "yaw_rate_cmd_rps", "odom_distance_m",
@@ -87,7 +88,6 @@ class DriveLog:
 
     def write_csv(self, path: str | Path) -> None:
         """``trajectory.csv`` (atomic; fixed precision)."""
-        from roversim.io import atomic_writer
 
         with atomic_writer(path) as f:
             f.write(",".join(COLUMNS) + "\n")

@@ -19,7 +19,7 @@ import math
 
 import numpy as np
 
-from roversim.geometry import pose, rot_rpy
+from roversim.geometry import pose, rot_rpy, rpy_from_matrix
 
 
 class Odometry:
@@ -42,7 +42,6 @@ class Odometry:
 
     def reset(self, T: np.ndarray) -> None:
         """Start dead reckoning from pose ``T`` (the rover knows where it starts)."""
-        from roversim.geometry import rpy_from_matrix
 
         self.x, self.y, self.z = (float(v) for v in T[:3, 3])
         self.roll, self.pitch, self.yaw = rpy_from_matrix(T[:3, :3])

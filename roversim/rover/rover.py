@@ -1,7 +1,6 @@
 """The ``Rover``: a rover body in a ``World`` with its controller, slip model and odometry.
 
 Use::
-
     rover = Rover(world, start_pose)            # or Rover.from_scenario(world, scen, start_pose)
     rover.command(0.1, 0.0)                     # speed (m/s), yaw rate (rad/s); limits apply
     rover.step()                                # one control step = several physics steps
@@ -25,8 +24,10 @@ from typing import Callable
 
 import numpy as np
 
+from roversim.config import OdometryConfig, RoverConfig, SlipConfig, resolve_path, scenario_source
 from roversim.errors import ConfigError
 from roversim.geometry import rpy_from_matrix
+from roversim.resources import rover_urdf
 from roversim.rng import generator
 from roversim.rover.body import RoverBody, configure_physics, static_friction
 from roversim.rover.controller import ramp_twist, rate_limit, wheel_commands
@@ -39,8 +40,6 @@ def resolve_urdf(value: str | None, scen=None) -> Path:  # noqa: ANN001
     """The rover URDF of the scenario key ``rover.urdf``: None is the packaged model
     (:func:`roversim.resources.rover_urdf`); a path is absolute, else relative to the scenario
     file's folder, else to the working directory. A missing file is a ConfigError."""
-    from roversim.config import resolve_path, scenario_source
-    from roversim.resources import rover_urdf
 
     if value is None:
         return rover_urdf()
@@ -70,8 +69,6 @@ class Rover:
                  slip_rng: np.random.Generator | None = None,
                  gyro_rng: np.random.Generator | None = None, urdf: str | Path | None = None,
                  track_penetration: bool = False) -> None:
-        from roversim.config import OdometryConfig, RoverConfig, SlipConfig
-
         self.world = world
         self.cfg = rover_cfg or RoverConfig()
         slip_cfg = slip_cfg or SlipConfig()

@@ -7,7 +7,6 @@ physically consistent (``tests/test_rover_model.py`` checks it against trimesh's
 properties of the same solids).
 
 Each wheel hangs on two joints::
-
     base_link --steer_XX (revolute z, servo)--> steer_XX_link --drive_XX (continuous y)--> wheel_XX
 
 ``XX`` is ``fl, ml, rl, fr, mr, rr`` (front/middle/rear, left/right). Only the chassis box and
@@ -27,6 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from roversim.io import atomic_writer
+from roversim.resources import rover_urdf_resource
 
 
 @dataclass(frozen=True)
@@ -262,7 +263,6 @@ def urdf_text(g: RoverGeometry | None = None) -> str:
 def default_urdf_path() -> Path:
     """Where the packaged model lives (``roversim/assets/rover/rover.urdf``): the generator
     writes there, so an editable install's source tree gets the new file."""
-    from roversim.resources import rover_urdf_resource
 
     t = rover_urdf_resource()
     if not isinstance(t, Path):
@@ -272,7 +272,6 @@ def default_urdf_path() -> Path:
 
 def write_urdf(path: str | Path | None = None, g: RoverGeometry | None = None) -> Path:
     """Write the URDF (default: the packaged ``roversim/assets/rover/rover.urdf``) atomically."""
-    from roversim.io import atomic_writer
 
     path = Path(path) if path is not None else default_urdf_path()
     with atomic_writer(path) as f:

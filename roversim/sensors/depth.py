@@ -23,7 +23,7 @@ from typing import Iterable
 
 import numpy as np
 
-from roversim.geometry import transform_points
+from roversim.errors import ConfigError
 from roversim.sensors.camera import CameraModel, depth_to_points
 from roversim.sensors.stereo import StereoNoise, in_window, measure_depth
 
@@ -108,7 +108,6 @@ class DepthCamera:
         ``backend`` and ``noise`` override the config. The Embree backend reuses the world's
         caster (built once per world); ``ignore_bodies`` is for the PyBullet backend (the rover).
         """
-        from roversim.errors import ConfigError
 
         model = CameraModel.from_config(cfg)
         backend = cfg.backend if backend is None else backend

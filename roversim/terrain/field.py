@@ -14,12 +14,13 @@ from pathlib import Path
 
 import numpy as np
 
+from roversim.config import SHAPE_PATTERN, SHAPES_ALLOWED
 from roversim.errors import ConfigError
+from roversim.io import atomic_writer
 from roversim.rng import generator
 from roversim.terrain.ground import Ground, make_ground
 from roversim.terrain.sfd import SizeFrequencyLaw, law_for, sample_diameters
-from roversim.terrain.shapes import (irregular_meshes, irregular_params, irregular_subdivisions,
-                                     rock_mesh)
+from roversim.terrain.shapes import irregular_meshes, irregular_params, irregular_subdivisions, rock_mesh
 
 ROCK_COLUMNS = ("id", "x_m", "y_m", "z_m", "yaw_rad", "diameter_m", "height_m", "shape")
 
@@ -190,7 +191,6 @@ def generate_field(terrain_cfg, seed: int) -> RockField:
 
 def write_rocks_csv(field: RockField, path: Path) -> None:
     """Write ``rocks.csv`` atomically (columns ``ROCK_COLUMNS``)."""
-    from roversim.io import atomic_writer
 
     with atomic_writer(path) as f:
         w = csv.writer(f, lineterminator="\n")
@@ -205,7 +205,6 @@ def load_rocks_csv(path: Path, ground: Ground, area: tuple[float, float], seed: 
                    roughness: float = 0.25) -> RockField:
     """Read a user's rock list. Required columns: x_m, y_m, diameter_m, height_m, shape;
     optional: z_m (base height; default: on the ground), yaw_rad (default 0), id."""
-    from roversim.config import SHAPE_PATTERN, SHAPES_ALLOWED
 
     if not path.is_file():
         raise ConfigError("file not found", file=str(path), key="terrain.rocks_csv")
