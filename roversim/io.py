@@ -48,6 +48,12 @@ def _jsonable(o: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(o).__name__}")
 
 
+def write_text(path: str | Path, text: str) -> None:
+    """Write a text file (UTF-8) atomically."""
+    with atomic_writer(path) as f:
+        f.write(text)
+
+
 def write_json(path: str | Path, data: Any) -> None:
     with atomic_writer(path) as f:
         json.dump(data, f, indent=2, default=_jsonable, sort_keys=False)

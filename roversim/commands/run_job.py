@@ -14,7 +14,7 @@ from roversim.commands.common import progress_bar
 from roversim.commands.drive import write_drive_outputs
 from roversim.config import Scenario
 from roversim.experiments.traversal import drive, final_errors, map_rmse, register_maps
-from roversim.io import atomic_writer, write_json, write_npz
+from roversim.io import write_json, write_npz, write_text
 from roversim.report.provenance import versions_line
 from roversim.report.run_figs import plot_global_map
 from roversim.versions import versions
@@ -70,8 +70,7 @@ def run_job(scen: Scenario, out: Path, args: argparse.Namespace | None = None) -
     trav.timings_s["total"] = time.perf_counter() - t0
     summary["timings_s"] = {k: round(v, 3) for k, v in trav.timings_s.items()}
     write_json(out / "summary.json", summary)
-    with atomic_writer(out / "report.md") as f:
-        f.write(report_markdown(summary))
+    write_text(out / "report.md", report_markdown(summary))
     return summary
 
 

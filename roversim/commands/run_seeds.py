@@ -31,7 +31,7 @@ from roversim.config import Scenario, scenario_source
 from roversim.errors import ConfigError
 from roversim.experiments.executors import execute
 from roversim.experiments.job_size import check_fits, estimate
-from roversim.io import atomic_writer, write_json
+from roversim.io import write_json, write_text
 from roversim.outputs import MARKER, staged_out_dir, write_marker
 from roversim.report.provenance import versions_line
 from roversim.report.run_figs import plot_seed_metrics
@@ -141,8 +141,7 @@ def write_seed_summary(out: Path, scen: Scenario, rows: list[dict[str, Any]]) ->
     w = csv.DictWriter(buf, fieldnames=list(rows[0]), lineterminator="\n")
     w.writeheader()
     w.writerows(rows)
-    with atomic_writer(out / "seeds.csv") as f:
-        f.write(buf.getvalue())
+    write_text(out / "seeds.csv", buf.getvalue())
     lines = [f"# roversim run: {scen.name}, seeds {rows[0]['seed']}-{rows[-1]['seed']}", "",
              f"{len(rows)} runs, one per seed (each in `seed_S/`). Median and range:", "",
              "| figure | median | min | max |", "|---|---|---|---|"]
@@ -153,8 +152,7 @@ def write_seed_summary(out: Path, scen: Scenario, rows: list[dict[str, Any]]) ->
                          f"{scale * m['min']:.3g} {unit} | {scale * m['max']:.3g} {unit} |")
     lines += ["", "![per seed](seeds.png)", "",
               versions_line(summary["versions"]), ""]
-    with atomic_writer(out / "seeds.md") as f:
-        f.write("\n".join(lines))
+    write_text(out / "seeds.md", "\n".join(lines))
     plot_seed_metrics(rows, [(k, label, unit, scale) for k, label, unit, scale in METRICS],
                       out / "seeds.png", f"{scen.name}: {len(rows)} seeds")
     return summary

@@ -47,7 +47,7 @@ from roversim.experiments.executors import execute
 from roversim.experiments.folder_lock import FolderLock
 from roversim.experiments.store import TrialStore, read_trials
 from roversim.experiments.trials import Task
-from roversim.io import atomic_writer, write_json
+from roversim.io import write_json, write_text
 
 #: every kind of study, by the name ``study.kind`` gives
 STUDY_KINDS: dict[str, ModuleType] = {
@@ -126,8 +126,7 @@ def _write_scenario(scen: Scenario, out: Path) -> None:
     if path.exists() and path.read_text(encoding="utf-8") != text and (out / "trials.csv").exists():
         raise ConfigError("this folder holds another study's trials (its scenario.yaml differs); "
                           "use a new --out folder or the same scenario and seed", file=str(path))
-    with atomic_writer(path) as f:
-        f.write(text)
+    write_text(path, text)
 
 
 def run_study(scen: Scenario, out: Path, *, workers: int | None = None, executor: str = "local",

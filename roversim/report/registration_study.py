@@ -20,7 +20,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import roversim.report  # noqa: F401  (Agg backend)
-from roversim.io import atomic_writer, save_figure, write_json
+from roversim.io import save_figure, write_json, write_text
 from roversim.report.provenance import versions_line
 from roversim.report.trial_rows import unique_trials
 from roversim.rng import generator
@@ -183,8 +183,7 @@ def write_registration_report(scen, out: Path, rows: list[dict[str, str]],  # no
                               trials_total: int) -> dict[str, Any]:
     summary = summarize(scen, rows, trials_total)
     write_json(out / "summary.json", summary)
-    with atomic_writer(out / "summary.md") as f:
-        f.write(summary_markdown(summary))
+    write_text(out / "summary.md", summary_markdown(summary))
     if summary["groups"]:
         plot_convergence(summary, out / "convergence_rate.png")
     if summary["by_yaw"]:

@@ -27,7 +27,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 import roversim.report  # noqa: F401  (Agg backend)
-from roversim.io import atomic_writer, save_figure, write_json
+from roversim.io import save_figure, write_json, write_text
 from roversim.report.provenance import versions_line
 from roversim.report.trial_rows import unique_trials
 from roversim.stats import mean_interval
@@ -202,8 +202,7 @@ def write_traversal_report(scen, out: Path, rows: list[dict[str, str]],  # noqa:
                            trials_total: int) -> dict[str, Any]:
     s = summarize(scen, rows, trials_total)
     write_json(out / "summary.json", s)
-    with atomic_writer(out / "summary.md") as f:
-        f.write(summary_markdown(s))
+    write_text(out / "summary.md", summary_markdown(s))
     figures = []
     if s["groups"]:
         for axis in s["axes"]:

@@ -26,7 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
-from roversim.io import atomic_writer
+from roversim.io import write_text
 from roversim.resources import rover_urdf_resource
 
 
@@ -274,8 +274,7 @@ def write_urdf(path: str | Path | None = None, g: RoverGeometry | None = None) -
     """Write the URDF (default: the packaged ``roversim/assets/rover/rover.urdf``) atomically."""
 
     path = Path(path) if path is not None else default_urdf_path()
-    with atomic_writer(path) as f:
-        f.write(urdf_text(g))
+    write_text(path, urdf_text(g))
     return path
 
 
