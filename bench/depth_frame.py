@@ -48,7 +48,7 @@ def run() -> dict[str, float]:
     cx, cy = 0.5 * scen.terrain.area_m[0], 0.5 * scen.terrain.area_m[1]
     poses = [pose(cx, cy, float(field.ground.height_at(cx, cy)) + BASE_HEIGHT_M, 0.0, 0.0, h)
              for h in HEADINGS]
-    with build_world(field, gravity_body=scen.world.gravity_body, tile_m=scen.world.tile_m) as w:
+    with build_world(field, gravity_body=scen.world.gravity_body) as w:
         V, F, owner = w.scene
         t0 = time.perf_counter()
         caster = EmbreeCaster(V, F)

@@ -15,6 +15,7 @@ Metrics (world building excluded from the real-time factors and reported on its 
 from __future__ import annotations
 
 import time
+from unittest import mock
 
 from roversim.config import load_scenario
 from roversim.rover import drive_straight, setup_drive
@@ -41,10 +42,10 @@ def run() -> dict[str, float]:
     meshes = field.rock_meshes()
     t_field = time.perf_counter() - t0
     sim, wall, cpu, t_world = _drive(scen, field, meshes)
-    base = scen.model_copy(deep=True)
-    base.rover.physics_solver_iterations = 50
-    base.rover.physics_cone_friction = True
-    _, wall_base, _, _ = _drive(base, field, meshes)
+    # PyBullet's own defaults (50 iterations, friction cone) against roversim's constants
+    with mock.patch.multiple("roversim.rover.rover", PHYSICS_SOLVER_ITERATIONS=50,
+                             PHYSICS_CONE_FRICTION=True):
+        _, wall_base, _, _ = _drive(scen, field, meshes)
     coarse = scen.model_copy(deep=True)
     coarse.world.timestep_s = 1.0 / 120.0
     sim_c, wall_c, _, _ = _drive(coarse, field, meshes)

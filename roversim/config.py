@@ -37,9 +37,7 @@ class GroundConfig(Strict):
     type: Literal["flat", "fbm"] = "flat"
     hurst: float = Field(0.7, gt=0.0, lt=1.0)
     rms_slope_deg: float = Field(3.0, ge=0.0, le=30.0)
-    slope_baseline_m: float = Field(0.5, gt=0.0, le=10.0)
     resolution_m: float = Field(0.25, gt=0.0, le=5.0)
-    margin_m: float = Field(5.0, ge=0.0, le=100.0)
 
 
 class CraterConfig(Strict):
@@ -75,7 +73,6 @@ class TerrainConfig(Strict):
     height_ratio_max: float = Field(1.0, gt=0.0, le=2.0)
     burial_max_fraction: float = Field(0.5, ge=0.0, lt=1.0)
     min_spacing_m: float = Field(0.0, ge=0.0, le=10.0)
-    irregular_roughness: float = Field(0.25, ge=0.0, le=0.6)
     rocks_csv: Optional[str] = None
     ground: GroundConfig = Field(default_factory=GroundConfig)
     craters: CraterConfig = Field(default_factory=CraterConfig)
@@ -126,7 +123,6 @@ class WorldConfig(Strict):
 
     gravity_body: Literal["moon", "mars", "earth"] = "moon"
     timestep_s: float = Field(1.0 / 120.0, gt=0.0, le=0.05)
-    tile_m: float = Field(10.0, gt=0.5, le=1000.0)
 
 
 class CameraConfig(Strict):
@@ -211,7 +207,6 @@ class StudyConfig(Strict):
     overlap: float = Field(0.7, gt=0.0, lt=1.0)
     success_error_m: float = Field(0.05, gt=0.0, le=10.0)
     success_yaw_deg: float = Field(0.5, gt=0.0, le=180.0)
-    station_margin_m: float = Field(10.0, ge=0.0, le=1000.0)
     scan_height_m: float = Field(0.1, gt=0.0, le=10.0)
     scan_rays: int = Field(1440, ge=16, le=100000)
     scan_max_range_m: float = Field(10.0, gt=0.0, le=1000.0)
@@ -243,11 +238,9 @@ class RoverConfig(Strict):
     drives at a few centimetres per second (Yutu about 0.055 m/s [E]); the limits here bound
     every command. ``wheel_friction`` is the tyre-ground Coulomb coefficient (about tan 40 deg
     for regolith's internal friction angle [E]). Tip-over: roll or pitch beyond ``tip_over_deg``;
-    stuck: less than ``stuck_progress_fraction`` of the wheels' travel made good over
-    ``stuck_window_s``. ``physics_*`` are applied to the world when the rover is created (it is
-    the world's only moving body): 20 solver iterations instead of PyBullet's 50 and Bullet's
-    two-direction friction instead of the friction cone are 1.5-2x faster with the same slip,
-    rest drift and penetration figures (``docs/rover.md``).
+    stuck: less than ``roversim.rover.hazards.STUCK_PROGRESS_FRACTION`` of the wheels' travel
+    made good over ``stuck_window_s``. The PyBullet solver settings applied when the rover is
+    created are constants of ``roversim.rover.rover`` (``PHYSICS_*``).
     """
 
     urdf: Optional[str] = None
@@ -259,9 +252,6 @@ class RoverConfig(Strict):
     drive_torque_nm: float = Field(40.0, gt=0.0, le=1.0e5)
     tip_over_deg: float = Field(45.0, gt=0.0, lt=90.0)
     stuck_window_s: float = Field(10.0, gt=0.0, le=3600.0)
-    stuck_progress_fraction: float = Field(0.1, ge=0.0, lt=1.0)
-    physics_solver_iterations: int = Field(20, ge=1, le=1000)
-    physics_cone_friction: bool = False
 
 
 class DriveConfig(Strict):
@@ -270,24 +260,20 @@ class DriveConfig(Strict):
     Distances are odometry distances (what the rover believes). ``stations_m``: odometry
     distances where the rover stops, settles ``settle_s`` and is observed (e.g. a depth
     capture). The start pose is drawn from the seed unless ``start_xy_m`` / ``start_yaw_deg`` are
-    given: inside the field, ``start_margin_m`` from its edges, with no rock taller than
-    ``corridor_max_rock_height_m`` (default 0.25 m, under the 0.30 m ground clearance) in the
-    corridor the rover will sweep. The drive gives up after ``timeout_factor`` times the nominal
-    duration.
+    given: inside the field, 2 m from its edges, with no rock taller than 0.25 m (under the
+    0.30 m ground clearance) in the corridor the rover will sweep (``roversim.rover.start``
+    constants). The drive gives up after ``roversim.rover.drive.TIMEOUT_FACTOR`` times the
+    nominal duration; the controller's rate and heading gain are constants of
+    ``roversim.rover.rover`` / ``roversim.rover.drive`` too.
     """
 
     distance_m: float = Field(30.0, gt=0.0, le=10000.0)
     speed_mps: float = Field(0.1, gt=0.0, le=5.0)
     heading_hold: bool = True
-    heading_gain_per_s: float = Field(0.5, gt=0.0, le=20.0)
-    control_rate_hz: float = Field(10.0, gt=0.0, le=1000.0)
     settle_s: float = Field(1.0, ge=0.0, le=60.0)
     stations_m: list[float] = Field(default_factory=list)
     start_xy_m: Optional[tuple[float, float]] = None
     start_yaw_deg: Optional[float] = Field(None, ge=-360.0, le=360.0)
-    start_margin_m: float = Field(2.0, ge=0.0, le=1000.0)
-    corridor_max_rock_height_m: float = Field(0.25, gt=0.0, le=100.0)
-    timeout_factor: float = Field(3.0, ge=1.0, le=1000.0)
 
     @field_validator("stations_m")
     @classmethod

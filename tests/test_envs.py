@@ -180,27 +180,34 @@ def test_elevation_patch_shows_a_rock_where_it_stands(tmp_path):
 
 def test_rock_strike_is_penalised_and_low_rocks_are_not(tmp_path):
     """Driving into a 1 m box: a collision with the per-step penalty; a wheel over a 5 cm
-    rock: none. The reward is the progress less the penalties (time weight 0 here)."""
+    rock: none. The reward is the progress less the time and contact penalties."""
+    from roversim.envs.task import (REWARD_COLLISION_PER_STEP, REWARD_GOAL, REWARD_OUT_OF_FIELD,
+                                    REWARD_STUCK, REWARD_TIME_PER_S, REWARD_TIP_OVER)
+
     csv = rocks_csv(tmp_path, [dict(x=8.8, y=8.0, d=1.2, h=1.0, shape="prism4"),
                                dict(x=8.8, y=5.0, d=0.3, h=0.05, shape="cylinder")])
     env = gym.make(V0, goal_distance_m=8.0, terrain={"rocks_csv": csv}, pose="true",
-                   slip={"model": "none"}, reward={"time_per_s": 0.0})
+                   slip={"model": "none"})
     try:
         for y, hit in ((8.0, True), (4.5, False)):
             env.reset(seed=0, options={"start_xy": (6.0, y), "start_yaw": 0.0,
                                        "goal_xy": (14.0, y)})
             d0 = env.unwrapped.task.d_prev
-            hits, total = 0, 0.0
+            hits, total, elapsed = 0, 0.0, 0.0
             for _ in range(40):
                 obs, r, term, trunc, info = env.step(np.array([1.0, 0.0], np.float32))
                 total += r
+                elapsed += env.unwrapped.physics.rover.dt
                 hits += info["collision"]
                 if term or trunc:
                     break
             assert (hits > 0) == hit and (info["collisions"] > 0) == hit
             progress = d0 - info["distance_to_goal_m"]
-            ends = {"goal": 10.0, "tip_over": -10.0, "stuck": -10.0, "out_of_field": -10.0}
-            expected = progress - 0.1 * info["contact_steps"] + ends.get(info["end"], 0.0)
+            ends = {"goal": REWARD_GOAL, "tip_over": -REWARD_TIP_OVER, "stuck": -REWARD_STUCK,
+                    "out_of_field": -REWARD_OUT_OF_FIELD}
+            expected = (progress - REWARD_TIME_PER_S * elapsed
+                        - REWARD_COLLISION_PER_STEP * info["contact_steps"]
+                        + ends.get(info["end"], 0.0))
             assert total == pytest.approx(expected, abs=1e-9)
     finally:
         env.close()

@@ -46,7 +46,7 @@ def write_terrain(scen, out, bar) -> tuple[int, int]:  # noqa: ANN001
     bar.update(1)
     t1 = time.perf_counter()
     with build_world(field, gravity_body=scen.world.gravity_body, timestep_s=scen.world.timestep_s,
-                     tile_m=scen.world.tile_m, meshes=meshes) as world:
+                     meshes=meshes) as world:
         t2 = time.perf_counter()
         V, F, _ = world.scene
         n_bodies = len(world.static_bodies)

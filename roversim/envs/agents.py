@@ -8,7 +8,7 @@
   clear (or, if none is, the one that stays clear longest), turns toward it at a yaw rate
   proportional to the error and slows down in sharp turns and near rocks. A goal more than 100 degrees
   off the bow is turned to on the spot, always the same way, until it is within 45 degrees
-  (the hysteresis keeps rocks on one side from making it dither). ``obstacle_m`` defaults to the task's ``hit_rock_height_m`` (0.15 m,
+  (the hysteresis keeps rocks on one side from making it dither). ``obstacle_m`` defaults to the task's ``HIT_ROCK_HEIGHT_M`` (0.15 m,
   half the chassis clearance): rocks lower than that are driven over.
 - :class:`RandomAgent`: uniform actions from its own seeded Generator.
 
@@ -23,6 +23,8 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from roversim.envs.config import HIT_ROCK_HEIGHT_M, PATCH_BEHIND_M, PATCH_RESOLUTION_M
+
 
 class HeuristicAgent:
     """Goal seeking with corridor obstacle checks on the elevation patch (see module docstring)."""
@@ -35,10 +37,10 @@ class HeuristicAgent:
         cfg = env.unwrapped.cfg
         self.vmax = cfg.rover.max_speed_mps
         self.wmax = math.radians(cfg.rover.max_yaw_rate_deg_s)
-        self.obstacle_m = float(cfg.hit_rock_height_m if obstacle_m is None else obstacle_m)
+        self.obstacle_m = float(HIT_ROCK_HEIGHT_M if obstacle_m is None else obstacle_m)
         self.lookahead_m = float(lookahead_m)
         self.yaw_gain = float(yaw_gain)
-        n, res, behind = cfg.patch_cells, cfg.patch_resolution_m, cfg.patch_behind_m
+        n, res, behind = cfg.patch_cells, PATCH_RESOLUTION_M, PATCH_BEHIND_M
         fwd = -behind + res * (n - 1 - np.arange(n) + 0.5)
         left = res * (0.5 * n - np.arange(n) - 0.5)
         X, Y = np.meshgrid(fwd, left, indexing="ij")

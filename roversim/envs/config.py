@@ -12,7 +12,8 @@ Defaults that differ from a scenario's, and why (see ``docs/envs.md``):
   flat-plains maximum of 2.5 % (a MER flight value [P]). The scenario default (constant 0.1, loose
   regolith) makes dead reckoning overestimate the distance driven by 11 %, i.e. 2-6 m over
   the 20-50 m to the goal, more than the goal radius; pass ``slip=0.1`` for that harder task.
-- physics at 60 Hz (a scenario's default step is 1/120 s) and control at 5 Hz: against 240 Hz
+- physics at 60 Hz (a scenario's default step is 1/120 s) and control at 5 Hz (``PHYSICS_HZ``,
+  ``CONTROL_HZ``, constants since no user set them): against 240 Hz
   physics the rover's measured slip (0.114 against 0.112 over 30 m at slip 0.1) and its deepest
   penetration into rocks (3.2 mm against 2.6 mm) barely change, and a step needs 2x fewer
   physics steps than at 120 Hz, 4x fewer than at 240 Hz.
@@ -21,7 +22,7 @@ Defaults that differ from a scenario's, and why (see ``docs/envs.md``):
 - the depth camera is the scenario's 640 x 480 pair with its depth image decimated 4x to
   160 x 120 (``camera_decimation``): the same field of view and, since stereo matching runs at
   full resolution, the same depth noise (disparity noise and step scaled by 1/4 in decimated
-  pixels); a frame every ``camera_every`` = 2 steps (2.5 Hz).
+  pixels); a frame every ``CAMERA_EVERY`` = 2 steps (2.5 Hz).
 """
 
 from __future__ import annotations
@@ -41,16 +42,39 @@ def _default_slip() -> SlipConfig:
                       segment_m=1.0)
 
 
-class RewardConfig(Strict):
-    """Reward weights (per metre, per event, per second)."""
-
-    progress_per_m: float = Field(1.0, ge=0.0, le=1e3)
-    goal: float = Field(10.0, ge=0.0, le=1e4)
-    collision_per_step: float = Field(0.1, ge=0.0, le=1e3)
-    tip_over: float = Field(10.0, ge=0.0, le=1e4)
-    stuck: float = Field(10.0, ge=0.0, le=1e4)
-    out_of_field: float = Field(10.0, ge=0.0, le=1e4)
-    time_per_s: float = Field(0.05, ge=0.0, le=1e3)
+# Fixed design values of the environment (formerly keyword arguments that nobody set; the
+# reward weights are constants of ``roversim.envs.task``).
+# physics at 60 Hz and control at 5 Hz: see the module docstring for the measurements
+PHYSICS_HZ = 60.0
+CONTROL_HZ = 5.0
+# the start and the goal stay this far inside the field (its default side is the longest goal
+# distance plus this margin at each end: 60 m); 5 m keeps the rover's 6 m camera footprint
+# mostly on the field
+FIELD_MARGIN_M = 5.0
+# rocks whose top stands higher than this above the ground count: a collision when one touches
+# the chassis or blocks a wheel (0.15 m, half the 0.30 m ground clearance), and the heuristic
+# agent's obstacles
+HIT_ROCK_HEIGHT_M = 0.15
+# a start needs no rock taller than ``CLEAR_ROCK_HEIGHT_M`` within ``START_CLEAR_RADIUS_M`` of
+# it (the rover's 0.8 m half length plus 0.4 m), so no episode starts on a rock
+CLEAR_ROCK_HEIGHT_M = 0.1
+START_CLEAR_RADIUS_M = 1.2
+# the time limit: 3 times the straight-line time at the rover's top speed, plus 30 s to turn
+# towards the goal first
+TIME_LIMIT_FACTOR = 3.0
+TIME_LIMIT_EXTRA_S = 30.0
+# stuck: over 10 s the encoders counted travel but the wheel centres made good less than
+# ``roversim.rover.hazards.STUCK_PROGRESS_FRACTION`` of it (the rover's own hazard window)
+STUCK_WINDOW_S = 10.0
+# the elevation patch: 10 cm cells (the local maps' resolution), 1.6 m of it behind the rover
+# (its half length plus a margin), heights clipped to +/-3 m; the memory keeps each cell's
+# highest point (obstacles win)
+PATCH_RESOLUTION_M = 0.1
+PATCH_BEHIND_M = 1.6
+PATCH_HEIGHT_CLIP_M = 3.0
+MAP_REDUCER = "max"
+# a depth frame every 2nd control step (2.5 Hz at 5 Hz control)
+CAMERA_EVERY = 2
 
 
 class NavConfig(Strict):
@@ -64,35 +88,19 @@ class NavConfig(Strict):
     goal_distance_m: tuple[float, float] = (20.0, 50.0)
     goal_radius_m: float = Field(2.0, gt=0.0, le=20.0)
     field_size_m: Optional[float] = Field(None, gt=0.0, le=10000.0)
-    field_margin_m: float = Field(5.0, ge=2.0, le=100.0)
     field_seed: int = Field(0, ge=0, lt=2**63)
     fields: int = Field(1, ge=1, le=64)
-    start_clear_radius_m: float = Field(1.2, ge=0.0, le=10.0)
-    clear_rock_height_m: float = Field(0.1, gt=0.0, le=10.0)
-    hit_rock_height_m: float = Field(0.15, gt=0.0, le=10.0)
-    time_limit_factor: float = Field(3.0, ge=1.0, le=100.0)
-    time_limit_extra_s: float = Field(30.0, ge=0.0, le=1e5)
-    stuck_window_s: float = Field(10.0, gt=0.0, le=3600.0)
-    stuck_progress_fraction: float = Field(0.1, ge=0.0, lt=1.0)
-    reward: RewardConfig = Field(default_factory=RewardConfig)
     # the rover and its localization
     rover: RoverConfig = Field(default_factory=RoverConfig)
     slip: SlipConfig = Field(default_factory=_default_slip)
     odometry: OdometryConfig = Field(default_factory=OdometryConfig)
     pose: Literal["estimated", "true"] = "estimated"
-    control_hz: float = Field(5.0, gt=0.0, le=1000.0)
-    physics_hz: float = Field(60.0, ge=20.0, le=10000.0)
     settle_s: float = Field(1.0, ge=0.0, le=60.0)
     # the sensor and the observation
     camera: CameraConfig = Field(default_factory=CameraConfig)
     camera_decimation: int = Field(4, ge=1, le=64)
-    camera_every: int = Field(2, ge=1, le=1000)
     panorama_views: int = Field(8, ge=0, le=64)
     patch_cells: int = Field(64, ge=8, le=1024)
-    patch_resolution_m: float = Field(0.1, gt=0.0, le=5.0)
-    patch_behind_m: float = Field(1.6, ge=0.0, le=1000.0)
-    patch_height_clip_m: float = Field(3.0, gt=0.0, le=100.0)
-    map_reducer: Literal["max", "mean"] = "max"
 
     @field_validator("slip", mode="before")
     @classmethod
@@ -124,10 +132,10 @@ class NavConfig(Strict):
         lo, hi = self.goal_distance_m
         if not (0.0 < lo <= hi <= 1000.0) or math.isnan(lo) or math.isnan(hi):
             raise ValueError("goal_distance_m must be (min, max) with 0 < min <= max <= 1000 m")
-        inner = self.field_side_m - 2.0 * self.field_margin_m
+        inner = self.field_side_m - 2.0 * FIELD_MARGIN_M
         if inner <= 0.0 or inner * math.sqrt(2.0) <= hi:
-            raise ValueError("field_size_m less twice field_margin_m must hold the longest goal "
-                             "distance along its diagonal")
+            raise ValueError(f"field_size_m less twice the {FIELD_MARGIN_M:g} m margin must hold "
+                             "the longest goal distance along its diagonal")
         if self.camera.width_px // self.camera_decimation < 8 or \
                 self.camera.height_px // self.camera_decimation < 8:
             raise ValueError("camera_decimation leaves fewer than 8 pixels across the image")
@@ -144,7 +152,7 @@ class NavConfig(Strict):
         a margin at each end (60 m for goals up to 50 m)."""
         if self.field_size_m is not None:
             return float(self.field_size_m)
-        return float(self.goal_distance_m[1] + 2.0 * self.field_margin_m)
+        return float(self.goal_distance_m[1] + 2.0 * FIELD_MARGIN_M)
 
     @property
     def field_area_m(self) -> tuple[float, float]:
@@ -172,11 +180,11 @@ class NavConfig(Strict):
 
     @property
     def control_dt_s(self) -> float:
-        return self.physics_steps_per_control / self.physics_hz
+        return self.physics_steps_per_control / PHYSICS_HZ
 
     @property
     def physics_steps_per_control(self) -> int:
-        return max(1, int(round(self.physics_hz / self.control_hz)))
+        return max(1, int(round(PHYSICS_HZ / CONTROL_HZ)))
 
 
 def nav_config(model: type[NavConfig] = NavConfig, **kwargs: Any) -> NavConfig:
@@ -186,7 +194,7 @@ def nav_config(model: type[NavConfig] = NavConfig, **kwargs: Any) -> NavConfig:
     if isinstance(terrain, dict) and "area_m" in terrain:
         raise ConfigError("the field area is set by the environment", key="terrain.area_m",
                           value=terrain["area_m"],
-                          allowed="goal_distance_m, field_size_m and field_margin_m instead")
+                          allowed="goal_distance_m and field_size_m instead")
     try:
         return model.model_validate(kwargs)
     except ValidationError as e:

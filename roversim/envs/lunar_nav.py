@@ -7,7 +7,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from roversim.envs.config import NavConfig, nav_config
+from roversim.envs.config import CLEAR_ROCK_HEIGHT_M, CONTROL_HZ, NavConfig, nav_config
 from roversim.envs.physics import NavPhysics
 from roversim.envs.task import NavTask, apply_options, sample_episode
 from roversim.rng import generator
@@ -36,7 +36,7 @@ class LunarNavEnv(gym.Env):
     ``Box(-1, 1, (2,), float32)``: ``[speed, yaw_rate]`` as fractions of the rover's limits
     (``rover.max_speed_mps`` = 0.3 m/s, ``rover.max_yaw_rate_deg_s`` = 20 deg/s); negative speed
     reverses. The rover's acceleration limits ramp toward the command. One step lasts
-    1 / ``control_hz`` = 0.2 s (12 physics steps at 60 Hz).
+    1 / ``CONTROL_HZ`` = 0.2 s (12 physics steps at 60 Hz).
 
     ## Observation Space
 
@@ -58,7 +58,7 @@ class LunarNavEnv(gym.Env):
 
     Per step: +1 per metre the true distance to the goal shrinks, -0.05 per second, -0.1 while a
     rock touches the chassis or blocks a wheel (a face steeper than 60 degrees); +10 on reaching
-    the goal; -10 on tipping over, getting stuck or leaving the field. Weights: ``reward``.
+    the goal; -10 on tipping over, getting stuck or leaving the field. Weights: ``roversim.envs.task.REWARD_*``.
 
     ## Starting State
 
@@ -75,7 +75,7 @@ class LunarNavEnv(gym.Env):
     Terminated: the rover's true centre within ``goal_radius_m`` (2 m) of the goal (success,
     ``info["is_success"]``), roll or pitch beyond ``rover.tip_over_deg`` (45 deg), stuck (the
     wheels turn but the rover moves less than 10 % of it over 10 s), or out of the field.
-    Truncated: after ``time_limit_factor`` x distance / top speed + 30 s of simulated time.
+    Truncated: after 3 x distance / top speed + 30 s of simulated time (``TIME_LIMIT_*``).
 
     ## Arguments
 
@@ -86,17 +86,17 @@ class LunarNavEnv(gym.Env):
       ``["prism3"]``, ``["cylinder"]``), ``terrain`` (other ``TerrainConfig`` keys: sizes,
       heights, ground roughness, craters);
     - ``goal_distance_m`` ((20, 50) or one number), ``goal_radius_m`` (2), ``field_size_m``
-      (longest goal distance + 2 margins), ``field_margin_m`` (5), ``field_seed`` (0),
+      (longest goal distance + 2 margins of 5 m), ``field_seed`` (0),
       ``fields`` (1);
     - ``slip`` (``SlipConfig`` keys or a number for constant slip; default stochastic uniform
       0-5 %), ``odometry`` (``OdometryConfig`` keys: encoder scale error, heading source, gyro
       bias and noise), ``pose`` (``"estimated"`` or ``"true"``: which pose the observation and
       the map use), ``rover`` (``RoverConfig`` keys);
     - ``camera`` (``CameraConfig`` keys), ``camera_decimation`` (4: the sensor resolution is
-      ``camera.width_px / 4`` x ``camera.height_px / 4``), ``camera_every`` (2),
-      ``patch_cells`` (64), ``patch_resolution_m`` (0.1), ``patch_behind_m`` (1.6);
-    - ``control_hz`` (5), ``physics_hz`` (60), ``reward`` (``RewardConfig`` weights),
-      ``time_limit_factor`` (3).
+      ``camera.width_px / 4`` x ``camera.height_px / 4``), ``patch_cells`` (64),
+      ``panorama_views`` (8), ``settle_s`` (1). Rates (5 Hz control, 60 Hz physics), the
+      patch's cell size and the reward weights are constants (``roversim.envs.config``,
+      ``roversim.envs.task``).
 
     ``info``: ``distance_to_goal_m``, ``is_success``, ``end`` (goal, tip_over, stuck,
     out_of_field, time_limit or None), ``collisions`` (contact episodes), ``path_length_m``
@@ -118,7 +118,7 @@ class LunarNavEnv(gym.Env):
                               allowed=", ".join(self.metadata["render_modes"]))
         self.cfg = nav_config(self.config_model, **kwargs)
         self.render_mode = render_mode
-        self.metadata = {**type(self).metadata, "render_fps": self.cfg.control_hz}
+        self.metadata = {**type(self).metadata, "render_fps": CONTROL_HZ}
         self.task = NavTask(self.cfg)
         self.physics = self._make_physics()
         self.observation_space = self.task.observation_space
@@ -168,7 +168,7 @@ class LunarNavEnv(gym.Env):
             from roversim.envs.render import TopDownRenderer
 
             self._renderer = TopDownRenderer(ph.field, self.cfg.field_area_m,
-                                             tall_m=self.cfg.clear_rock_height_m)
+                                             tall_m=CLEAR_ROCK_HEIGHT_M)
             self._renderer_seed = ph.field_seed
         from roversim.geometry import yaw_of
 

@@ -42,7 +42,7 @@ import numpy as np
 from pydantic import Field
 
 from roversim.config import MappingConfig, RegistrationConfig
-from roversim.envs.config import NavConfig
+from roversim.envs.config import PATCH_RESOLUTION_M, NavConfig
 from roversim.envs.localization import OdometryLocalizer, TrueLocalizer
 from roversim.envs.lunar_nav import LunarNavEnv
 from roversim.envs.physics import NavPhysics
@@ -116,7 +116,7 @@ class MappedLocalizer(OdometryLocalizer):
 
         k = len(self.pipeline.maps)
         lm = LocalMap(points_base, T_true.copy(), T_odom.copy(), index=k, depth=None,
-                      grid_resolution_m=self.cfg.patch_resolution_m)
+                      grid_resolution_m=PATCH_RESOLUTION_M)
         try:
             rec = self.pipeline.add(lm)
         except ValueError:  # too few points to register: keep odometry, skip the map

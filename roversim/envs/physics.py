@@ -9,12 +9,12 @@ episode, with fresh random streams), the decimated depth camera, the rover's pos
 Contacts with rocks are read from PyBullet after every control step (``RockContact``): a
 *body strike* is any contact of a rock with a link that is not a wheel (chassis, steering
 brackets, mast, camera bar); a *wheel strike* is a wheel touching a rock that stands more than
-``hit_rock_height_m`` (0.15 m, half the chassis clearance) above the ground. Rocks are merged
+``HIT_ROCK_HEIGHT_M`` (0.15 m, half the chassis clearance) above the ground. Rocks are merged
 into tile bodies, so a contact is assigned to the rocks whose footprint (plus 5 cm) holds its
 point. Wheels rolling over lower rocks are ordinary driving, not collisions.
 
-Stuck: over the last ``stuck_window_s`` the drive encoders counted at least 5 cm but the wheel
-centres really moved (path length, turns included) less than ``stuck_progress_fraction`` of it,
+Stuck: over the last ``STUCK_WINDOW_S`` the drive encoders counted at least 5 cm but the wheel
+centres really moved (path length, turns included) less than ``STUCK_PROGRESS_FRACTION`` of it,
 i.e. a slip above 90 % by default. The rover's own hazard monitor compares straight-line
 displacement and would call a turn on the spot "stuck"; its tip-over flag is used as it is.
 """
@@ -27,10 +27,13 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from roversim.envs.config import NavConfig
+from roversim.envs.config import (CAMERA_EVERY, CONTROL_HZ, HIT_ROCK_HEIGHT_M, MAP_REDUCER,
+                                  PATCH_BEHIND_M, PATCH_HEIGHT_CLIP_M, PATCH_RESOLUTION_M,
+                                  PHYSICS_HZ, STUCK_WINDOW_S, NavConfig)
 from roversim.envs.elevation import ElevationMemory, PatchSampler
 from roversim.geometry import yaw_of
 from roversim.rng import generator
+from roversim.rover.hazards import STUCK_PROGRESS_FRACTION
 
 STUCK_MIN_TRAVEL_M = 0.05
 MAP_MARGIN_M = 20.0           # the memory grid reaches this far past the field (drift)
@@ -153,10 +156,9 @@ class NavPhysics:
         self.camera_cfg = cfg.camera_config()
         ax, ay = cfg.field_area_m
         M = MAP_MARGIN_M
-        self.memory = ElevationMemory((-M, ax + M, -M, ay + M), cfg.patch_resolution_m,
-                                      cfg.map_reducer)
-        self.sampler = PatchSampler(cfg.patch_cells, cfg.patch_resolution_m, cfg.patch_behind_m,
-                                    cfg.patch_height_clip_m)
+        self.memory = ElevationMemory((-M, ax + M, -M, ay + M), PATCH_RESOLUTION_M, MAP_REDUCER)
+        self.sampler = PatchSampler(cfg.patch_cells, PATCH_RESOLUTION_M, PATCH_BEHIND_M,
+                                    PATCH_HEIGHT_CLIP_M)
         self.contact = RockContact()
         self.stuck_monitor: StuckMonitor | None = None
         self.t_s = 0.0
@@ -210,15 +212,15 @@ class NavPhysics:
         cfg = self.cfg
         seed = cfg.field_seeds()[index]
         field = generate_field(self.terrain_cfg, seed)
-        world = build_world(field, gravity_body="moon", timestep_s=1.0 / cfg.physics_hz)
+        world = build_world(field, gravity_body="moon", timestep_s=1.0 / PHYSICS_HZ)
         try:
             deterministic_pairs(world.client)
             camera = DepthCamera.from_config(self.camera_cfg, world, backend="embree")
             side = cfg.field_side_m
             rover = Rover(world, spawn_pose(field, 0.5 * side, 0.5 * side, 0.0, 0.45),
                           rover_cfg=cfg.rover, slip_cfg=cfg.slip, odom_cfg=cfg.odometry,
-                          control_rate_hz=cfg.control_hz)
-            tall = exposed_height(field) > cfg.hit_rock_height_m if len(field) else \
+                          control_rate_hz=CONTROL_HZ)
+            tall = exposed_height(field) > HIT_ROCK_HEIGHT_M if len(field) else \
                 np.zeros(0, bool)
             tall_xyr = np.column_stack([field.x[tall], field.y[tall], 0.5 * field.diameter[tall]])
         except BaseException:
@@ -253,8 +255,7 @@ class NavPhysics:
         self._camera_rng = generator(episode_seed, "camera")
         self.localizer = self._localizer_factory(cfg, self, episode_seed)
         self.localizer.reset(rover.true_pose())
-        self.stuck_monitor = StuckMonitor(L.wheel_xyz, cfg.stuck_window_s,
-                                          cfg.stuck_progress_fraction)
+        self.stuck_monitor = StuckMonitor(L.wheel_xyz, STUCK_WINDOW_S, STUCK_PROGRESS_FRACTION)
         self.stuck_monitor.reset(0.0, rover.true_pose(), rover.wheel_travel_m)
         self.contact = RockContact()
         self.memory.clear()
@@ -273,7 +274,7 @@ class NavPhysics:
         self.contact = rock_contacts(a.world.client, r.body_id, a.rocks, a.wheels, a.tall_xyr)
         self.stuck_monitor.update(self.t_s, self.true_pose(), r.wheel_travel_m)
         self.localizer.step(self)
-        if self.steps % self.cfg.camera_every == 0:
+        if self.steps % CAMERA_EVERY == 0:
             self.look()
 
     def look(self, pan_rad: float = 0.0) -> int:

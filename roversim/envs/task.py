@@ -4,18 +4,19 @@
 through the episode's start (dm_control's task/physics split).
 
 Start and goal: the field is a square of ``field_size_m`` (by default the longest goal distance
-plus ``field_margin_m`` at each end: 60 m). Each episode draws the goal distance d uniformly in
+plus ``FIELD_MARGIN_M`` at each end: 60 m). Each episode draws the goal distance d uniformly in
 ``goal_distance_m`` (once, so that rejections do not bias it), then the start uniformly in the
 square shrunk by the margin, the direction to the goal uniformly, and the rover's heading
 uniformly in [-pi, pi) (it must first find the goal), redrawing these until the goal also lies
-inside the shrunk square, no rock taller than ``clear_rock_height_m`` (above the ground)
-reaches within ``start_clear_radius_m`` of the start (the rover must not start on a rock) and
+inside the shrunk square, no rock taller than ``CLEAR_ROCK_HEIGHT_M`` (above the ground)
+reaches within ``START_CLEAR_RADIUS_M`` of the start (the rover must not start on a rock) and
 none covers the goal point (plus 0.5 m).
 
-Reward per step (weights in ``RewardConfig``): ``progress_per_m`` x the decrease of the true
-distance to the goal, minus ``time_per_s`` x the step's duration, minus ``collision_per_step``
-while a rock touches the chassis or blocks a wheel; plus ``goal`` on arrival, minus ``tip_over``,
-``stuck`` or ``out_of_field`` at those ends. Success is judged on the truth, the agent steers on
+Reward per step (the ``REWARD_*`` constants): ``REWARD_PROGRESS_PER_M`` x the decrease of the
+true distance to the goal, minus ``REWARD_TIME_PER_S`` x the step's duration, minus
+``REWARD_COLLISION_PER_STEP`` while a rock touches the chassis or blocks a wheel; plus
+``REWARD_GOAL`` on arrival, minus ``REWARD_TIP_OVER``, ``REWARD_STUCK`` or
+``REWARD_OUT_OF_FIELD`` at those ends. Success is judged on the truth, the agent steers on
 its estimate: a drifting estimate can make the rover miss.
 """
 
@@ -27,10 +28,24 @@ from dataclasses import dataclass
 import numpy as np
 from gymnasium import spaces
 
-from roversim.envs.config import NavConfig
+from roversim.envs.config import (CLEAR_ROCK_HEIGHT_M, FIELD_MARGIN_M, PATCH_HEIGHT_CLIP_M,
+                                  START_CLEAR_RADIUS_M, TIME_LIMIT_EXTRA_S, TIME_LIMIT_FACTOR,
+                                  NavConfig)
 from roversim.geometry import rpy_from_matrix, yaw_of
 
 MAX_TRIES = 10_000
+# Reward weights (formerly the ``reward`` keyword, which no test, doc example or caller set
+# except one test zeroing the time weight). Scale: 1 per metre of progress; the goal is worth
+# 10 m of progress and each failure end costs as much; touching a rock costs 0.1 per step
+# (0.5 per second at 5 Hz), more than the progress made meanwhile at top speed; a small time
+# cost of 0.05 per second favours short paths without swamping progress.
+REWARD_PROGRESS_PER_M = 1.0
+REWARD_GOAL = 10.0
+REWARD_COLLISION_PER_STEP = 0.1
+REWARD_TIP_OVER = 10.0
+REWARD_STUCK = 10.0
+REWARD_OUT_OF_FIELD = 10.0
+REWARD_TIME_PER_S = 0.05
 
 
 @dataclass
@@ -54,9 +69,9 @@ def sample_episode(cfg: NavConfig, field, rng: np.random.Generator, field_seed: 
 
     side = cfg.field_side_m
     lo, hi = cfg.goal_distance_m
-    tall = exposed_height(field) > cfg.clear_rock_height_m if len(field) else np.zeros(0, bool)
+    tall = exposed_height(field) > CLEAR_ROCK_HEIGHT_M if len(field) else np.zeros(0, bool)
     tx, ty, tr = field.x[tall], field.y[tall], 0.5 * field.diameter[tall]
-    m = cfg.field_margin_m
+    m = FIELD_MARGIN_M
     d = float(rng.uniform(lo, hi))  # drawn once: rejections below must not bias the distance
     for _ in range(MAX_TRIES):
         sx, sy = (float(v) for v in rng.uniform(m, side - m, 2))
@@ -66,15 +81,16 @@ def sample_episode(cfg: NavConfig, field, rng: np.random.Generator, field_seed: 
         if not (m <= gx <= side - m and m <= gy <= side - m):
             continue
         if len(tx):
-            if np.any(np.hypot(tx - sx, ty - sy) < tr + cfg.start_clear_radius_m):
+            if np.any(np.hypot(tx - sx, ty - sy) < tr + START_CLEAR_RADIUS_M):
                 continue
             if np.any(np.hypot(tx - gx, ty - gy) < tr + 0.5):
                 continue
-        limit = cfg.time_limit_factor * d / max_speed_mps + cfg.time_limit_extra_s
+        limit = TIME_LIMIT_FACTOR * d / max_speed_mps + TIME_LIMIT_EXTRA_S
         return Episode((sx, sy), yaw, (gx, gy), math.hypot(gx - sx, gy - sy), limit,
                        field_seed, episode_seed)
-    raise ConfigError("found no start clear of rocks", key="start_clear_radius_m",
-                      value=cfg.start_clear_radius_m, allowed="a smaller radius or a sparser site")
+    raise ConfigError("found no start clear of rocks", key="site", value=cfg.site,
+                      allowed=f"a sparser site (no rock above {CLEAR_ROCK_HEIGHT_M:g} m within "
+                      f"{START_CLEAR_RADIUS_M:g} m of the start)")
 
 
 OPTION_KEYS = ("start_xy", "start_yaw", "goal_xy")
@@ -106,7 +122,7 @@ def apply_options(cfg: NavConfig, ep: Episode, options: dict, max_speed_mps: flo
     goal = pts.get("goal_xy", ep.goal_xy)
     yaw = float(options["start_yaw"]) if options.get("start_yaw") is not None else ep.start_yaw
     d = math.hypot(goal[0] - start[0], goal[1] - start[1])
-    limit = cfg.time_limit_factor * d / max_speed_mps + cfg.time_limit_extra_s
+    limit = TIME_LIMIT_FACTOR * d / max_speed_mps + TIME_LIMIT_EXTRA_S
     return Episode(tuple(start), yaw, tuple(goal), d, limit, ep.field_seed, ep.episode_seed)
 
 
@@ -122,7 +138,7 @@ class NavTask:
         wmax = math.radians(cfg.rover.max_yaw_rate_deg_s)
         self.speed_bound = float(4.0 * vmax)
         self.yaw_rate_bound = float(max(4.0 * wmax, math.pi))
-        hc = cfg.patch_height_clip_m
+        hc = PATCH_HEIGHT_CLIP_M
         low = np.zeros((2, n, n), np.float32)
         high = np.ones((2, n, n), np.float32)
         low[0], high[0] = -hc, hc
@@ -196,7 +212,7 @@ class NavTask:
 
     def after_step(self, physics, dt: float) -> tuple[float, bool, bool]:  # noqa: ANN001
         """Reward, terminated, truncated for the step just taken (and the bookkeeping)."""
-        cfg, w = self.cfg, self.cfg.reward
+        cfg = self.cfg
         T = physics.true_pose()
         xy = T[:2, 3]
         self.path_m += float(np.hypot(*(xy - self._xy)))
@@ -212,27 +228,27 @@ class NavTask:
         self.est_path_m += float(np.hypot(*d_o))
         self._odom_prev = O
         d = self.true_distance(physics)
-        reward = w.progress_per_m * (self.d_prev - d) - w.time_per_s * dt
+        reward = REWARD_PROGRESS_PER_M * (self.d_prev - d) - REWARD_TIME_PER_S * dt
         self.d_prev = d
         touching = physics.contact.any
         if touching:
-            reward -= w.collision_per_step
+            reward -= REWARD_COLLISION_PER_STEP
             self.contact_steps += 1
             if not self._in_contact:
                 self.collisions += 1
         self._in_contact = touching
         terminated = True
         if d <= cfg.goal_radius_m:
-            reward += w.goal
+            reward += REWARD_GOAL
             self.end = "goal"
         elif physics.tipped:
-            reward -= w.tip_over
+            reward -= REWARD_TIP_OVER
             self.end = "tip_over"
         elif physics.stuck:
-            reward -= w.stuck
+            reward -= REWARD_STUCK
             self.end = "stuck"
         elif not physics.in_field():
-            reward -= w.out_of_field
+            reward -= REWARD_OUT_OF_FIELD
             self.end = "out_of_field"
         else:
             terminated = False

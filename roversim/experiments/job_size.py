@@ -29,6 +29,7 @@ import numpy as np
 
 from roversim.config import Scenario, resolve_path
 from roversim.errors import ConfigError
+from roversim.terrain.ground import GROUND_MARGIN_M
 
 MB = 1024.0 ** 2
 GB = 1024.0 ** 3
@@ -126,7 +127,7 @@ def ground_triangles(scen: Scenario) -> float:
     tc = scen.terrain
     if tc.ground.type == "flat" and not tc.craters.enabled:
         return 2.0
-    m, res = tc.ground.margin_m, tc.ground.resolution_m
+    m, res = GROUND_MARGIN_M, tc.ground.resolution_m
     nx = math.ceil((tc.area_m[0] + 2 * m) / res)
     ny = math.ceil((tc.area_m[1] + 2 * m) / res)
     return 2.0 * nx * ny

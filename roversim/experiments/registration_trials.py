@@ -41,6 +41,10 @@ COLUMNS = ["trial_id", "shape", "terrain_id", "station_id", "error_id", "method"
            "n_target", "seconds", "error"]
 TIMING_COLUMNS = ("seconds",)
 INITIALIZERS = ("none", "grid", "fpfh_fgr")
+# measurement stations are drawn at least this far inside the field (at most 45 % of a side),
+# so a 6 m camera footprint or a 10 m scan around them stays on the rock field (formerly the
+# key ``study.station_margin_m``, never set by a scenario or test)
+STATION_MARGIN_M = 10.0
 
 
 def method_config(scen: Scenario, name: str) -> RegistrationConfig:
@@ -81,7 +85,7 @@ def _terrain_field(scen: Scenario, shape: str, terrain_id: int):  # noqa: ANN202
 def _station(scen: Scenario, field, terrain_id: int, station_id: int) -> tuple[float, float, float]:  # noqa: ANN001
     rng = generator(scen.seed, "station", terrain_id, station_id)
     ax, ay = field.area_m
-    m = min(scen.study.station_margin_m, 0.45 * ax, 0.45 * ay)
+    m = min(STATION_MARGIN_M, 0.45 * ax, 0.45 * ay)
     return float(rng.uniform(m, ax - m)), float(rng.uniform(m, ay - m)), float(rng.uniform(-math.pi, math.pi))
 
 

@@ -16,7 +16,8 @@ import numpy as np
 from roversim.config import Scenario
 from roversim.mapping.capture import StationCapture, nominal_slip, plan_stations
 from roversim.mapping.pipeline import MappingPipeline
-from roversim.rover.drive import drive_straight, scenario_stations, setup_drive
+from roversim.rover.drive import (HEADING_GAIN_PER_S, TIMEOUT_FACTOR, drive_straight,
+                                  scenario_stations, setup_drive)
 from roversim.versions import versions
 
 
@@ -66,8 +67,8 @@ def drive(scen: Scenario, *, capture: bool = True,
             (lambda rover: on_progress(rover.odom_distance_m - d0))
         log = drive_straight(s.world, s.rover, dc.distance_m, dc.speed_mps,
                              stations_m=stations, on_station=cap, on_step=on_step,
-                             heading_hold=dc.heading_hold, heading_gain_per_s=dc.heading_gain_per_s,
-                             settle_s=dc.settle_s, timeout_factor=dc.timeout_factor,
+                             heading_hold=dc.heading_hold, heading_gain_per_s=HEADING_GAIN_PER_S,
+                             settle_s=dc.settle_s, timeout_factor=TIMEOUT_FACTOR,
                              station_point_base=mast_point(scen) if cap else None)
         drive_s = time.perf_counter() - t0
         rover = s.rover

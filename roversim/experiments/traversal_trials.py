@@ -140,9 +140,9 @@ def columns(scen: Scenario) -> list[str]:
 
 def strip_area(scen: Scenario, distance_m: float) -> tuple[float, float]:
     """A strip along +x holding the drive, its start margins and the view past its end."""
-    from roversim.rover.start import ROVER_HALF_LENGTH_M
+    from roversim.rover.start import ROVER_HALF_LENGTH_M, START_MARGIN_M
 
-    lo = scen.drive.start_margin_m + ROVER_HALF_LENGTH_M
+    lo = START_MARGIN_M + ROVER_HALF_LENGTH_M
     return (distance_m + 2.0 * lo + 1.5 * scen.camera.max_range_m,
             float(scen.traversal_study.strip_width_m))
 

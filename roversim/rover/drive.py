@@ -27,6 +27,13 @@ OnStation = Callable[[int, np.ndarray, np.ndarray], None]
 
 STOP_SPEED_MPS = 1e-3
 DISTANCE_TOL_M = 1e-4
+# proportional heading-hold gain (yaw rate per radian of heading error): a 2 s time constant,
+# slow against the 0.1 s control step and fast against a drive of minutes (formerly the key
+# ``drive.heading_gain_per_s``, never set by a scenario or test)
+HEADING_GAIN_PER_S = 0.5
+# a drive gives up after this many times its nominal duration (driving and settling): room for
+# 60 % slip and the stops at stations (formerly the key ``drive.timeout_factor``, never set)
+TIMEOUT_FACTOR = 3.0
 
 
 def braking_speed(remaining_m: float, accel_mps2: float, dt: float) -> float:
@@ -70,9 +77,9 @@ def _stop_and_settle(rover, log: DriveLog, settle_s: float, station: int = -1,  
 
 def drive_straight(world, rover, distance_m: float, speed_mps: float, *,  # noqa: ANN001
                    stations_m: list[float] | None = None, on_station: OnStation | None = None,
-                   heading_hold: bool = True, heading_gain_per_s: float = 0.5,
+                   heading_hold: bool = True, heading_gain_per_s: float = HEADING_GAIN_PER_S,
                    settle_s: float = 1.0, timeout_s: float | None = None,
-                   timeout_factor: float = 3.0, stop_on_hazard: bool = True,
+                   timeout_factor: float = TIMEOUT_FACTOR, stop_on_hazard: bool = True,
                    on_step: Callable[[object], None] | None = None,
                    on_substep: Callable[[], None] | None = None,
                    station_point_base: np.ndarray | None = None) -> DriveLog:
@@ -208,7 +215,8 @@ def setup_drive(scen, *, field=None, meshes=None, distance_m: float | None = Non
     """
     from roversim.rng import generator
     from roversim.rover.rover import Rover, resolve_urdf
-    from roversim.rover.start import choose_start, spawn_pose
+    from roversim.rover.start import (CORRIDOR_MAX_ROCK_HEIGHT_M, START_MARGIN_M, choose_start,
+                                      spawn_pose)
     from roversim.terrain.field import generate_field
     from roversim.world import build_world
 
@@ -225,10 +233,10 @@ def setup_drive(scen, *, field=None, meshes=None, distance_m: float | None = Non
         meshes = field.rock_meshes()
     t1 = time.perf_counter()
     yaw = None if dc.start_yaw_deg is None else math.radians(dc.start_yaw_deg)
-    x, y, h = choose_start(field, d, generator(scen.seed, "start_pose"), margin_m=dc.start_margin_m,
-                           max_rock_height_m=dc.corridor_max_rock_height_m, xy=dc.start_xy_m, yaw=yaw)
+    x, y, h = choose_start(field, d, generator(scen.seed, "start_pose"), margin_m=START_MARGIN_M,
+                           max_rock_height_m=CORRIDOR_MAX_ROCK_HEIGHT_M, xy=dc.start_xy_m, yaw=yaw)
     w = scen.world
-    world = build_world(field, gravity_body=w.gravity_body, timestep_s=w.timestep_s, tile_m=w.tile_m,
+    world = build_world(field, gravity_body=w.gravity_body, timestep_s=w.timestep_s,
                         meshes=meshes)
     try:
         t2 = time.perf_counter()
@@ -273,8 +281,8 @@ def run_drive(scen, *, distance_m: float | None = None, stations_m: list[float] 
         t0 = time.perf_counter()
         log = drive_straight(s.world, s.rover, d, dc.speed_mps, stations_m=stations,
                              on_station=on_station, heading_hold=dc.heading_hold,
-                             heading_gain_per_s=dc.heading_gain_per_s, settle_s=dc.settle_s,
-                             timeout_factor=dc.timeout_factor)
+                             heading_gain_per_s=HEADING_GAIN_PER_S, settle_s=dc.settle_s,
+                             timeout_factor=TIMEOUT_FACTOR)
         s.timings_s["drive"] = time.perf_counter() - t0
         scene = s.world.scene
     return DriveResult(log, s.start_pose, s.field, s.meshes, scene, s.timings_s)

@@ -16,6 +16,12 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+# stuck = the base made good less than this fraction of the wheels' travel over the window, i.e.
+# slip above 90 % (MER's drive slip limit was 40 %; the margin keeps hard but moving drives
+# going); formerly the keys ``rover.stuck_progress_fraction`` and the env's
+# ``stuck_progress_fraction``, never set by a scenario or test
+STUCK_PROGRESS_FRACTION = 0.1
+
 
 @dataclass
 class RoverEvent:

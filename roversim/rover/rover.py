@@ -30,9 +30,20 @@ from roversim.geometry import rpy_from_matrix
 from roversim.rng import generator
 from roversim.rover.body import RoverBody, configure_physics, static_friction
 from roversim.rover.controller import ramp_twist, rate_limit, wheel_commands
-from roversim.rover.hazards import HazardMonitor, RoverEvent
+from roversim.rover.hazards import STUCK_PROGRESS_FRACTION, HazardMonitor, RoverEvent
 from roversim.rover.odometry import Odometry
 from roversim.rover.slip import SlipModel
+
+# PyBullet solver settings applied to the world when a rover is created (its only moving body):
+# 20 solver iterations instead of PyBullet's 50 and Bullet's two-direction friction instead of
+# the friction cone are 1.5-2x faster with the same slip, rest drift and penetration figures
+# (``docs/rover.md``; ``bench/drive.py`` measures the speed-up). Formerly the keys
+# ``rover.physics_solver_iterations`` / ``rover.physics_cone_friction``, never set.
+PHYSICS_SOLVER_ITERATIONS = 20
+PHYSICS_CONE_FRICTION = False
+# rate of the rover's controller (command ramps, steering, odometry, hazard checks): 10 Hz, a
+# rover's usual navigation rate; formerly the key ``drive.control_rate_hz``, never set
+CONTROL_RATE_HZ = 10.0
 
 
 def resolve_urdf(value: str | None, scen=None) -> Path:  # noqa: ANN001
@@ -66,7 +77,7 @@ class Rover:
     """
 
     def __init__(self, world, start_pose: np.ndarray, *, rover_cfg=None, slip_cfg=None,  # noqa: ANN001
-                 odom_cfg=None, control_rate_hz: float = 10.0,
+                 odom_cfg=None, control_rate_hz: float = CONTROL_RATE_HZ,
                  slip_rng: np.random.Generator | None = None,
                  gyro_rng: np.random.Generator | None = None, urdf: str | Path | None = None,
                  track_penetration: bool = False) -> None:
@@ -77,8 +88,7 @@ class Rover:
         slip_cfg = slip_cfg or SlipConfig()
         odom_cfg = odom_cfg or OdometryConfig()
         path = Path(urdf) if urdf is not None else resolve_urdf(self.cfg.urdf)
-        configure_physics(world.client, self.cfg.physics_solver_iterations,
-                          self.cfg.physics_cone_friction)
+        configure_physics(world.client, PHYSICS_SOLVER_ITERATIONS, PHYSICS_CONE_FRICTION)
         ground_mu = static_friction(world.client, world.static_bodies[0]) if world.static_bodies else 1.0
         self.body = RoverBody(world.client, path, np.asarray(start_pose, float),
                               wheel_friction=self.cfg.wheel_friction, ground_friction=ground_mu,
@@ -90,7 +100,7 @@ class Rover:
         self.odometry = Odometry(L.wheel_xyz, L.wheel_radius, odom_cfg,
                                  gyro_rng if gyro_rng is not None else generator(0, "gyro"))
         self.hazards = HazardMonitor(self.cfg.tip_over_deg, self.cfg.stuck_window_s,
-                                     self.cfg.stuck_progress_fraction)
+                                     STUCK_PROGRESS_FRACTION)
         self._left = L.wheel_xyz[:, 1] > 0.0
         # yaw acceleration whose wheel-speed change matches the linear limit at the track's edge
         self._yaw_accel = self.cfg.max_accel_mps2 / max(float(np.abs(L.wheel_xyz[:, 1]).max()), 1e-3)
@@ -112,7 +122,7 @@ class Rover:
                       track_penetration: bool = False) -> "Rover":
         """A rover configured by ``scen.rover/slip/odometry/drive``, random streams from its seed."""
         return cls(world, start_pose, rover_cfg=scen.rover, slip_cfg=scen.slip,
-                   odom_cfg=scen.odometry, control_rate_hz=scen.drive.control_rate_hz,
+                   odom_cfg=scen.odometry, control_rate_hz=CONTROL_RATE_HZ,
                    slip_rng=generator(scen.seed, "slip"), gyro_rng=generator(scen.seed, "gyro"),
                    urdf=resolve_urdf(scen.rover.urdf, scen), track_penetration=track_penetration)
 
@@ -212,7 +222,7 @@ class Rover:
         self.body.brake()
         self._theta = self.body.joint_positions(self.body.layout.drive)
         self.hazards = HazardMonitor(self.cfg.tip_over_deg, self.cfg.stuck_window_s,
-                                     self.cfg.stuck_progress_fraction)
+                                     STUCK_PROGRESS_FRACTION)
         self.events = []
         self.max_penetration_m = 0.0
         self.odometry.reset(self.true_pose())

@@ -25,6 +25,13 @@ from roversim.terrain.field import RockField
 
 ROVER_HALF_LENGTH_M = 0.8   # wheel centre 0.5 m + tyre 0.2 m + 0.1 m
 ROVER_HALF_WIDTH_M = 0.7    # wheel centre 0.5 m + half tyre 0.08 m + 0.12 m
+# a drawn start keeps the whole drive this far inside the field's edges (formerly the key
+# ``drive.start_margin_m``, never set by a scenario or test)
+START_MARGIN_M = 2.0
+# no rock whose top stands higher than this above the ground may touch the corridor the rover
+# sweeps: 0.25 m, under the default rover's 0.30 m ground clearance (formerly the key
+# ``drive.corridor_max_rock_height_m``, never set by a scenario or test)
+CORRIDOR_MAX_ROCK_HEIGHT_M = 0.25
 
 
 def exposed_height(field: RockField) -> np.ndarray:
@@ -68,7 +75,8 @@ def spawn_pose(field: RockField, x: float, y: float, yaw: float, rest_height_m: 
 
 
 def choose_start(field: RockField, distance_m: float, rng: np.random.Generator, *,
-                 margin_m: float = 2.0, max_rock_height_m: float = 0.25,
+                 margin_m: float = START_MARGIN_M,
+                 max_rock_height_m: float = CORRIDOR_MAX_ROCK_HEIGHT_M,
                  xy: tuple[float, float] | None = None, yaw: float | None = None,
                  tries: int = 5000) -> tuple[float, float, float]:
     """(x, y, heading) of a straight drive's start (see the module docstring)."""
@@ -103,8 +111,9 @@ def choose_start(field: RockField, distance_m: float, rng: np.random.Generator, 
         raise ConfigError("the drive does not fit in the field from any drawn start",
                           key="drive.distance_m", value=distance_m,
                           allowed=f"field {W:g} m x {L:g} m with margin {margin_m:g} m")
-    raise ConfigError("found no start with a clear corridor", key="drive.corridor_max_rock_height_m",
-                      value=max_rock_height_m, allowed="a higher limit, a shorter drive or a fixed start")
+    raise ConfigError("found no start with a clear corridor", key="drive.distance_m",
+                      value=distance_m, allowed="a shorter drive, a sparser site or a fixed start "
+                      f"(drive.start_xy_m, start_yaw_deg); rocks above {max_rock_height_m:g} m block it")
 
 
 def _subset(field: RockField, mask: np.ndarray) -> RockField:

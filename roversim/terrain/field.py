@@ -21,6 +21,10 @@ from roversim.terrain.sfd import SizeFrequencyLaw, law_for, sample_diameters
 from roversim.terrain.shapes import (irregular_meshes, irregular_params, irregular_subdivisions,
                                      rock_mesh)
 
+# relative amplitude of the fractal radial displacement of irregular rocks: 0.25 gives angular,
+# blocky outlines without self-intersection (0.6 is the mesh generator's limit); formerly the
+# scenario key ``terrain.irregular_roughness``, which no scenario or test ever set
+IRREGULAR_ROUGHNESS = 0.25
 ROCK_COLUMNS = ("id", "x_m", "y_m", "z_m", "yaw_rad", "diameter_m", "height_m", "shape")
 
 
@@ -169,7 +173,7 @@ def generate_field(terrain_cfg, seed: int) -> RockField:
     area = (float(cfg.area_m[0]), float(cfg.area_m[1]))
     ground = make_ground(cfg, area, generator(seed, "ground"))
     if cfg.rocks_csv:
-        return load_rocks_csv(Path(cfg.rocks_csv), ground, area, seed, cfg.irregular_roughness)
+        return load_rocks_csv(Path(cfg.rocks_csv), ground, area, seed, IRREGULAR_ROUGHNESS)
     law = law_for(cfg.site, golombek_k=cfg.golombek_k, K=cfg.power_law_K_per_m2,
                   gamma=cfg.power_law_gamma)
     rng = generator(seed, "rocks")
@@ -185,7 +189,7 @@ def generate_field(terrain_cfg, seed: int) -> RockField:
     z = _base_z(ground, x, y, d) - burial * h
     # on steep ground (crater walls) keep at least 10 % of the rock above the ground at its centre
     z = np.maximum(z, ground.height_at(x, y) - 0.9 * h)
-    return RockField(x, y, z, yaw, d, h, shapes, ground, area, law, seed, cfg.irregular_roughness)
+    return RockField(x, y, z, yaw, d, h, shapes, ground, area, law, seed, IRREGULAR_ROUGHNESS)
 
 
 def write_rocks_csv(field: RockField, path: Path) -> None:

@@ -8,7 +8,7 @@ approximately; the mesh itself is the geometry the physics and the sensors see.
 Models (sources tagged [S] published, [E] commonly quoted engineering figures):
 - Roughness: spectral synthesis of fractional Brownian surfaces, power spectrum
   P(k) ~ k^-(2H + 2), Hurst exponent H ~ 0.5-0.7 below about 1 m (Helfenstein & Shepard 1999
-  [S]); the amplitude is set so the RMS slope over ``slope_baseline_m`` (about a wheelbase)
+  [S]); the amplitude is set so the RMS slope over ``SLOPE_BASELINE_M`` (about a wheelbase)
   equals ``rms_slope_deg``, a few degrees for mare, ~10 for highlands [E].
 - Craters: lunar equilibrium N(>=D) = 10^-1.1 D^-2 per m^2 (Trask 1966 [S], confirmed by Minton
   et al. 2019 [P]) or the VIPER spec 0.0292 D^-1.92 [S]; radial profile of Fassett & Thomson
@@ -26,6 +26,12 @@ import numpy as np
 
 CRATER_LAWS = {"trask": (10 ** -1.1, -2.0), "viper": (0.0292, -1.92)}
 FT_FLOOR_DEPTH = 0.181  # Fassett & Thomson floor depth in units of D
+# baseline of the RMS slope that ``ground.rms_slope_deg`` sets: 0.5 m, about the rover's
+# wheelbase, so the slope is the one a wheel pair rides (formerly ``ground.slope_baseline_m``)
+SLOPE_BASELINE_M = 0.5
+# the ground extends this far beyond the rock field on every side, so the rover and the sensor
+# footprints near the edge still see ground (formerly ``ground.margin_m``, never set)
+GROUND_MARGIN_M = 5.0
 
 
 @dataclass
@@ -160,7 +166,7 @@ def sample_craters(law: str, area_m2: float, d_min: float, d_max: float,
 def make_ground(cfg, area_m: tuple[float, float], rng: np.random.Generator) -> Ground:
     """Build the ground for a ``TerrainConfig`` over [0, W] x [0, L] plus the margin."""
     g = cfg.ground
-    m = g.margin_m
+    m = GROUND_MARGIN_M
     extent = (-m, area_m[0] + m, -m, area_m[1] + m)
     if g.type == "flat" and not cfg.craters.enabled:
         return Ground(extent=extent)
@@ -170,7 +176,7 @@ def make_ground(cfg, area_m: tuple[float, float], rng: np.random.Generator) -> G
     h = np.zeros((ny, nx))
     if g.type == "fbm" and g.rms_slope_deg > 0:
         z = fbm_heights(nx, ny, res, g.hurst, rng)
-        s = rms_slope(z, res, g.slope_baseline_m)
+        s = rms_slope(z, res, SLOPE_BASELINE_M)
         h = z * (math.tan(math.radians(g.rms_slope_deg)) / math.tan(s))
     craters: list[Crater] = []
     if cfg.craters.enabled:

@@ -4,7 +4,7 @@ Always ``p.DIRECT`` with an explicit ``physicsClientId``, so several worlds can 
 process. Only this package (and the bullet sensor backend) talks to PyBullet.
 
 Static geometry is merged into concave triangle-mesh bodies, grouped by square tiles of
-``world.tile_m`` so that each body stays under PyBullet's per-shape limit of 131,072 vertices
+``TILE_M`` so that each body stays under PyBullet's per-shape limit of 131,072 vertices
 (``B3_MAX_NUM_VERTICES``); a Surveyor VII field of 10,500 rocks builds in about a hundred bodies
 instead of ten thousand. The meshes are exactly the triangles of ``scene.ply`` and of the ray-cast
 sensor, so physics, sensing and ground truth share one geometry.
@@ -114,8 +114,14 @@ def _tile_groups(field: RockField, tile: float) -> dict[tuple[int, int], np.ndar
     return groups
 
 
+# side of the square tiles the static rock meshes are grouped by: 10 m keeps a Surveyor VII
+# tile (the densest site) well under PyBullet's 131,072-vertex per-shape limit while building
+# about a hundred bodies for a 100 m field (formerly the key ``world.tile_m``, set only by callers
+# passing the default through)
+TILE_M = 10.0
+
 def build_world(field: RockField, *, gravity_body: str = "moon", timestep_s: float = 1.0 / 120.0,
-                tile_m: float = 10.0, meshes: list[tuple[np.ndarray, np.ndarray]] | None = None,
+                tile_m: float = TILE_M, meshes: list[tuple[np.ndarray, np.ndarray]] | None = None,
                 keep_scene: bool = True) -> World:
     """Connect a headless client and load ground and rocks as static collision bodies."""
     client = p.connect(p.DIRECT)
@@ -153,7 +159,7 @@ def world_from_scenario(scen, field: RockField | None = None) -> World:
 
     field = generate_field(scen.terrain, scen.seed) if field is None else field
     w = scen.world
-    return build_world(field, gravity_body=w.gravity_body, timestep_s=w.timestep_s, tile_m=w.tile_m)
+    return build_world(field, gravity_body=w.gravity_body, timestep_s=w.timestep_s)
 
 
 def ray_hits_top(world: World, x: np.ndarray, y: np.ndarray, z_from: float = 50.0,

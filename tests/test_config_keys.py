@@ -1,0 +1,86 @@
+"""Keys removed from the schema (they became module constants) are refused like any unknown key:
+one line naming the file, the key path and the keys allowed there; the env's keyword arguments
+likewise. The constants keep the removed keys' defaults."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from roversim.config import load_scenario
+from roversim.envs.config import nav_config
+from roversim.errors import ConfigError
+
+REMOVED_SCENARIO_KEYS = [
+    "terrain.ground.margin_m", "terrain.ground.slope_baseline_m", "terrain.irregular_roughness",
+    "world.tile_m", "study.station_margin_m", "rover.physics_solver_iterations",
+    "rover.physics_cone_friction", "rover.stuck_progress_fraction", "drive.heading_gain_per_s",
+    "drive.control_rate_hz", "drive.start_margin_m", "drive.corridor_max_rock_height_m",
+    "drive.timeout_factor",
+]
+REMOVED_NAV_KEYWORDS = [
+    "reward", "field_margin_m", "start_clear_radius_m", "clear_rock_height_m",
+    "hit_rock_height_m", "time_limit_factor", "time_limit_extra_s", "stuck_window_s",
+    "stuck_progress_fraction", "patch_resolution_m", "patch_behind_m", "patch_height_clip_m",
+    "map_reducer", "camera_every", "physics_hz", "control_hz",
+]
+
+
+def _nested(dotted: str, value: object) -> dict:
+    out: dict = {}
+    cur = out
+    parts = dotted.split(".")
+    for p in parts[:-1]:
+        cur = cur.setdefault(p, {})
+    cur[parts[-1]] = value
+    return out
+
+
+@pytest.mark.parametrize("key", REMOVED_SCENARIO_KEYS)
+def test_a_removed_scenario_key_is_an_unknown_key(tmp_path: Path, key: str) -> None:
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump(_nested(key, 1)), encoding="utf-8")
+    with pytest.raises(ConfigError) as e:
+        load_scenario(f)
+    msg = str(e.value)
+    assert "\n" not in msg
+    assert msg.startswith(f"{f}: {key}: unknown key; allowed: ")
+    assert key.rsplit(".", 1)[-1] not in msg.split("allowed: ", 1)[1].split(", ")
+
+
+@pytest.mark.parametrize("key", REMOVED_NAV_KEYWORDS)
+def test_a_removed_env_keyword_is_an_unknown_keyword(key: str) -> None:
+    with pytest.raises(ConfigError) as e:
+        nav_config(**{key: 1})
+    msg = str(e.value)
+    assert "\n" not in msg and msg.startswith(f"{key}: unknown keyword argument; allowed: ")
+    assert key not in msg.split("allowed: ", 1)[1].split(", ")
+
+
+def test_the_constants_keep_the_removed_defaults() -> None:
+    from roversim.envs import config as ec
+    from roversim.envs import task
+    from roversim.experiments.registration_trials import STATION_MARGIN_M
+    from roversim.rover import drive, hazards, rover, start
+    from roversim.terrain import field, ground
+    from roversim.world.bullet import TILE_M
+
+    assert (ground.GROUND_MARGIN_M, ground.SLOPE_BASELINE_M, field.IRREGULAR_ROUGHNESS) == \
+        (5.0, 0.5, 0.25)
+    assert (TILE_M, STATION_MARGIN_M, hazards.STUCK_PROGRESS_FRACTION) == (10.0, 10.0, 0.1)
+    assert (rover.PHYSICS_SOLVER_ITERATIONS, rover.PHYSICS_CONE_FRICTION,
+            rover.CONTROL_RATE_HZ) == (20, False, 10.0)
+    assert (drive.HEADING_GAIN_PER_S, drive.TIMEOUT_FACTOR, start.START_MARGIN_M,
+            start.CORRIDOR_MAX_ROCK_HEIGHT_M) == (0.5, 3.0, 2.0, 0.25)
+    assert (ec.PHYSICS_HZ, ec.CONTROL_HZ, ec.FIELD_MARGIN_M, ec.HIT_ROCK_HEIGHT_M,
+            ec.CLEAR_ROCK_HEIGHT_M, ec.START_CLEAR_RADIUS_M, ec.TIME_LIMIT_FACTOR,
+            ec.TIME_LIMIT_EXTRA_S, ec.STUCK_WINDOW_S, ec.PATCH_RESOLUTION_M, ec.PATCH_BEHIND_M,
+            ec.PATCH_HEIGHT_CLIP_M, ec.MAP_REDUCER, ec.CAMERA_EVERY) == \
+        (60.0, 5.0, 5.0, 0.15, 0.1, 1.2, 3.0, 30.0, 10.0, 0.1, 1.6, 3.0, "max", 2)
+    assert (task.REWARD_PROGRESS_PER_M, task.REWARD_GOAL, task.REWARD_COLLISION_PER_STEP,
+            task.REWARD_TIP_OVER, task.REWARD_STUCK, task.REWARD_OUT_OF_FIELD,
+            task.REWARD_TIME_PER_S) == (1.0, 10.0, 0.1, 10.0, 10.0, 10.0, 0.05)
+    cfg = nav_config()
+    assert cfg.field_side_m == 60.0 and cfg.physics_steps_per_control == 12
