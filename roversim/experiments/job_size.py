@@ -31,6 +31,7 @@ from roversim.config import Scenario, resolve_path, scenario_source
 from roversim.errors import ConfigError
 from roversim.mapping.capture import nominal_slip, plan_stations
 from roversim.mapping.stations import station_distances
+from roversim.terrain.ground import GROUND_MARGIN_M
 from roversim.terrain.sfd import law_for
 from roversim.terrain.shapes import irregular_subdivisions, polygon_sides
 
@@ -128,7 +129,7 @@ def ground_triangles(scen: Scenario) -> float:
     tc = scen.terrain
     if tc.ground.type == "flat" and not tc.craters.enabled:
         return 2.0
-    m, res = tc.ground.margin_m, tc.ground.resolution_m
+    m, res = GROUND_MARGIN_M, tc.ground.resolution_m
     nx = math.ceil((tc.area_m[0] + 2 * m) / res)
     ny = math.ceil((tc.area_m[1] + 2 * m) / res)
     return 2.0 * nx * ny

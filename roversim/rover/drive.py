@@ -26,6 +26,13 @@ OnStation = Callable[[int, np.ndarray, np.ndarray], None]
 
 STOP_SPEED_MPS = 1e-3
 DISTANCE_TOL_M = 1e-4
+# proportional heading-hold gain (yaw rate per radian of heading error): a 2 s time constant,
+# slow against the 0.1 s control step and fast against a drive of minutes (formerly the key
+# ``drive.heading_gain_per_s``, never set by a scenario or test)
+HEADING_GAIN_PER_S = 0.5
+# a drive gives up after this many times its nominal duration (driving and settling): room for
+# 60 % slip and the stops at stations (formerly the key ``drive.timeout_factor``, never set)
+TIMEOUT_FACTOR = 3.0
 
 
 def braking_speed(remaining_m: float, accel_mps2: float, dt: float) -> float:
@@ -69,9 +76,9 @@ def _stop_and_settle(rover, log: DriveLog, settle_s: float, station: int = -1,  
 
 def drive_straight(world, rover, distance_m: float, speed_mps: float, *,  # noqa: ANN001
                    stations_m: list[float] | None = None, on_station: OnStation | None = None,
-                   heading_hold: bool = True, heading_gain_per_s: float = 0.5,
+                   heading_hold: bool = True, heading_gain_per_s: float = HEADING_GAIN_PER_S,
                    settle_s: float = 1.0, timeout_s: float | None = None,
-                   timeout_factor: float = 3.0, stop_on_hazard: bool = True,
+                   timeout_factor: float = TIMEOUT_FACTOR, stop_on_hazard: bool = True,
                    on_step: Callable[[object], None] | None = None,
                    on_substep: Callable[[], None] | None = None,
                    station_point_base: np.ndarray | None = None) -> DriveLog:

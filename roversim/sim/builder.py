@@ -18,7 +18,8 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field as dc_field
+from dataclasses import dataclass
+from dataclasses import field as dc_field
 from typing import Any
 
 import numpy as np
@@ -26,10 +27,16 @@ import numpy as np
 from roversim.config import Scenario, WorldConfig
 from roversim.errors import ConfigError
 from roversim.rng import generator
-from roversim.rover.drive import OnStation, drive_straight, scenario_stations
+from roversim.rover.drive import (
+    HEADING_GAIN_PER_S,
+    TIMEOUT_FACTOR,
+    OnStation,
+    drive_straight,
+    scenario_stations,
+)
 from roversim.rover.log import DriveLog
 from roversim.rover.rover import Rover, resolve_urdf
-from roversim.rover.start import choose_start, spawn_pose
+from roversim.rover.start import CORRIDOR_MAX_ROCK_HEIGHT_M, START_MARGIN_M, choose_start, spawn_pose
 from roversim.terrain.field import RockField, generate_field
 from roversim.world import World, build_world
 
@@ -69,7 +76,7 @@ def build_world_for(field: RockField, world_cfg: WorldConfig, *, meshes: list | 
     for a world that hosts many episodes and must step each like a fresh one. ``per_rock``: one
     body per rock instead of merged tiles (the benchmark's naive baseline)."""
     world = build_world(field, gravity_body=world_cfg.gravity_body, timestep_s=world_cfg.timestep_s,
-                        tile_m=world_cfg.tile_m, meshes=meshes, keep_scene=keep_scene,
+                        meshes=meshes, keep_scene=keep_scene,
                         per_rock=per_rock)
     if reusable:
         world.sort_overlapping_pairs()
@@ -113,8 +120,8 @@ def build_simulation(scen: Scenario, *, field: RockField | None = None, meshes: 
     field, meshes = build_field(scen, field, meshes)
     t1 = time.perf_counter()
     yaw = None if dc.start_yaw_deg is None else math.radians(dc.start_yaw_deg)
-    x, y, h = choose_start(field, d, generator(scen.seed, "start_pose"), margin_m=dc.start_margin_m,
-                           max_rock_height_m=dc.corridor_max_rock_height_m, xy=dc.start_xy_m, yaw=yaw)
+    x, y, h = choose_start(field, d, generator(scen.seed, "start_pose"), margin_m=START_MARGIN_M,
+                           max_rock_height_m=CORRIDOR_MAX_ROCK_HEIGHT_M, xy=dc.start_xy_m, yaw=yaw)
     world = build_world_for(field, scen.world, meshes=meshes)
     try:
         t2 = time.perf_counter()
@@ -189,8 +196,8 @@ def run_drive(scen: Scenario, *, distance_m: float | None = None,
         t0 = time.perf_counter()
         log = drive_straight(s.world, s.rover, d, dc.speed_mps, stations_m=stations,
                              on_station=on_station, heading_hold=dc.heading_hold,
-                             heading_gain_per_s=dc.heading_gain_per_s, settle_s=dc.settle_s,
-                             timeout_factor=dc.timeout_factor)
+                             heading_gain_per_s=HEADING_GAIN_PER_S, settle_s=dc.settle_s,
+                             timeout_factor=TIMEOUT_FACTOR)
         s.timings_s["drive"] = time.perf_counter() - t0
         scene = s.world.scene
     return DriveResult(log, s.start_pose, s.field, s.meshes, scene, s.timings_s)

@@ -5,7 +5,7 @@ process. Only this package and the rover's body (``roversim.rover.body``) talk t
 sensors, environments and benches ask a :class:`World` for ray hits, contacts and test bodies.
 
 Static geometry is merged into concave triangle-mesh bodies, grouped by square tiles of
-``world.tile_m`` so that each body stays under PyBullet's per-shape limit of 131,072 vertices
+``TILE_M`` so that each body stays under PyBullet's per-shape limit of 131,072 vertices
 (``B3_MAX_NUM_VERTICES``); a Surveyor VII field of 10,500 rocks builds in about a hundred bodies
 instead of ten thousand. The meshes are exactly the triangles of ``scene.ply`` and of the ray-cast
 sensor, so physics, sensing and ground truth share one geometry.
@@ -18,9 +18,9 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from roversim.world._pybullet import p
 
 from roversim.terrain.field import RockField
+from roversim.world._pybullet import p
 
 GRAVITY_MPS2 = {"moon": 1.62, "mars": 3.71, "earth": 9.81}
 MAX_VERTICES_PER_SHAPE = 100_000
@@ -183,8 +183,14 @@ def _tile_groups(field: RockField, tile: float) -> dict[tuple[int, int], np.ndar
     return groups
 
 
+# side of the square tiles the static rock meshes are grouped by: 10 m keeps a Surveyor VII
+# tile (the densest site) well under PyBullet's 131,072-vertex per-shape limit while building
+# about a hundred bodies for a 100 m field (formerly the key ``world.tile_m``, set only by callers
+# passing the default through)
+TILE_M = 10.0
+
 def build_world(field: RockField, *, gravity_body: str = "moon", timestep_s: float = 1.0 / 120.0,
-                tile_m: float = 10.0, meshes: list[tuple[np.ndarray, np.ndarray]] | None = None,
+                tile_m: float = TILE_M, meshes: list[tuple[np.ndarray, np.ndarray]] | None = None,
                 keep_scene: bool = True, per_rock: bool = False) -> World:
     """Connect a headless client and load ground and rocks as static collision bodies.
 
