@@ -1,5 +1,5 @@
 """A 20 m straight drive on the default Surveyor VII field (100 m x 100 m, ~10,500 rocks),
-default scenario (Moon, 240 Hz physics, 10 Hz control, 0.1 m/s, constant slip 0.1).
+default scenario (Moon, 1/120 s physics step, 10 Hz control, 0.1 m/s, constant slip 0.1).
 
 Metrics (world building excluded from the real-time factors and reported on its own):
 - ``realtime_factor``: simulated seconds per wall-clock second of the drive;
@@ -9,7 +9,8 @@ Metrics (world building excluded from the real-time factors and reported on its 
 - ``speedup_vs_pybullet_defaults``: the same drive, same run, with PyBullet's own solver
   settings (50 iterations, friction cone) instead of the rover's (20, two-direction friction):
   their drive time / ours;
-- ``realtime_factor_dt_1_120``: the same drive with ``world.timestep_s = 1/120``.
+- ``speedup_vs_dt_1_240``: the same drive, same run, with half the physics step
+  (``world.timestep_s = 1/240``): its drive time / ours.
 """
 
 from __future__ import annotations
@@ -45,13 +46,13 @@ def run() -> dict[str, float]:
     with mock.patch.multiple("roversim.rover.rover", PHYSICS_SOLVER_ITERATIONS=50,
                              PHYSICS_CONE_FRICTION=True):
         _, wall_base, _, _ = _drive(scen, field, meshes)
-    coarse = scen.model_copy(deep=True)
-    coarse.world.timestep_s = 1.0 / 120.0
-    sim_c, wall_c, _, _ = _drive(coarse, field, meshes)
+    fine = scen.model_copy(deep=True)
+    fine.world.timestep_s = 1.0 / 240.0
+    _, wall_f, _, _ = _drive(fine, field, meshes)
     return {
         "realtime_factor": sim / wall,
         "realtime_factor_cpu": sim / cpu,
         "world_build_s": t_field + t_world,
         "speedup_vs_pybullet_defaults": wall_base / wall,
-        "realtime_factor_dt_1_120": sim_c / wall_c,
+        "speedup_vs_dt_1_240": wall_f / wall,
     }
