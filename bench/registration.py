@@ -6,11 +6,11 @@ Metrics (medians over 3 pairs x 3 repeats, all single-threaded where we control 
 - ``ms``: one call of ``register()`` with the pipeline defaults (per-voxel thinning, grid-search
   initialiser, overlap-estimation ICP point-to-point on the raw maps' rock points, pairs weighted
   by the camera's error model ``PointSigma``), raw local maps in;
-- ``ms_study``: the study's own method (``study_preset()``: overlap estimation around
+- ``ms_study``: the study's own method (``preset("study")``: overlap estimation around
   point-to-point ICP) on the same pairs;
 - ``ms_open3d_icp``: one Open3D ``registration_icp`` point-to-point run on the same thinned
   clouds from the same initial pose, to the same tolerance (relative fitness and RMSE 1e-6,
-  at most ``max_iterations`` = 50 iterations, correspondence distance 1.0 m);
+  at most ``stopping.max_iterations`` (20) iterations, correspondence distance 1.0 m);
 - ``ratio_vs_open3d_icp`` = ``ms / ms_open3d_icp`` (acceptance: 3 or less);
 - ``points``: median points per thinned map;
 - ``ms_thin``, ``ms_init``, ``ms_normals``, ``ms_refine``: where ``ms`` goes (thinning, grid
@@ -26,7 +26,7 @@ import numpy as np
 
 from roversim.config import Scenario
 from roversim.experiments.pairs import make_pair
-from roversim.mapping.registration import register, study_preset
+from roversim.mapping.registration import preset, register
 from roversim.mapping.registration.correspondences import as_points, voxel_sample
 from roversim.mapping.registration.open3d_icp import open3d_point_to_point_once
 from roversim.rng import generator
@@ -55,12 +55,13 @@ def run() -> dict[str, float]:
             r = register(src, tgt, pair.T_init, cfg, sigma=sigma)
             ours.append(time.perf_counter() - t0)
             for k in stages:
-                stages[k].append(r.info[f"time_{k}_s"])
+                stages[k].append(getattr(r.timings, f"{k}_s"))
             t0 = time.perf_counter()
-            register(src, tgt, pair.T_init, study_preset())
+            register(src, tgt, pair.T_init, preset("study"))
             study.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
-            open3d_point_to_point_once(s_thin, t_thin, pair.T_init, 1.0, cfg.max_iterations)
+            open3d_point_to_point_once(s_thin, t_thin, pair.T_init, 1.0,
+                                       cfg.stopping.max_iterations)
             o3d_ms.append(time.perf_counter() - t0)
     ms = 1000 * statistics.median(ours)
     ms_o3d = 1000 * statistics.median(o3d_ms)

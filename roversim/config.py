@@ -174,15 +174,15 @@ class LocalMapConfig(Strict):
     """Local maps and the stations where they are captured (``roversim.mapping``).
 
     ``target_overlap``: fraction of the 10 cm cells observed by local map k that map k-1 also
-    observed, 0.7 as in the study. ``station_spacing_m`` overrides the spacing computed for it.
+    observed, 0.7 as in the study (the cell size and the local elevation grid's per-cell
+    highest point are constants of ``roversim.mapping.capture``). ``station_spacing_m``
+    overrides the spacing computed for it.
     Stations are odometry distances, so with slip s the rover really moves (1 - s) of them;
     ``planning_slip`` is the slip the planner expects (unset: the slip model's nominal value,
     i.e. ``ratio``, the stochastic mean, or ``slope_c`` on flat ground).
     """
 
     target_overlap: float = Field(0.7, gt=0.0, lt=1.0)
-    grid_resolution_m: float = Field(0.1, gt=0.0, le=5.0)
-    grid_reducer: Literal["max", "mean"] = "max"
     station_spacing_m: Optional[float] = Field(None, gt=0.0, le=1000.0)
     planning_slip: Optional[float] = Field(None, ge=-0.5, le=0.9)
 
@@ -354,66 +354,68 @@ class OdometryConfig(Strict):
     gyro_noise_rad_s_rthz: float = Field(2.0e-5, ge=0.0, le=1.0)
 
 
+class GridInitConfig(Strict):
+    """The grid-search initialiser (``initializer: grid``, ``roversim.mapping.registration.
+    global_init``): the yaw range and shift window it searches and how many candidates it hands
+    to the refinement (each refined; the one with the most inliers wins). Its cell sizes and yaw
+    steps are constants of ``roversim.mapping.registration.api``."""
+
+    yaw_range_deg: float = Field(35.0, ge=0.0, le=180.0)
+    max_offset_m: float = Field(1.0, ge=0.0, le=100.0)
+    candidates: int = Field(1, ge=1, le=20)
+
+
+class ObstacleConfig(Strict):
+    """Which points the refinement uses (``roversim.mapping.ground_filter``), the one ground
+    filter of registration and of the mapping pipeline: the raw maps' points more than
+    ``min_height_m`` above the local ground, thinned to one random point per ``voxel_m``;
+    ``min_height_m: 0`` refines on the whole (thinned) maps. The pipeline keeps odometry when a
+    map has too few such points."""
+
+    min_height_m: float = Field(0.05, ge=0.0, le=5.0)
+    voxel_m: float = Field(0.01, ge=0.0, le=5.0)
+
+
+class StoppingConfig(Strict):
+    """When the loops stop: ``max_iterations`` per ICP loop, ``max_rounds`` deletion rounds of
+    overlap estimation, ``tolerance_m`` the largest point motion of a converged step."""
+
+    max_iterations: int = Field(20, ge=1, le=10000)
+    max_rounds: int = Field(12, ge=1, le=1000)
+    tolerance_m: float = Field(5e-4, gt=0.0, le=1.0)
+
+
 class RegistrationConfig(Strict):
     """Map-to-map registration (``roversim.mapping.registration``, ``docs/registration.md``).
 
     ``method``: icp (the study's point-to-point Besl-McKay ICP, k-d tree), overlap_icp (the
-    study's iterative overlap estimation; ``inner`` picks its step), trimmed_icp (Chetverikov
-    2002/2005), open3d_icp, gicp (small_gicp). ``initializer`` runs first: none, grid (yaw sweep
-    of masked NCC of height grids, Padfield 2012) or fpfh_fgr. ``dof``: 2d = x, y, yaw (planar
-    scans); 3d = x, y, z, yaw (maps levelled by gravity); 6dof = full. ``voxel_m`` thins each map
-    to one random point per voxel (0 = keep all). ``normals_choice``: cleaner = each
-    point-to-plane pair uses the normal of the map with the flatter neighbourhood (stereo noise
-    grows with range, so one map sees the overlap much better). ``refine_on: obstacles``
-    refines on the raw maps' points more than ``obstacle_min_height_m`` above the local ground
-    (the ground per ``ground_cell_m`` cell as the ``ground_quantile`` of the thinned map),
-    thinned to ``obstacle_voxel_m``. ``weighting: stereo`` weights icp / overlap_icp pairs by
-    ``1 / (sigma_s^2 + sigma_t^2 + weight_floor_m^2)`` when the caller passes the maps' error
-    model (``register(..., sigma=PointSigma)``; the pipeline does). The study's own method is
-    ``roversim.mapping.registration.study_preset()``.
+    study's iterative overlap estimation; ``inner`` picks its step, ``overlap_thresholds_m`` its
+    shrinking deletion radii, ``register_full_first`` a first registration of the whole maps),
+    trimmed_icp (Chetverikov 2002/2005), open3d_icp, gicp (small_gicp). ``initializer`` runs
+    first: none, grid (yaw sweep of masked NCC of height grids, Padfield 2012; ``grid``) or
+    fpfh_fgr. ``dof``: 2d = x, y, yaw (planar scans); 3d = x, y, z, yaw (maps levelled by
+    gravity); 6dof = full. ``voxel_m`` thins each map to one random point per voxel (0 = keep
+    all). ``obstacles``: the points the refinement uses. ``weighting: stereo`` weights icp /
+    overlap_icp pairs by ``1 / (sigma_s^2 + sigma_t^2 + floor^2)`` when the caller passes the
+    maps' error model (``register(..., sigma=PointSigma)``; the pipeline does). Named presets
+    (the study's own method, the baselines): ``roversim.mapping.registration.presets``.
     """
 
     method: Literal["icp", "overlap_icp", "trimmed_icp", "open3d_icp", "gicp"] = "overlap_icp"
     initializer: Literal["none", "grid", "fpfh_fgr"] = "grid"
     inner: Literal["point_to_point", "point_to_plane", "gicp"] = "point_to_point"
-    estimation: Literal["point_to_point", "point_to_plane"] = "point_to_plane"
     kernel: Literal["none", "tukey", "huber", "cauchy"] = "tukey"
     dof: Literal["2d", "3d", "6dof"] = "3d"
     voxel_m: float = Field(0.05, ge=0.0, le=5.0)
-    normals_k: int = Field(20, ge=3, le=200)
-    normals_choice: Literal["target", "cleaner"] = "cleaner"
-    max_correspondence_m: Optional[float] = Field(None, gt=0.0, le=100.0)
     overlap_thresholds_m: list[float] = Field(default_factory=lambda: [0.1, 0.05],
                                               min_length=1)
     register_full_first: bool = False
-    schedule_m: list[float] = Field(default_factory=lambda: [1.0, 0.5, 0.2, 0.1], min_length=1)
-    overlap_radius_m: float = Field(0.1, gt=0.0, le=10.0)
-    max_iterations: int = Field(20, ge=1, le=10000)
-    max_rounds: int = Field(12, ge=1, le=1000)
-    tolerance_m: float = Field(5e-4, gt=0.0, le=1.0)
-    trimmed_min_overlap: float = Field(0.4, gt=0.0, le=1.0)
-    trimmed_lambda: float = Field(2.0, ge=0.0, le=10.0)
-    grid_resolution_m: float = Field(0.05, gt=0.0, le=5.0)
-    grid_coarse_resolution_m: float = Field(0.1, gt=0.0, le=5.0)
-    grid_yaw_range_deg: float = Field(35.0, ge=0.0, le=180.0)
-    grid_coarse_step_deg: float = Field(1.0, gt=0.0, le=90.0)
-    grid_yaw_step_deg: float = Field(0.25, gt=0.0, le=90.0)
-    grid_max_offset_m: float = Field(1.0, ge=0.0, le=100.0)
-    grid_min_overlap: float = Field(0.55, gt=0.0, le=1.0)
-    grid_levels: Optional[list[tuple[float, float]]] = None
-    init_candidates: int = Field(1, ge=1, le=20)
-    candidate_radius_m: float = Field(0.05, gt=0.0, le=5.0)
-    refine_on: Literal["all", "obstacles"] = "obstacles"
-    obstacle_min_height_m: float = Field(0.05, gt=0.0, le=5.0)
-    obstacle_voxel_m: float = Field(0.01, ge=0.0, le=5.0)
-    ground_cell_m: float = Field(1.0, gt=0.0, le=100.0)
-    ground_quantile: float = Field(0.2, ge=0.0, le=1.0)
     weighting: Literal["none", "stereo"] = "stereo"
-    weight_floor_m: float = Field(0.005, gt=0.0, le=1.0)
-    success_error_m: float = Field(0.05, gt=0.0, le=10.0)
-    success_yaw_deg: float = Field(0.5, gt=0.0, le=180.0)
+    grid: GridInitConfig = Field(default_factory=GridInitConfig)
+    obstacles: ObstacleConfig = Field(default_factory=ObstacleConfig)
+    stopping: StoppingConfig = Field(default_factory=StoppingConfig)
 
-    @field_validator("overlap_thresholds_m", "schedule_m")
+    @field_validator("overlap_thresholds_m")
     @classmethod
     def _positive(cls, v: list[float]) -> list[float]:
         if any(not x > 0 for x in v):
@@ -431,38 +433,23 @@ class GridMapConfig(Strict):
 
 
 class MappingConfig(Strict):
-    """The mapping pipeline (``roversim.mapping.pipeline``): what each local map keeps for
-    registration and when a registration is trusted.
+    """The mapping pipeline (``roversim.mapping.pipeline``): when a registration is trusted and
+    how it is fused with odometry. (Which points are registered: ``registration.obstacles``.)
 
-    ``obstacle_min_height_m``: register only the points this far above the local ground (the
-    ``ground_quantile`` of heights per ``ground_cell_m`` square); 0 keeps every point.
     Corrections larger than ``max_correction_m`` / ``max_correction_deg`` or with an estimated
     overlap under ``min_overlap`` are rejected (odometry's increment is kept).
     ``heading_from_odometry``: keep the gyro's heading increment, take the registration's
     translation. ``slip_prior``: ``online`` starts each registration from odometry scaled by an
-    estimated slip (the planner's, then moved by ``slip_prior_gain`` towards each accepted
-    registration's) and gates the along-track correction by the implied slip lying in
-    ``plausible_slip`` (``roversim.mapping.pipeline``); ``none`` = raw odometry.
+    estimated slip (the planner's, then moved towards each accepted registration's) and gates
+    the along-track correction by the implied slip being plausible
+    (``roversim.mapping.pipeline``); ``none`` = raw odometry.
     """
 
-    obstacle_min_height_m: float = Field(0.05, ge=0.0, le=5.0)
-    ground_cell_m: float = Field(1.0, gt=0.0, le=100.0)
-    ground_quantile: float = Field(0.2, ge=0.0, le=1.0)
-    min_points: int = Field(30, ge=10, le=10**7)
     min_overlap: float = Field(0.3, ge=0.0, le=1.0)
     max_correction_m: float = Field(0.3, gt=0.0, le=100.0)
     max_correction_deg: float = Field(3.0, gt=0.0, le=180.0)
     heading_from_odometry: bool = True
     slip_prior: Literal["none", "online"] = "none"
-    slip_prior_gain: float = Field(0.5, gt=0.0, le=1.0)
-    plausible_slip: tuple[float, float] = (-0.2, 0.9)
-
-    @field_validator("plausible_slip")
-    @classmethod
-    def _slip_range(cls, v: tuple[float, float]) -> tuple[float, float]:
-        if not -1.0 <= v[0] < v[1] < 1.0:
-            raise ValueError("need -1 <= low < high < 1")
-        return v
 
 
 class TraversalStudyConfig(Strict):

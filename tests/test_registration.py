@@ -17,7 +17,7 @@ from scipy.spatial.transform import Rotation
 from roversim.errors import ConfigError
 from roversim.geometry import invert, pose, se2, transform_points
 from roversim.mapping.metrics import is_success, pose_error, wilson_interval
-from roversim.mapping.registration import METHODS, register, study_preset
+from roversim.mapping.registration import METHODS, preset, register
 from roversim.mapping.registration.correspondences import build_tree, estimate_normals, voxel_sample
 from roversim.mapping.registration.global_init import grid_search
 from roversim.mapping.registration.point_to_plane import plane_step
@@ -245,7 +245,7 @@ def test_bad_option_is_a_config_error():
     src, tgt, _, Ti, _ = synthetic_pair(14)
     with pytest.raises(ConfigError, match="registration.method"):
         register(src, tgt, Ti, method="magic")
-    assert study_preset().inner == "point_to_point" and set(METHODS) >= {"icp", "gicp"}
+    assert preset("study").inner == "point_to_point" and set(METHODS) >= {"icp", "gicp"}
 
 
 def test_metrics_against_hand_values():
@@ -289,7 +289,7 @@ def test_point_sigma_matches_the_sampled_stereo_noise():
 def test_weights_discount_the_uncertain_pairs():
     """A fifth of the target is shifted 5 cm along x and flagged 1 m uncertain: unweighted ICP
     splits the difference (about 1 cm off), weighted ICP recovers the true pose."""
-    from roversim.mapping.registration.icp import iterate
+    from roversim.mapping.registration.icp import PairWeights, iterate
 
     rng = np.random.default_rng(6)
     tgt = rng.uniform(-3, 3, (3000, 3)) * [1, 1, 0.1]
@@ -301,7 +301,7 @@ def test_weights_discount_the_uncertain_pairs():
     s_sig, t_sig = np.full(len(src), 0.01), np.where(bad, 1.0, 0.01)
     kw = dict(step="point_to_point", dof="3d", max_iterations=60, tol_m=1e-7)
     plain = iterate(src, tgt_seen, build_tree(tgt_seen), T_true, **kw)
-    weighted = iterate(src, tgt_seen, build_tree(tgt_seen), T_true, source_sigma=s_sig,
-                       target_sigma=t_sig, **kw)
+    weighted = iterate(src, tgt_seen, build_tree(tgt_seen), T_true,
+                       weights=PairWeights(s_sig, t_sig, 0.0), **kw)
     assert pose_error(plain.T, T_true).error_m > 0.005
     assert pose_error(weighted.T, T_true).error_m < 0.001

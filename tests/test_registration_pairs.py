@@ -20,7 +20,7 @@ from roversim.config import Scenario
 from roversim.experiments.pairs import make_pair
 from roversim.geometry import transform_points
 from roversim.mapping.metrics import is_success, pose_error
-from roversim.mapping.registration import register, study_preset
+from roversim.mapping.registration import preset, register
 from roversim.rng import generator
 from roversim.sensors import PointSigma
 from roversim.terrain.field import generate_field
@@ -115,6 +115,6 @@ def test_overlap_estimate_within_10_points(pairs10, pairs30):
 @pytest.mark.heavy
 def test_robust_pipeline_beats_the_study_baseline(pairs30):
     ours, _ = rates(pairs30, "default")
-    study, _ = rates(pairs30, "study", cfg=study_preset())
+    study, _ = rates(pairs30, "study", cfg=preset("study"))
     print(f"30 deg: default {ours:.2f} vs the study's method {study:.2f}")
     assert ours > study + 0.3

@@ -34,12 +34,13 @@ localmap:
   station_spacing_m: 0.8
   planning_slip: 0.1
 mapping:
-  obstacle_min_height_m: 0.05
   slip_prior: online
 registration:
   method: overlap_icp
   inner: point_to_point
   initializer: grid
+  obstacles:
+    min_height_m: 0.05
 study:
   kind: traversal
 traversal_study:

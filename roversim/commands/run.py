@@ -19,6 +19,7 @@ from typing import Any
 from roversim.commands.common import (EXIT_DRIVE_FAILED, add_scenario_args, out_dir, preflight,
                                       progress_bar, say, scenario_from_args)
 from roversim.config import Scenario
+from roversim.mapping.metrics import SUCCESS_ERROR_M
 from roversim.outputs import staged_out_dir
 from roversim.report.provenance import versions_line
 
@@ -81,7 +82,7 @@ def run_job(scen: Scenario, out: Path, args: argparse.Namespace | None = None) -
     _, err_odom = map_rmse(trav, pipe, "odom")
     trav.timings_s["global_map"] = time.perf_counter() - t_map
     pairs = [p.to_dict() for p in pipe.pairs]
-    n_ok = sum(p["error_after_m"] < scen.registration.success_error_m for p in pairs)
+    n_ok = sum(p["error_after_m"] < SUCCESS_ERROR_M for p in pairs)
     dsum = trav.summary
     summary = {
         "scenario": scen.name, "seed": scen.seed,

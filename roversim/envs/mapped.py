@@ -12,9 +12,10 @@ trust (too little overlap, an implausibly large correction) keep odometry's incr
   ``map_every_m`` (1 m: about the spacing that gives consecutive maps the study's 70 % overlap
   with this camera, 1.02 m on flat ground, ``docs/sensors.md``) or turned ``map_turn_deg``
   (15 degrees) since the last map.
-- Registration uses only the points standing above the local ground (``mapping`` section:
-  ``obstacle_min_height_m``, 3 cm here, ``roversim.mapping.ground_filter``): the rocks. (The
-  scenario default is 5 cm; the decimated depth image has a sixteenth of the full camera's
+- Registration is the study's method (the ``study`` preset of
+  ``roversim.mapping.registration.presets``, the one Table 1 runs) on only the points standing
+  above the local ground (``registration.obstacles.min_height_m``, 3 cm here,
+  ``roversim.mapping.ground_filter``): the rocks. (The scenario default is 5 cm; the decimated depth image has a sixteenth of the full camera's
   points, and at 5 cm the final errors of seeds 0-2 were 0.27, 0.11, 0.58 m against 0.04,
   0.10, 0.20 m at 3 cm.) Flat ground
   constrains nothing horizontally but holds most points, and its correspondences pin ICP to
@@ -47,13 +48,17 @@ from roversim.envs.localization import OdometryLocalizer, TrueLocalizer
 from roversim.envs.lunar_nav import LunarNavEnv
 from roversim.envs.physics import NavPhysics
 from roversim.geometry import invert, yaw_of
+from roversim.mapping.localmap import LocalMap
+from roversim.mapping.pipeline import MappingPipeline
+from roversim.mapping.registration import preset
+
+
+ENV_MIN_HEIGHT_M = 0.03  # the rock cut on the decimated depth image (see the module)
 
 
 def _study_registration() -> RegistrationConfig:
-    """The study's method: iterative overlap estimation around point-to-point ICP, started
-    from odometry (no global initialiser), maps thinned to one point per 5 cm voxel."""
-    return RegistrationConfig(method="overlap_icp", inner="point_to_point", kernel="none",
-                              initializer="none", voxel_m=0.05, refine_on="all")
+    """The study's method (``preset("study")``) on the rock points 3 cm above the ground."""
+    return preset("study", obstacles={"min_height_m": ENV_MIN_HEIGHT_M})
 
 
 class MappedNavConfig(NavConfig):
@@ -62,8 +67,7 @@ class MappedNavConfig(NavConfig):
     map_every_m: float = Field(1.0, gt=0.0, le=100.0)
     map_turn_deg: float = Field(15.0, gt=0.0, le=360.0)
     registration: RegistrationConfig = Field(default_factory=_study_registration)
-    mapping: MappingConfig = Field(
-        default_factory=lambda: MappingConfig(obstacle_min_height_m=0.03))
+    mapping: MappingConfig = Field(default_factory=MappingConfig)
 
 
 class MappedLocalizer(OdometryLocalizer):
@@ -72,8 +76,6 @@ class MappedLocalizer(OdometryLocalizer):
     name = "mapped"
 
     def __init__(self, cfg: MappedNavConfig, episode_seed: int) -> None:
-        from roversim.mapping.pipeline import MappingPipeline
-
         self.cfg = cfg
         self.pipeline = MappingPipeline.from_config(cfg.registration, cfg.mapping,
                                                     seed=int(episode_seed % (2**31)))
@@ -112,8 +114,6 @@ class MappedLocalizer(OdometryLocalizer):
 
     def _add(self, physics, points_base: np.ndarray, T_true: np.ndarray,  # noqa: ANN001
              T_odom: np.ndarray, start: bool = False) -> None:
-        from roversim.mapping.localmap import LocalMap
-
         k = len(self.pipeline.maps)
         lm = LocalMap(points_base, T_true.copy(), T_odom.copy(), index=k, depth=None,
                       grid_resolution_m=self.cfg.patch_resolution_m)
@@ -149,8 +149,8 @@ class LunarNavMappedEnv(LunarNavEnv):
         "the pose estimate is odometry\n    corrected by registering local maps as the rover "
         "drives (``roversim.envs.mapped``):\n    extra keywords ``map_every_m`` (1), "
         "``map_turn_deg`` (15), ``registration``\n    (``RegistrationConfig`` keys; default the "
-        "study's overlap ICP with point-to-point\n    steps from odometry) and ``mapping`` "
-        "(``MappingConfig`` keys: ground filter and\n    gates).\n", 1)
+        "study's method, ``preset(\"study\")``, on the\n    rock points 3 cm above the ground) "
+        "and ``mapping`` (``MappingConfig`` keys: the\n    gates).\n", 1)
 
     config_model = MappedNavConfig
 

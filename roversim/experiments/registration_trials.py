@@ -9,13 +9,11 @@ method. Each initial error is a yaw drawn from the study's list and a translatio
 +/-D per horizontal axis, applied to the second map's true pose as odometry would be wrong;
 registration starts there and is scored against the truth (``roversim.mapping.metrics``).
 
-Method names in ``study.methods``:
-- ``study``: the study's own method exactly (overlap estimation around point-to-point ICP,
-  ``roversim.mapping.registration.study_preset``);
-- ``default``: the pipeline's default (``RegistrationConfig()`` with the scenario's
-  ``registration`` section);
-- any method of ``roversim.mapping.registration.METHODS`` started from odometry, optionally
-  with a global initialiser: ``gicp``, ``overlap_icp+grid``, ``open3d_icp+fpfh_fgr``.
+Method names in ``study.methods`` are the registration presets
+(``roversim.mapping.registration.presets``) on the scenario's ``registration`` section:
+``study`` (the study's own method exactly), ``default`` (the section as it is), or a method of
+``roversim.mapping.registration.METHODS`` started from odometry, optionally with a global
+initialiser: ``gicp``, ``overlap_icp+grid``, ``open3d_icp+fpfh_fgr``.
 """
 
 from __future__ import annotations
@@ -32,6 +30,8 @@ from roversim.config import RegistrationConfig, Scenario
 from roversim.errors import ConfigError
 from roversim.experiments.study import Task, TrialSpec
 from roversim.geometry import pose
+from roversim.mapping.metrics import is_success, pose_error
+from roversim.mapping.registration import preset, register
 from roversim.rng import generator
 
 COLUMNS = ["trial_id", "shape", "terrain_id", "station_id", "error_id", "method", "seed",
@@ -40,24 +40,18 @@ COLUMNS = ["trial_id", "shape", "terrain_id", "station_id", "error_id", "method"
            "converged", "iterations", "overlap_estimated", "overlap_true", "rmse_m", "n_source",
            "n_target", "seconds", "error"]
 TIMING_COLUMNS = ("seconds",)
-INITIALIZERS = ("none", "grid", "fpfh_fgr")
 
 
 def method_config(scen: Scenario, name: str) -> RegistrationConfig:
-    """The registration configuration a study method name stands for (see the module)."""
-    from roversim.mapping.registration import METHODS, resolve_config, study_preset
-
-    dof = {"dof": "2d"} if scen.study.dims == "2d" else {}
-    if name == "study":
-        return study_preset(**dof)
-    if name == "default":
-        return resolve_config(scen.registration, dof)
-    base, _, init = name.partition("+")
-    if base not in METHODS or (init and init not in INITIALIZERS):
+    """The registration configuration a study method name stands for: the preset ``name`` on
+    the scenario's ``registration`` section, planar for ``study.dims: 2d``."""
+    try:
+        return preset(name, scen.registration, dims=scen.study.dims)
+    except ConfigError as e:
+        if e.key != "registration.preset":  # a bad registration section: its own message
+            raise
         raise ConfigError("unknown method", key="study.methods", value=name,
-                          allowed="study, default, " + ", ".join(METHODS)
-                          + " (optionally +grid or +fpfh_fgr)")
-    return resolve_config(scen.registration, {"method": base, "initializer": init or "none", **dof})
+                          allowed=e.allowed) from None
 
 
 def validate(scen: Scenario) -> None:
@@ -187,9 +181,6 @@ def _row(scen: Scenario, task: Task, spec: TrialSpec, pair: dict[str, Any] | Non
 def register_trial(scen: Scenario, task: Task, spec: TrialSpec, pair: dict[str, Any]
                    ) -> tuple[dict[str, Any], Any]:
     """Register one trial; returns its row and the registration result."""
-    from roversim.mapping.metrics import is_success, pose_error
-    from roversim.mapping.registration import register
-
     err = initial_error(scen, spec)
     row = _row(scen, task, spec, pair, err)
     init = perturbed(pair["T_true"], *err)
@@ -199,7 +190,7 @@ def register_trial(scen: Scenario, task: Task, spec: TrialSpec, pair: dict[str, 
     source, target = thinned(scen, task, pair, voxel)
     update: dict[str, Any] = {"voxel_m": 0.0}
     if scen.study.obstacle_min_height_m > 0:  # already obstacle points: do not filter twice
-        update["refine_on"] = "all"
+        update["obstacles"] = cfg.obstacles.model_copy(update={"min_height_m": 0.0})
     res = register(source, target, init, cfg.model_copy(update=update),
                    seed=task.trial_seed(spec) % (2 ** 32))
     pe = pose_error(res.transform, pair["T_true"])

@@ -31,8 +31,9 @@ from typing import Any
 
 from pydantic import ValidationError
 
-from roversim.config import Scenario, set_dotted
+from roversim.config import RegistrationConfig, Scenario, set_dotted
 from roversim.errors import ConfigError
+from roversim.experiments.registration_trials import method_config as reg_method
 from roversim.rng import derive_seed
 
 AXIS_SECTIONS = ("slip", "odometry")
@@ -176,19 +177,20 @@ def drive_scenario(scen: Scenario, values: tuple[tuple[str, Any], ...], seed: in
                           value=dict(values).get(axis) if axis else err.get("input")) from None
 
 
-def method_config(scen: Scenario, name: str):  # noqa: ANN201
-    """The registration configuration of a method name (None for ``none``)."""
+def method_config(scen: Scenario, name: str) -> RegistrationConfig | None:
+    """The registration configuration of a method name (None for ``none``): the preset
+    (``roversim.mapping.registration.presets``) with the scenario's ground filter
+    (``registration.obstacles``), since every method registers the same drive's maps."""
     if name == NO_REGISTRATION:
         return None
-    from roversim.experiments.registration_trials import method_config as reg_method
-
     try:
-        return reg_method(scen, name)
+        cfg = reg_method(scen, name)
     except ConfigError as e:
         if e.key != "study.methods":  # a bad registration section: its own message
             raise
         raise ConfigError("unknown method", key="traversal_study.methods", value=name,
                           allowed="none, " + (e.allowed or "")) from None
+    return cfg.model_copy(update={"obstacles": scen.registration.obstacles})
 
 
 def validate(scen: Scenario) -> None:

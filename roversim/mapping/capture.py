@@ -28,6 +28,11 @@ from roversim.io import atomic_writer, write_ply
 from roversim.mapping.localmap import LocalMap, capture_local_map
 from roversim.mapping.stations import overlap_fraction, station_distances, station_spacing
 
+# The local maps' elevation-grid cell and the unit of the true overlap: 10 cm, the study's map
+# cell (former key localmap.grid_resolution_m, set by no scenario or test; likewise
+# localmap.grid_reducer, the per-cell highest point of ANYbotics elevation_mapping).
+CELL_M = 0.1
+
 POSE_COLUMNS = ("index", "x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad", "odom_x_m",
                 "odom_y_m", "odom_yaw_rad", "overlap_prev", "odom_z_m", "odom_roll_rad",
                 "odom_pitch_rad", "n_points")
@@ -61,7 +66,7 @@ def plan_stations(camera_cfg, localmap_cfg, distance_m: float, base_height_m: fl
     s = localmap_cfg.station_spacing_m
     if s is None:
         s = station_spacing(CameraModel.from_config(camera_cfg), localmap_cfg.target_overlap,
-                            base_height_m, localmap_cfg.grid_resolution_m)
+                            base_height_m, CELL_M)
     if localmap_cfg.planning_slip is not None:
         slip = localmap_cfg.planning_slip
     s_odom = float(s) / (1.0 - float(slip))
@@ -87,8 +92,9 @@ def depth_png_bytes(depth: np.ndarray, vmin: float, vmax: float) -> bytes:
 class StationCapture:
     """Capture a local map at every station of a drive (an ``on_station`` callback)."""
 
-    def __init__(self, sensor, rng: np.random.Generator | None, *, grid_resolution_m: float = 0.1,
-                 grid_reducer: str = "max", keep_depth: bool = True) -> None:
+    def __init__(self, sensor, rng: np.random.Generator | None, *,
+                 grid_resolution_m: float = CELL_M, grid_reducer: str = "max",
+                 keep_depth: bool = True) -> None:
         self.sensor = sensor
         self.rng = rng
         self.grid_resolution_m = grid_resolution_m
@@ -106,8 +112,7 @@ class StationCapture:
 
         cam = DepthCamera.from_config(scen.camera, world, ignore_bodies=ignore_bodies)
         rng = generator(scen.seed, "camera") if rng is None else rng
-        lm = scen.localmap
-        return cls(cam, rng, grid_resolution_m=lm.grid_resolution_m, grid_reducer=lm.grid_reducer)
+        return cls(cam, rng)
 
     def __call__(self, index: int, T_world_base_true: np.ndarray,
                  T_world_base_odom: np.ndarray) -> LocalMap:

@@ -17,9 +17,16 @@ import numpy as np
 
 from roversim.arrays import col_max, col_min
 
+# The local ground: the GROUND_QUANTILE of the heights in each GROUND_CELL_M square. Former
+# scenario keys (registration.ground_*, mapping.ground_*) that no scenario or test set; the
+# values are those of the rock-point measurements of docs/registration.md.
+GROUND_CELL_M = 1.0
+GROUND_QUANTILE = 0.2
 
-def above_ground(points: np.ndarray, min_height_m: float, cell_m: float = 1.0,
-                 quantile: float = 0.2, reference: np.ndarray | None = None) -> np.ndarray:
+
+def above_ground(points: np.ndarray, min_height_m: float, cell_m: float = GROUND_CELL_M,
+                 quantile: float = GROUND_QUANTILE,
+                 reference: np.ndarray | None = None) -> np.ndarray:
     """The points (level frame, z up) more than ``min_height_m`` above the local ground.
 
     The ground of each cell is estimated from ``reference`` (default: the points themselves),

@@ -9,8 +9,19 @@ from odometry's ``inv(L_{k-1}) @ L_k``; the corrected ``L_k`` is the corrected `
 the estimate. The first map anchors the map frame at its odometry pose (the start of the drive,
 where odometry is exact).
 
-A pair's errors are those of the *relative* pose between map k and the map it is registered to
+The pipeline only estimates (:class:`PairEstimate`); scoring against the ground truth is
+``roversim.mapping.metrics.score_pairs`` (:attr:`MappingPipeline.pairs` for convenience). A
+pair's errors are those of the *relative* pose between map k and the map it is registered to
 (``roversim.mapping.metrics.pose_error``), so they do not accumulate along the drive.
+
+Which points are registered is the registration's ground filter (``registration.obstacles``):
+with ``min_height_m`` > 0 a map pair with too few rock points keeps odometry.
+
+Slip prior (``mapping.slip_prior: online``): the registration starts from odometry's increment
+with its horizontal translation scaled by (1 - s_hat); s_hat starts at the planner's slip and
+moves by ``SLIP_PRIOR_GAIN`` towards the slip each accepted registration implies; a
+registration whose implied along-track slip lies outside ``PLAUSIBLE_SLIP`` is rejected, and
+the ``max_correction_m`` gate applies to the across-track correction only.
 
 A registration the pipeline cannot trust is rejected and odometry's increment kept: too little
 overlap at the result, or a correction larger than odometry can plausibly be wrong
@@ -33,78 +44,77 @@ from typing import Any
 
 import numpy as np
 
+from roversim.config import MappingConfig, RegistrationConfig
 from roversim.geometry import invert
 from roversim.mapping.gridmap import GridMap, extent_of
 from roversim.mapping.localmap import LocalMap
-from roversim.mapping.metrics import is_success, pose_error
-from roversim.mapping.registration import register
+from roversim.mapping.metrics import PairRecord, level_pose, score_pairs
+from roversim.mapping.registration import RegistrationResult, register
+from roversim.mapping.registration.api import MIN_OBSTACLE_POINTS
+
+# Former ``mapping`` keys that no scenario or test set (docs/traversal_sweeps.md):
+MIN_POINTS = MIN_OBSTACLE_POINTS  # fewer points in a map (or its rocks): keep odometry
+SLIP_PRIOR_GAIN = 0.5  # the slip estimate moves half-way to each accepted registration's
+PLAUSIBLE_SLIP = (-0.2, 0.9)  # slip shortens the path: -0.2 (skid) .. 0.9 (nearly stuck)
+
+__all__ = ["MappingPipeline", "PairEstimate", "PairRecord", "level_pose"]
 
 
-def level_pose(lm: LocalMap, which: str = "odom") -> np.ndarray:
-    """``L = T_world_base @ inv(T_level_base)``: the map's level frame in the world."""
-    return lm.T_world_base(which) @ invert(lm.T_level_base)
-
-
-@dataclass
-class PairRecord:
-    """One registration of map ``index`` onto map ``index - 1``."""
+@dataclass(frozen=True)
+class PairEstimate:
+    """What the pipeline decided for map ``index`` registered onto the previous map:
+    odometry's increment, the increment used, and the registration's own figures (NaN / 0
+    when no registration ran)."""
 
     index: int
-    error_before_m: float
-    error_after_m: float
-    yaw_error_before_deg: float
-    yaw_error_after_deg: float
-    overlap_estimated: float
-    overlap_true: float
-    converged: bool
+    T_odometry: np.ndarray
+    T_used: np.ndarray
     accepted: bool
-    success: bool
+    converged: bool
+    overlap_estimated: float
     iterations: int
     rmse_m: float
     seconds: float
-
-    def to_dict(self) -> dict[str, Any]:
-        return dict(self.__dict__)
 
 
 @dataclass
 class MappingPipeline:
     """Feed local maps in drive order with :meth:`add`; read corrected poses and the map."""
 
-    reg_cfg: Any  # roversim.config.RegistrationConfig
+    reg_cfg: RegistrationConfig | None
     seed: int = 0
-    min_overlap: float = 0.3
-    max_correction_m: float = 0.3
-    max_correction_deg: float = 3.0
-    heading_from_odometry: bool = True
-    obstacle_min_height_m: float = 0.0
-    ground_cell_m: float = 1.0
-    ground_quantile: float = 0.2
-    min_points: int = 30
-    slip_prior: str = "none"
+    mapping: MappingConfig = field(default_factory=MappingConfig)
     slip_estimate: float = 0.0
-    slip_prior_gain: float = 0.5
-    plausible_slip: tuple[float, float] = (-0.2, 0.9)
     sigma: Any = None  # the maps' error model (roversim.sensors.PointSigma) or None
     maps: list[LocalMap] = field(default_factory=list)
     corrected_level: list[np.ndarray] = field(default_factory=list)
-    pairs: list[PairRecord] = field(default_factory=list)
+    estimates: list[PairEstimate] = field(default_factory=list)
     _reg_points: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
+    _scored: list[PairRecord] = field(default_factory=list, repr=False)
 
     @classmethod
-    def from_config(cls, reg_cfg, mapping_cfg, seed: int = 0,  # noqa: ANN001
-                    expected_slip: float = 0.0, camera_cfg=None) -> "MappingPipeline":  # noqa: ANN001
+    def from_config(cls, reg_cfg: RegistrationConfig, mapping_cfg: MappingConfig,
+                    seed: int = 0, expected_slip: float = 0.0,
+                    camera_cfg: Any = None) -> "MappingPipeline":
         """From the scenario's ``registration`` and ``mapping`` sections; ``expected_slip`` is
         the planner's slip (the slip prior's start); ``camera_cfg`` gives the stereo error
         model the registration weights its pairs by (none: unweighted)."""
         from roversim.sensors.stereo import PointSigma
 
-        m = mapping_cfg
         sigma = None if camera_cfg is None else PointSigma.from_config(camera_cfg)
-        return cls(reg_cfg, seed, m.min_overlap, m.max_correction_m, m.max_correction_deg,
-                   m.heading_from_odometry, m.obstacle_min_height_m, m.ground_cell_m,
-                   m.ground_quantile, m.min_points, m.slip_prior, float(expected_slip),
-                   m.slip_prior_gain, tuple(m.plausible_slip), sigma)
+        return cls(reg_cfg, seed, mapping_cfg, float(expected_slip), sigma)
+
+    @property
+    def slip_prior(self) -> str:
+        """``online`` or ``none`` (``mapping.slip_prior``)."""
+        return self.mapping.slip_prior
+
+    @property
+    def pairs(self) -> list[PairRecord]:
+        """The estimates scored against the ground truth (``metrics.score_pairs``)."""
+        if len(self._scored) != len(self.estimates):
+            self._scored = score_pairs(self.maps, self.estimates)
+        return self._scored
 
     def prior_increment(self, odom_inc: np.ndarray) -> np.ndarray:
         """The registration's start: odometry's increment, its horizontal translation scaled
@@ -117,8 +127,7 @@ class MappingPipeline:
 
     def registration_points(self, lm: LocalMap) -> np.ndarray:
         """The level-frame points a map is registered with (all of them: ``register`` keeps the
-        rocks itself when ``obstacle_min_height_m`` > 0); kept for the previous map, which is
-        the next registration's target."""
+        rocks itself); kept for the previous map, which is the next registration's target."""
         cached = self._reg_points.get(id(lm))
         if cached is not None:
             return cached
@@ -126,10 +135,8 @@ class MappingPipeline:
         self._reg_points = {id(lm): pts}
         return pts
 
-    def add(self, lm: LocalMap) -> PairRecord | None:
+    def add(self, lm: LocalMap) -> PairEstimate | None:
         """Register ``lm`` to the previous map (none for the first) and store its pose."""
-        from roversim.mapping.stations import overlap_fraction
-
         if not self.maps:
             self.maps.append(lm)
             self.corrected_level.append(level_pose(lm, "odom"))
@@ -137,22 +144,45 @@ class MappingPipeline:
         prev = self.maps[-1]
         odom_inc = invert(level_pose(prev, "odom")) @ level_pose(lm, "odom")
         init = self.prior_increment(odom_inc)
-        truth = invert(level_pose(prev, "true")) @ level_pose(lm, "true")
-        tgt, src = self.registration_points(prev), self.registration_points(lm)
-        res = None
-        if min(len(src), len(tgt)) >= self.min_points:
-            cfg = self.reg_cfg
-            rocks = self.obstacle_min_height_m > 0
-            if rocks:  # refine on the rock points of the raw maps (register's ground filter)
-                cfg = cfg.model_copy(update={
-                    "refine_on": "obstacles", "obstacle_min_height_m": self.obstacle_min_height_m,
-                    "ground_cell_m": self.ground_cell_m, "ground_quantile": self.ground_quantile})
-            res = register(src, tgt, init, cfg, seed=self.seed + len(self.maps),
-                           sigma=self.sigma)
-            if rocks and (res.info["refine_set"] != "obstacles"
-                          or min(res.info["refine_points"]) < self.min_points):
-                res = None  # too few rocks to register on: keep odometry
+        res = self._register(self.registration_points(lm), self.registration_points(prev),
+                             init)
         T = init if res is None else res.transform
+        accepted, slip_measured = self._gate(res, odom_inc, init, T)
+        if accepted and math.isfinite(slip_measured):
+            self.slip_estimate += SLIP_PRIOR_GAIN * (slip_measured - self.slip_estimate)
+        T_used = T if accepted else init
+        if accepted and self.mapping.heading_from_odometry:
+            T_used = T.copy()
+            T_used[:3, :3] = init[:3, :3]
+        nan = float("nan")
+        est = PairEstimate(lm.index, odom_inc, T_used, bool(accepted),
+                           res is not None and bool(res.converged),
+                           nan if res is None else float(res.overlap_ratio),
+                           0 if res is None else int(res.iterations),
+                           nan if res is None else float(res.rmse_m),
+                           0.0 if res is None else float(res.time_s))
+        self.maps.append(lm)
+        self.corrected_level.append(self.corrected_level[-1] @ T_used)
+        self.estimates.append(est)
+        return est
+
+    def _register(self, src: np.ndarray, tgt: np.ndarray,
+                  init: np.ndarray) -> RegistrationResult | None:
+        """The registration of the pair, or None when it cannot be trusted to run: too few
+        points, or too few rocks when the ground filter is on."""
+        if self.reg_cfg is None or min(len(src), len(tgt)) < MIN_POINTS:
+            return None
+        res = register(src, tgt, init, self.reg_cfg, seed=self.seed + len(self.maps),
+                       sigma=self.sigma)
+        if self.reg_cfg.obstacles.min_height_m > 0 and (
+                res.refined_on != "obstacles" or min(res.refine_points) < MIN_POINTS):
+            return None  # too few rocks to register on: keep odometry
+        return res
+
+    def _gate(self, res: RegistrationResult | None, odom_inc: np.ndarray, init: np.ndarray,
+              T: np.ndarray) -> tuple[bool, float]:
+        """(accepted, the slip the result implies or NaN): overlap, correction size and, with
+        the slip prior, a plausible along-track slip."""
         corr = invert(init) @ T
         jump = math.hypot(corr[0, 3], corr[1, 3])
         turn = abs(math.degrees(math.atan2(corr[1, 0], corr[0, 0])))
@@ -165,33 +195,14 @@ class MappingPipeline:
             jump = abs(float(u[0] * c[1] - u[1] * c[0]))
             if L > 1e-9:
                 slip_measured = 1.0 - float(u @ T[:2, 3]) / L
-                lo, hi = self.plausible_slip
+                lo, hi = PLAUSIBLE_SLIP
                 if not lo <= slip_measured <= hi:
                     jump = math.inf
-        accepted = (res is not None and np.all(np.isfinite(T))
-                    and res.overlap_ratio >= self.min_overlap
-                    and jump <= self.max_correction_m and turn <= self.max_correction_deg)
-        if accepted and math.isfinite(slip_measured):
-            self.slip_estimate += self.slip_prior_gain * (slip_measured - self.slip_estimate)
-        T_used = T if accepted else init
-        if accepted and self.heading_from_odometry:
-            T_used = T.copy()
-            T_used[:3, :3] = init[:3, :3]
-        before, after = pose_error(odom_inc, truth), pose_error(T_used, truth)
-        nan = float("nan")
-        rec = PairRecord(lm.index, before.error_m, after.error_m, before.yaw_error_deg,
-                         after.yaw_error_deg, nan if res is None else float(res.overlap_ratio),
-                         float(overlap_fraction(lm, prev)), res is not None and bool(res.converged),
-                         bool(accepted),
-                         is_success(after, self.reg_cfg.success_error_m,
-                                    self.reg_cfg.success_yaw_deg),
-                         0 if res is None else int(res.iterations),
-                         nan if res is None else float(res.rmse_m),
-                         0.0 if res is None else float(res.time_s))
-        self.maps.append(lm)
-        self.corrected_level.append(self.corrected_level[-1] @ T_used)
-        self.pairs.append(rec)
-        return rec
+        m = self.mapping
+        accepted = (res is not None and bool(np.all(np.isfinite(T)))
+                    and res.overlap_ratio >= m.min_overlap
+                    and jump <= m.max_correction_m and turn <= m.max_correction_deg)
+        return accepted, slip_measured
 
     def corrected_base_pose(self, k: int) -> np.ndarray:
         """The corrected ``T_world_base`` of map ``k``."""

@@ -22,9 +22,9 @@ localmap:
 # registration of consecutive local maps: the study's iterative overlap estimation with
 # point-to-point steps, started from odometry, on the rock points only (5 cm above the local
 # ground); see README "Registration on the default drive" for the measured alternatives
-mapping:
-  obstacle_min_height_m: 0.05
 registration:
   method: overlap_icp
   inner: point_to_point
   initializer: none
+  obstacles:
+    min_height_m: 0.05

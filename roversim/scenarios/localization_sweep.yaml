@@ -22,13 +22,15 @@ localmap:
   target_overlap: 0.7
   planning_slip: 0.1
 mapping:
-  obstacle_min_height_m: 0.05
   slip_prior: online
 registration:
   method: overlap_icp
   inner: point_to_point
   initializer: grid
-  init_candidates: 1        # as measured (docs/traversal_sweeps.md)
+  grid:
+    candidates: 1          # as measured (docs/traversal_sweeps.md)
+  obstacles:
+    min_height_m: 0.05
 study:
   kind: traversal
 traversal_study:

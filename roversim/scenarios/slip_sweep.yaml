@@ -24,13 +24,15 @@ localmap:
 # slip it implies (roversim.mapping.pipeline): raw odometry is 0.4-0.6 m off per station at
 # 30-50 % slip, outside the ICP's basin and the 0.3 m gate
 mapping:
-  obstacle_min_height_m: 0.05
   slip_prior: online
 registration:
   method: overlap_icp
   inner: point_to_point
   initializer: grid
-  init_candidates: 1        # as measured (docs/traversal_sweeps.md)
+  grid:
+    candidates: 1          # as measured (docs/traversal_sweeps.md)
+  obstacles:
+    min_height_m: 0.05
 study:
   kind: traversal
 traversal_study:

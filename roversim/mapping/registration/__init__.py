@@ -1,7 +1,8 @@
 """Map-to-map registration: ICP variants, the study's overlap estimation, global initialisation.
 
-Use :func:`register` (``api.py``); methods by name in :data:`METHODS`; :func:`study_preset` is the
-study's own method. See ``docs/registration.md``.
+Use :func:`register` (``api.py``); methods by name in :data:`METHODS`; named configurations
+(the study's own method, ``default``, the baselines) from :func:`preset` (``presets.py``). See
+``docs/registration.md``.
 
 "The study" is N. Takeuchi, "Registration performance evaluation and 3D terrain models for global
 map generation on a field mobile robot" (master's-thesis summary): iterative overlap estimation
@@ -13,7 +14,8 @@ overlap, the source perturbed by yaw U(+/-30 deg) and offset U(+/-0.7 m), succes
 displacement under 5 cm, 90 trials.
 """
 
-from roversim.mapping.registration.api import (METHODS, RegistrationResult, register,
-                                               resolve_config, study_preset)
+from roversim.mapping.registration.api import (METHODS, RegistrationResult, Timings, register,
+                                               resolve_config)
+from roversim.mapping.registration.presets import preset
 
-__all__ = ["METHODS", "RegistrationResult", "register", "resolve_config", "study_preset"]
+__all__ = ["METHODS", "RegistrationResult", "Timings", "preset", "register", "resolve_config"]

@@ -18,7 +18,7 @@ the overlapping source points at the final pose. ``converged`` is the method's o
 from __future__ import annotations
 
 import time
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Any, Callable
 
 import numpy as np
@@ -27,22 +27,55 @@ from pydantic import ValidationError
 from roversim.config import RegistrationConfig
 from roversim.errors import ConfigError
 from roversim.mapping.ground_filter import above_ground
-from roversim.mapping.registration.correspondences import (as_points, build_tree,
+from roversim.mapping.registration.correspondences import (NNTree, as_points, build_tree,
                                                            estimate_normals, nearest,
                                                            voxel_sample)
 from roversim.mapping.registration.gicp import gicp_schedule, project_dof
 from roversim.mapping.registration.global_init import fpfh_fgr, grid_search
-from roversim.mapping.registration.icp import iterate
+from roversim.mapping.registration.icp import CleanerNormals, PairWeights, iterate
 from roversim.mapping.registration.open3d_icp import open3d_icp
 from roversim.mapping.registration.overlap_icp import overlap_icp
 from roversim.mapping.registration.trimmed_icp import trimmed_icp
 
 METHODS = ("icp", "overlap_icp", "trimmed_icp", "open3d_icp", "gicp")
 
+# Former scenario keys that no scenario or test set (they served the parameter searches of
+# docs/registration.md); their values are the defaults those searches kept.
+NORMALS_K = 20  # PCA neighbours per normal; with the cleaner-normal choice 18/20 pairs held
+CLEANER_NORMALS = True  # per pair, the normal of the flatter map (stereo noise grows with range)
+OPEN3D_ESTIMATION = "point_to_plane"  # open3d_icp's step (the synthetic test's 90/90 form)
+SCHEDULE_M = (1.0, 0.5, 0.2, 0.1)  # open3d_icp / gicp correspondence distances, coarse to fine
+MAX_CORRESPONDENCE_M = np.inf  # icp / trimmed_icp: uncapped, the study's Besl-McKay form
+OVERLAP_RADIUS_M = 0.1  # reported overlap and RMSE: the 10 cm cell of the true overlap
+TRIMMED_MIN_OVERLAP = 0.4  # Trimmed ICP's least xi (the study's pairs overlap 70 %)
+TRIMMED_LAMBDA = 2.0  # Trimmed ICP's lambda, as in Chetverikov et al. 2002/2005
+GRID_RESOLUTION_M = 0.05  # grid search, fine level: 5 cm cells ...
+GRID_YAW_STEP_DEG = 0.25  # ... and 0.25 deg yaw steps
+GRID_COARSE_RESOLUTION_M = 0.1  # coarse level: 10 cm cells ...
+GRID_COARSE_STEP_DEG = 1.0  # ... and 1 deg steps (a 3-level pyramid lost 3/30 pairs, 15 % faster)
+GRID_MIN_OVERLAP = 0.55  # least common fraction of the source's cells for a grid answer
+CANDIDATE_RADIUS_M = 0.05  # inlier radius that tells several grid candidates apart
+WEIGHT_FLOOR_M = 0.005  # stereo weighting floor: chosen between 5 and 10 mm, held-out checked
+MIN_OBSTACLE_POINTS = 30  # fewer obstacle points than this: refine on the whole maps
+
+
+@dataclass(frozen=True)
+class Timings:
+    """Where a call's time went (s, from the start of the call; ``normals_s`` on its own)."""
+
+    thin_s: float
+    init_s: float
+    normals_s: float
+    refine_s: float
+
 
 @dataclass
 class RegistrationResult:
-    """What every method returns (see the module docstring)."""
+    """What every method returns (see the module docstring).
+
+    ``refined_on`` is ``obstacles`` when the refinement used the rock points, ``all`` when it
+    used the whole thinned maps; ``refine_points`` counts the (source, target) points it used.
+    """
 
     transform: np.ndarray  # 4x4 T_target_source
     overlap_ratio: float
@@ -54,28 +87,62 @@ class RegistrationResult:
     initializer: str
     T_initial: np.ndarray  # the pose after the global initialiser (== init without one)
     time_s: float
-    info: dict[str, Any] = field(default_factory=dict)
+    refined_on: str = "all"
+    refine_points: tuple[int, int] = (0, 0)
+    points: tuple[int, int] = (0, 0)  # (source, target) after thinning
+    init_score: float | None = None
+    candidate: int = 0  # which initialiser candidate won
+    rounds: int = 0  # overlap_icp's deletion rounds
+    timings: Timings | None = None
 
 
-def study_preset(**overrides: Any) -> RegistrationConfig:
-    """The study's own method exactly as described: overlap estimation around point-to-point
-    Besl-McKay ICP, full maps registered first, no initialiser, no robust kernel."""
-    base = dict(method="overlap_icp", inner="point_to_point", initializer="none", kernel="none",
-                register_full_first=True, overlap_thresholds_m=[1.0, 0.5, 0.25, 0.1],
-                refine_on="all", init_candidates=1, weighting="none")
-    base.update(overrides)
-    return RegistrationConfig(**base)
+@dataclass(frozen=True)
+class Refinement:
+    """One method's answer from one start: pose, iterations, its own stopping test, its own
+    overlap estimate (None: the method has none) and overlap_icp's deletion rounds."""
+
+    T: np.ndarray
+    iterations: int
+    converged: bool
+    own_overlap: float | None = None
+    rounds: int = 0
+
+
+@dataclass(frozen=True)
+class RefineInput:
+    """The maps a method refines on: thinned (or obstacle) points, the target's k-d tree and
+    the optional per-point error weights."""
+
+    source: np.ndarray
+    target: np.ndarray
+    tree: NNTree
+    dims: int
+    weights: PairWeights | None = None
+
+
+Refiner = Callable[[RefineInput, np.ndarray], Refinement]
 
 
 def resolve_config(cfg: RegistrationConfig | None, overrides: dict[str, Any]) -> RegistrationConfig:
-    """``cfg`` (default: the pipeline default) with keyword overrides, validated."""
+    """``cfg`` (default: the pipeline default) with keyword overrides, validated; a nested
+    section given as a dict (``stopping={"max_iterations": 50}``) updates that section."""
     data = (cfg or RegistrationConfig()).model_dump()
-    data.update(overrides)
+    for k, v in overrides.items():
+        if isinstance(v, dict) and isinstance(data.get(k), dict):
+            data[k] = {**data[k], **v}
+        else:
+            data[k] = v
     try:
         return RegistrationConfig.model_validate(data)
     except ValidationError as e:
         err = e.errors()[0]
         key = "registration." + ".".join(str(p) for p in err.get("loc", ()))
+        if err["type"] == "extra_forbidden":
+            section: Any = RegistrationConfig
+            for part in err.get("loc", ())[:-1]:
+                section = section.model_fields[part].annotation
+            raise ConfigError("unknown key", key=key,
+                              allowed=", ".join(section.model_fields)) from None
         raise ConfigError(err.get("msg", "invalid value").removeprefix("Value error, "),
                           key=key, value=err.get("input")) from None
 
@@ -91,14 +158,16 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
              **overrides: Any) -> RegistrationResult:
     """Register ``source`` onto ``target`` starting from ``init`` (default identity).
 
-    ``cfg`` is a :class:`roversim.config.RegistrationConfig` (default: the pipeline default);
-    keyword ``overrides`` change single fields, e.g. ``method="icp"``. ``seed`` drives the
+    ``cfg`` is a :class:`roversim.config.RegistrationConfig` (default: the pipeline default;
+    named ones: ``roversim.mapping.registration.presets``); keyword ``overrides`` change single
+    keys, e.g. ``method="icp"`` or ``stopping={"max_iterations": 50}``. ``seed`` drives the
     random per-voxel thinning. ``sigma`` is the maps' error model, points of a map in its own
     frame -> per-point standard deviations (m), e.g. ``roversim.sensors.PointSigma`` of the
     camera; with ``weighting: stereo`` the icp / overlap_icp steps weight each pair by it
     (3D only). Bad option values raise ConfigError.
     """
     c = resolve_config(cfg, overrides)
+    refine = refiner(c)
     t_start = time.perf_counter()
     dims = 2 if c.dof == "2d" else 3
     rng = np.random.Generator(np.random.PCG64(seed))
@@ -108,123 +177,155 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     if len(src) < 10 or len(tgt) < 10:
         raise ValueError(f"too few points to register (source {len(src)}, target {len(tgt)})")
     T0 = project_dof(np.eye(4) if init is None else np.asarray(init, float), c.dof)
-    info: dict[str, Any] = {"points_source": len(src), "points_target": len(tgt),
-                            "time_thin_s": time.perf_counter() - t_start}
+    thin_s = time.perf_counter() - t_start
 
-    T_init, starts = T0, [T0]
+    T_init, starts, init_score = T0, [T0], None
     if c.initializer == "grid":
-        g = grid_search(src, tgt, T0, resolution=c.grid_resolution_m,
-                        yaw_range_deg=c.grid_yaw_range_deg, yaw_step_deg=c.grid_yaw_step_deg,
-                        max_offset_m=c.grid_max_offset_m, min_overlap=c.grid_min_overlap,
-                        coarse_resolution=c.grid_coarse_resolution_m,
-                        coarse_step_deg=c.grid_coarse_step_deg, dof=c.dof,
-                        candidates=c.init_candidates, levels=c.grid_levels)
-        T_init, starts = g.T, [g.T, *g.alternatives]
-        info["init_score"] = g.score
+        g = grid_search(src, tgt, T0, resolution=GRID_RESOLUTION_M,
+                        yaw_range_deg=c.grid.yaw_range_deg, yaw_step_deg=GRID_YAW_STEP_DEG,
+                        max_offset_m=c.grid.max_offset_m, min_overlap=GRID_MIN_OVERLAP,
+                        coarse_resolution=GRID_COARSE_RESOLUTION_M,
+                        coarse_step_deg=GRID_COARSE_STEP_DEG, dof=c.dof,
+                        candidates=c.grid.candidates)
+        T_init, starts, init_score = g.T, [g.T, *g.alternatives], g.score
     elif c.initializer == "fpfh_fgr":
         g = fpfh_fgr(src, tgt, T0, dof=c.dof)
-        T_init, starts = g.T, [g.T]
-        info["init_score"] = g.score
-    info["time_init_s"] = time.perf_counter() - t_start
+        T_init, starts, init_score = g.T, [g.T], g.score
+    init_s = time.perf_counter() - t_start
 
     t_mark = time.perf_counter()
     tree = build_tree(tgt)
-    src_r, tgt_r, tree_r = src, tgt, tree
-    info["refine_set"] = "all"
-    if c.refine_on == "obstacles" and dims == 3:
+    src_r, tgt_r, tree_r, refined_on = src, tgt, tree, "all"
+    h = c.obstacles.min_height_m
+    if h > 0 and dims == 3:
         # rocks from the raw maps, the ground from the thinned ones
-        kw = dict(cell_m=c.ground_cell_m, quantile=c.ground_quantile)
-        h = c.obstacle_min_height_m
-        s_o = voxel_sample(above_ground(raw_src, h, reference=src, **kw), c.obstacle_voxel_m, rng)
-        t_o = voxel_sample(above_ground(raw_tgt, h, reference=tgt, **kw), c.obstacle_voxel_m, rng)
+        s_o = voxel_sample(above_ground(raw_src, h, reference=src), c.obstacles.voxel_m, rng)
+        t_o = voxel_sample(above_ground(raw_tgt, h, reference=tgt), c.obstacles.voxel_m, rng)
         if min(len(s_o), len(t_o)) >= MIN_OBSTACLE_POINTS:
-            src_r, tgt_r, tree_r = s_o, t_o, build_tree(t_o)
-            info["refine_set"] = "obstacles"
-    info["refine_points"] = (len(src_r), len(tgt_r))
-    sigmas = None
+            src_r, tgt_r, tree_r, refined_on = s_o, t_o, build_tree(t_o), "obstacles"
+    weights = None
     if sigma is not None and c.weighting == "stereo" and dims == 3:
-        sigmas = (np.asarray(sigma(src_r), float), np.asarray(sigma(tgt_r), float),
-                  c.weight_floor_m)
-    refined = [_refine(src_r, tgt_r, tree_r, T_s, c, dims, sigmas) for T_s in starts]
+        weights = PairWeights(np.asarray(sigma(src_r), float), np.asarray(sigma(tgt_r), float),
+                              WEIGHT_FLOOR_M)
+    inp = RefineInput(src_r, tgt_r, tree_r, dims, weights)
+    refined = [refine(inp, T_s) for T_s in starts]
     k = 0
     if len(refined) > 1:  # tell the candidates apart by their inliers after refinement
-        inliers = [int(np.isfinite(nearest(tree_r, src_r @ r[0][:3, :3].T + r[0][:3, 3],
-                                           c.candidate_radius_m)[0]).sum()) for r in refined]
+        inliers = [int(np.isfinite(nearest(tree_r, src_r @ r.T[:3, :3].T + r.T[:3, 3],
+                                           CANDIDATE_RADIUS_M)[0]).sum()) for r in refined]
         k = int(np.argmax(inliers))
-        info.update(candidate=k, inliers=inliers[k])
-    T, iters, conv, own_overlap, extra = refined[k]
-    info.update(extra)
-    if src_r is not src:  # the kept fraction of rock points is not the maps' overlap
-        own_overlap = None
-    info["time_refine_s"] = time.perf_counter() - t_mark
+    best = refined[k]
+    T = best.T
+    # the kept fraction of rock points is not the maps' overlap
+    own_overlap = None if src_r is not src else best.own_overlap
+    refine_s = time.perf_counter() - t_mark
     moved = src @ T[:3, :3].T + T[:3, 3]
-    d, _ = nearest(tree, moved, c.overlap_radius_m)
+    d, _ = nearest(tree, moved, OVERLAP_RADIUS_M)
     ok = np.isfinite(d)
     rmse = float(np.sqrt(np.mean(d[ok] ** 2))) if ok.any() else float("inf")
     overlap = float(ok.mean()) if own_overlap is None else float(own_overlap)
     all_cells = _cells(moved)
     kept_cells = _cells(moved[ok]) if ok.any() else np.zeros(0, np.int64)
-    info["overlap_points"] = float(ok.mean())
-    return RegistrationResult(T, overlap, len(kept_cells) / max(len(all_cells), 1), int(iters),
-                              rmse, bool(conv), c.method, c.initializer, T_init,
-                              time.perf_counter() - t_start, info)
+    normals_s = getattr(refine, "normals_s", 0.0)
+    return RegistrationResult(T, overlap, len(kept_cells) / max(len(all_cells), 1),
+                              int(best.iterations), rmse, bool(best.converged), c.method,
+                              c.initializer, T_init, time.perf_counter() - t_start,
+                              refined_on=refined_on, refine_points=(len(src_r), len(tgt_r)),
+                              points=(len(src), len(tgt)), init_score=init_score, candidate=k,
+                              rounds=best.rounds,
+                              timings=Timings(thin_s, init_s, normals_s, refine_s))
 
 
-MIN_OBSTACLE_POINTS = 30  # fewer obstacle points than this: refine on the whole maps
+class _Normals:
+    """The target's normals (and, for the cleaner choice, the source's) of one registration,
+    estimated on the first call and reused by every start."""
+
+    def __init__(self, c: RegistrationConfig) -> None:
+        self.cleaner = CLEANER_NORMALS and c.method == "overlap_icp"
+        self._key: tuple[int, int] | None = None
+        self._value: tuple[np.ndarray, CleanerNormals | None] = (np.zeros((0, 3)), None)
+        self.seconds = 0.0
+
+    def __call__(self, inp: RefineInput) -> tuple[np.ndarray, CleanerNormals | None]:
+        key = (id(inp.source), id(inp.target))
+        if key != self._key:
+            t0 = time.perf_counter()
+            normals, t_var = estimate_normals(inp.target, inp.tree, NORMALS_K, inp.dims,
+                                              with_variation=True)
+            cleaner = None
+            if self.cleaner:
+                s_n, s_var = estimate_normals(inp.source, build_tree(inp.source), NORMALS_K,
+                                              inp.dims, with_variation=True)
+                cleaner = CleanerNormals(s_n, s_var, t_var)
+            self._key, self._value = key, (normals, cleaner)
+            self.seconds = time.perf_counter() - t0
+        return self._value
 
 
-def _refine(src: np.ndarray, tgt: np.ndarray, tree, T_init: np.ndarray,  # noqa: ANN001
-            c: RegistrationConfig, dims: int,
-            sigmas: tuple[np.ndarray, np.ndarray, float] | None = None
-            ) -> tuple[np.ndarray, int, bool, float | None, dict]:
-    """The chosen method from ``T_init``: (pose, iterations, converged, own overlap, info);
-    ``sigmas`` (per-point errors of ``src`` and ``tgt``, a floor) weight icp / overlap_icp."""
-    info: dict[str, Any] = {}
-    t_mark = time.perf_counter()
-    needs_normals = ((c.method == "overlap_icp" and c.inner == "point_to_plane")
-                     or (c.method == "open3d_icp" and c.estimation == "point_to_plane"))
-    normals, quality = None, None
-    if needs_normals:
-        normals, t_var = estimate_normals(tgt, tree, c.normals_k, dims, with_variation=True)
-        if c.normals_choice == "cleaner" and c.method == "overlap_icp":
-            s_n, s_var = estimate_normals(src, build_tree(src), c.normals_k, dims,
-                                          with_variation=True)
-            quality = {"source_normals": s_n, "source_variation": s_var,
-                       "target_variation": t_var}
-    info["time_normals_s"] = time.perf_counter() - t_mark
-    cap = np.inf if c.max_correspondence_m is None else c.max_correspondence_m
-    own_overlap = None
+def refiner(c: RegistrationConfig) -> Refiner:
+    """The refinement ``c.method`` stands for, as a function of (maps, start pose): the one
+    place a method name is turned into code."""
+    s = c.stopping
     if c.method == "icp":
-        w = {} if sigmas is None else dict(source_sigma=sigmas[0], target_sigma=sigmas[1],
-                                           sigma_floor_m=sigmas[2])
-        r = iterate(src, tgt, tree, T_init, step="point_to_point", max_distance=cap,
-                    dof=c.dof, max_iterations=c.max_iterations, tol_m=c.tolerance_m, **w)
-        T, iters, conv = r.T, r.iterations, r.converged
-    elif c.method == "overlap_icp":
-        o = overlap_icp(src, tgt, T_init, thresholds=tuple(c.overlap_thresholds_m),
-                        inner=c.inner, kernel=c.kernel, dof=c.dof,
-                        max_iterations=c.max_iterations, max_rounds=c.max_rounds,
-                        tol_m=c.tolerance_m, register_full_first=c.register_full_first,
-                        target_tree=tree, normals=normals,
-                        estimate_radius=c.overlap_radius_m, quality=quality, sigmas=sigmas)
-        T, iters, conv, own_overlap = o.T, o.iterations, o.converged, o.overlap
-        info.update(rounds=o.rounds, overlap_target=o.overlap_target, history=o.history)
-    elif c.method == "trimmed_icp":
-        r, xi = trimmed_icp(src, tgt, T_init, tree=tree, xi_min=c.trimmed_min_overlap,
-                            lam=c.trimmed_lambda, dof=c.dof, max_iterations=c.max_iterations,
-                            tol_m=c.tolerance_m, max_distance=cap)
-        T, iters, conv, own_overlap = r.T, r.iterations, r.converged, xi
-    elif c.method == "open3d_icp":
-        r3 = open3d_icp(src, tgt, T_init, schedule=tuple(c.schedule_m), estimation=c.estimation,
-                        kernel=c.kernel, dof=c.dof, max_iterations=c.max_iterations,
-                        normals=normals)
-        T, iters, conv = r3.T, r3.iterations, True
-    elif c.method == "gicp":
-        rg = gicp_schedule(src, tgt, T_init, tuple(c.schedule_m),
-                           max_iterations=c.max_iterations, dof=c.dof, voxel_m=c.voxel_m,
-                           tol_m=c.tolerance_m)
-        T, iters, conv = rg.T, rg.iterations, rg.converged
-    else:  # unreachable: the config validates the name
-        raise ConfigError("unknown method", key="registration.method", value=c.method,
-                          allowed=", ".join(METHODS))
-    return T, int(iters), bool(conv), own_overlap, info
+        def icp(inp: RefineInput, T0: np.ndarray) -> Refinement:
+            r = iterate(inp.source, inp.target, inp.tree, T0, step="point_to_point",
+                        max_distance=MAX_CORRESPONDENCE_M, dof=c.dof,
+                        max_iterations=s.max_iterations, tol_m=s.tolerance_m,
+                        weights=inp.weights)
+            return Refinement(r.T, r.iterations, r.converged)
+        return icp
+    if c.method == "overlap_icp":
+        normals = _Normals(c)
+
+        def overlap(inp: RefineInput, T0: np.ndarray) -> Refinement:
+            n, cleaner = normals(inp) if c.inner == "point_to_plane" else (None, None)
+            o = overlap_icp(inp.source, inp.target, T0, thresholds=tuple(c.overlap_thresholds_m),
+                            inner=c.inner, kernel=c.kernel, dof=c.dof,
+                            max_iterations=s.max_iterations, max_rounds=s.max_rounds,
+                            tol_m=s.tolerance_m, register_full_first=c.register_full_first,
+                            target_tree=inp.tree, normals=n, estimate_radius=OVERLAP_RADIUS_M,
+                            cleaner=cleaner, weights=inp.weights)
+            return Refinement(o.T, o.iterations, o.converged, o.overlap, o.rounds)
+        return _timed(overlap, normals)
+    if c.method == "trimmed_icp":
+        def trimmed(inp: RefineInput, T0: np.ndarray) -> Refinement:
+            r, xi = trimmed_icp(inp.source, inp.target, T0, tree=inp.tree,
+                                xi_min=TRIMMED_MIN_OVERLAP, lam=TRIMMED_LAMBDA, dof=c.dof,
+                                max_iterations=s.max_iterations, tol_m=s.tolerance_m,
+                                max_distance=MAX_CORRESPONDENCE_M)
+            return Refinement(r.T, r.iterations, r.converged, xi)
+        return trimmed
+    if c.method == "open3d_icp":
+        normals = _Normals(c)
+
+        def o3d_icp(inp: RefineInput, T0: np.ndarray) -> Refinement:
+            n = normals(inp)[0] if OPEN3D_ESTIMATION == "point_to_plane" else None
+            r = open3d_icp(inp.source, inp.target, T0, schedule=SCHEDULE_M,
+                           estimation=OPEN3D_ESTIMATION, kernel=c.kernel, dof=c.dof,
+                           max_iterations=s.max_iterations, normals=n)
+            return Refinement(r.T, r.iterations, True)
+        return _timed(o3d_icp, normals)
+    if c.method == "gicp":
+        def gicp(inp: RefineInput, T0: np.ndarray) -> Refinement:
+            r = gicp_schedule(inp.source, inp.target, T0, SCHEDULE_M,
+                              max_iterations=s.max_iterations, dof=c.dof, voxel_m=c.voxel_m,
+                              tol_m=s.tolerance_m)
+            return Refinement(r.T, r.iterations, r.converged)
+        return gicp
+    # unreachable: the config validates the name
+    raise ConfigError("unknown method", key="registration.method", value=c.method,
+                      allowed=", ".join(METHODS))
+
+
+class _timed:  # noqa: N801 - a function-like wrapper
+    """A refiner that also reports the seconds its normals took (``normals_s``)."""
+
+    def __init__(self, fn: Refiner, normals: _Normals) -> None:
+        self.fn, self.normals = fn, normals
+
+    def __call__(self, inp: RefineInput, T0: np.ndarray) -> Refinement:
+        return self.fn(inp, T0)
+
+    @property
+    def normals_s(self) -> float:
+        return self.normals.seconds

@@ -30,6 +30,35 @@ MIN_PAIRS = 6
 Select = Callable[[np.ndarray, np.ndarray], np.ndarray]
 
 
+@dataclass(frozen=True)
+class PairWeights:
+    """Per-point standard deviations (m) of the source and target points and a floor: each pair
+    is weighted by ``1 / (sigma_s^2 + sigma_t^2 + floor_m^2)`` (stereo error grows with range)."""
+
+    source_sigma: np.ndarray
+    target_sigma: np.ndarray
+    floor_m: float
+
+    def source_rows(self, rows: np.ndarray | slice) -> "PairWeights":
+        """The same weights for the source subset ``rows`` (the target stays whole)."""
+        return PairWeights(self.source_sigma[rows], self.target_sigma, self.floor_m)
+
+
+@dataclass(frozen=True)
+class CleanerNormals:
+    """What the per-pair cleaner-normal choice needs: the source's normals and both maps'
+    surface variation (the smaller, the flatter the neighbourhood)."""
+
+    source_normals: np.ndarray
+    source_variation: np.ndarray
+    target_variation: np.ndarray
+
+    def source_rows(self, rows: np.ndarray | slice) -> "CleanerNormals":
+        """The same choice for the source subset ``rows``."""
+        return CleanerNormals(self.source_normals[rows], self.source_variation[rows],
+                              self.target_variation)
+
+
 @dataclass
 class LoopResult:
     """Outcome of one ICP loop: pose, iterations run, convergence, RMSE of the last pairs."""
@@ -59,26 +88,23 @@ def iterate(source: np.ndarray, target: np.ndarray, tree: NNTree, T0: np.ndarray
             max_distance: float = np.inf, kernel: str = "none", kernel_scale: float = np.inf,
             dof: str = "3d", max_iterations: int = 50, tol_m: float = 1e-4,
             select: Select | None = None, target_index: np.ndarray | None = None,
-            target_variation: np.ndarray | None = None,
-            source_normals: np.ndarray | None = None,
-            source_variation: np.ndarray | None = None,
-            source_sigma: np.ndarray | None = None, target_sigma: np.ndarray | None = None,
-            sigma_floor_m: float = 0.0) -> LoopResult:
+            cleaner: CleanerNormals | None = None,
+            weights: PairWeights | None = None) -> LoopResult:
     """Run ICP from ``T0`` (maps ``source`` into the target frame) and return the final pose.
 
     ``tree`` is built over ``target`` (rows ``target_index`` of the full target, when the target
     is a trimmed subset, so that ``normals`` of the full target can be reused).
 
-    Point-to-plane with ``source_normals`` and both maps' surface ``*_variation`` uses, for each
-    pair, the normal of the map whose neighbourhood is the cleaner plane (rotated into the target
+    Point-to-plane with ``cleaner`` (the source's normals and both maps' surface variation) uses,
+    for each pair, the normal of the map whose neighbourhood is the cleaner plane (rotated into the target
     frame for the source). Stereo depth noise grows with range squared, so in a forward-drive
     pair one map sees the overlap near (clean normals) and the other far (normals tilted by the
     along-ray smear); a tilted ground normal couples x into the residual and biased the pose by
     about 2.5 cm along the drive here, which the cleaner normal removes.
 
-    ``source_sigma`` and ``target_sigma`` (per point, metres; the target's indexed like
-    ``normals``) weight each pair by ``1 / (sigma_s^2 + sigma_t^2 + sigma_floor_m^2)``, times
-    the robust weight: the maximum-likelihood point-to-point step for isotropic point errors.
+    ``weights`` (per-point errors of the source and of the target, the target's indexed like
+    ``normals``) weight each pair by ``1 / (sigma_s^2 + sigma_t^2 + floor_m^2)``, times the
+    robust weight: the maximum-likelihood point-to-point step for isotropic point errors.
     """
     if step not in STEPS:
         raise ValueError(f"step must be one of {STEPS}, got {step!r}")
@@ -110,10 +136,11 @@ def iterate(source: np.ndarray, target: np.ndarray, tree: NNTree, T0: np.ndarray
         d_last = dk
         x = target.take(ti, axis=0)
         w_err = None
-        if source_sigma is not None:
-            ss = source_sigma if every else source_sigma.take(keep)
-            st = target_sigma.take(target_index.take(ti) if target_index is not None else ti)
-            w_err = 1.0 / (ss * ss + st * st + sigma_floor_m * sigma_floor_m)
+        if weights is not None:
+            ss = weights.source_sigma if every else weights.source_sigma.take(keep)
+            st = weights.target_sigma.take(target_index.take(ti) if target_index is not None
+                                           else ti)
+            w_err = 1.0 / (ss * ss + st * st + weights.floor_m * weights.floor_m)
         if step == "point_to_point":
             w = None if kernel == "none" else robust_weights(dk, kernel, kernel_scale)
             w = w_err if w is None else (w if w_err is None else w * w_err)
@@ -121,10 +148,10 @@ def iterate(source: np.ndarray, target: np.ndarray, tree: NNTree, T0: np.ndarray
         else:
             tfull = target_index.take(ti) if target_index is not None else ti
             n = normals.take(tfull, axis=0)
-            if source_normals is not None:
+            if cleaner is not None:
                 rows = slice(None) if every else keep
-                ns = source_normals[rows] @ T[:3, :3].T
-                use_src = source_variation[rows] < target_variation.take(tfull)
+                ns = cleaner.source_normals[rows] @ T[:3, :3].T
+                use_src = cleaner.source_variation[rows] < cleaner.target_variation.take(tfull)
                 n = np.where(use_src[:, None], ns, n)
             r = np.einsum("ij,ij->i", n, p - x)
             w = robust_weights(r, kernel, kernel_scale)

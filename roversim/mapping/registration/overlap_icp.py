@@ -26,7 +26,8 @@ import numpy as np
 
 from roversim.geometry import invert
 from roversim.mapping.registration.correspondences import NNTree, build_tree, overlap_mask
-from roversim.mapping.registration.icp import bbox_corners, increment_size, iterate
+from roversim.mapping.registration.icp import (CleanerNormals, PairWeights, bbox_corners,
+                                               increment_size, iterate)
 
 INNER_STEPS = ("point_to_point", "point_to_plane", "gicp")
 
@@ -45,9 +46,8 @@ class OverlapResult:
 def _inner(source: np.ndarray, target: np.ndarray, target_index: np.ndarray, T: np.ndarray, *,
            inner: str, threshold: float, normals: np.ndarray | None, kernel: str, dof: str,
            max_iterations: int, tol_m: float, full_tree: NNTree | None,
-           quality: dict | None = None, source_rows: np.ndarray | None = None,
-           sigmas: tuple[np.ndarray, np.ndarray, float] | None = None
-           ) -> tuple[np.ndarray, int]:
+           cleaner: CleanerNormals | None = None, source_rows: np.ndarray | None = None,
+           weights: PairWeights | None = None) -> tuple[np.ndarray, int]:
     """One registration of (trimmed) maps; returns the pose and the iterations it took."""
     if inner == "gicp":
         from roversim.mapping.registration.gicp import gicp_align
@@ -62,19 +62,13 @@ def _inner(source: np.ndarray, target: np.ndarray, target_index: np.ndarray, T: 
         cap, k_scale, kern = np.inf, np.inf, "none"
     else:
         cap, k_scale, kern = threshold, threshold, kernel
-    extra = {}
-    if quality is not None and step == "point_to_plane":
-        rows = slice(None) if source_rows is None else source_rows
-        extra = dict(target_variation=quality["target_variation"],
-                     source_normals=quality["source_normals"][rows],
-                     source_variation=quality["source_variation"][rows])
-    if sigmas is not None:  # per-point errors: (source's full, target's full, floor)
-        rows = slice(None) if source_rows is None else source_rows
-        extra.update(source_sigma=sigmas[0][rows], target_sigma=sigmas[1],
-                     sigma_floor_m=sigmas[2])
+    rows = slice(None) if source_rows is None else source_rows
+    use_cleaner = cleaner is not None and step == "point_to_plane"
     res = iterate(source, target, tree, T, step=step, normals=normals, max_distance=cap,
                   kernel=kern, kernel_scale=k_scale, dof=dof, max_iterations=max_iterations,
-                  tol_m=tol_m, target_index=target_index, **extra)
+                  tol_m=tol_m, target_index=target_index,
+                  cleaner=cleaner.source_rows(rows) if use_cleaner else None,
+                  weights=None if weights is None else weights.source_rows(rows))
     return res.T, res.iterations
 
 
@@ -86,17 +80,17 @@ def overlap_icp(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
                 target_tree: NNTree | None = None, source_tree: NNTree | None = None,
                 normals: np.ndarray | None = None,
                 estimate_radius: float | None = None,
-                quality: dict | None = None,
-                sigmas: tuple[np.ndarray, np.ndarray, float] | None = None) -> OverlapResult:
+                cleaner: CleanerNormals | None = None,
+                weights: PairWeights | None = None) -> OverlapResult:
     """Register ``source`` to ``target`` from ``T0`` by iterative overlap estimation.
 
     ``thresholds`` shrink round by round; the last one is repeated until the kept sets change by
     less than ``set_tol`` (fraction of points) and the pose by less than ``tol_m``, or for at most
     ``max_rounds`` deletion rounds in all. The reported overlap is the final deletion with
     ``estimate_radius`` (default: the last threshold), which should exceed the point spacing.
-    ``quality`` (keys ``source_normals``, ``source_variation``, ``target_variation``) lets the
-    point-to-plane step take each pair's cleaner normal (see ``icp.iterate``). ``sigmas``
-    (source's per-point errors, target's, a floor; metres) weight the pairs by their errors.
+    ``cleaner`` lets the point-to-plane step take each pair's cleaner normal, ``weights``
+    weight the pairs by the points' errors (both indexed like the full maps; see
+    ``icp.iterate``).
     """
     if inner not in INNER_STEPS:
         raise ValueError(f"inner must be one of {INNER_STEPS}, got {inner!r}")
@@ -110,7 +104,7 @@ def overlap_icp(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
     iters = 0
     history: list[dict] = []
     kw = dict(inner=inner, normals=normals, kernel=kernel, dof=dof,
-              max_iterations=max_iterations, tol_m=tol_m, quality=quality, sigmas=sigmas)
+              max_iterations=max_iterations, tol_m=tol_m, cleaner=cleaner, weights=weights)
     if register_full_first:
         cap = np.inf if inner == "point_to_point" else thresholds[0]
         T, n = _inner(source, target, all_t, T, threshold=cap, full_tree=target_tree, **kw)
