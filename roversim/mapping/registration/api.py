@@ -34,7 +34,7 @@ from roversim.mapping.registration.gicp import gicp_schedule, project_dof
 from roversim.mapping.registration.global_init import fpfh_fgr, grid_search
 from roversim.mapping.registration.icp import CleanerNormals, PairWeights, iterate
 from roversim.mapping.registration.open3d_icp import open3d_icp
-from roversim.mapping.registration.overlap_icp import overlap_icp
+from roversim.mapping.registration.overlap_icp import Stopping, overlap_icp
 from roversim.mapping.registration.trimmed_icp import trimmed_icp
 
 METHODS = ("icp", "overlap_icp", "trimmed_icp", "open3d_icp", "gicp")
@@ -276,13 +276,13 @@ def refiner(c: RegistrationConfig) -> Refiner:
         return icp
     if c.method == "overlap_icp":
         normals = _Normals(c)
+        stop = Stopping(s.max_iterations, s.max_rounds, s.tolerance_m)
 
         def overlap(inp: RefineInput, T0: np.ndarray) -> Refinement:
             n, cleaner = normals(inp) if c.inner == "point_to_plane" else (None, None)
             o = overlap_icp(inp.source, inp.target, T0, thresholds=tuple(c.overlap_thresholds_m),
-                            inner=c.inner, kernel=c.kernel, dof=c.dof,
-                            max_iterations=s.max_iterations, max_rounds=s.max_rounds,
-                            tol_m=s.tolerance_m, register_full_first=c.register_full_first,
+                            inner=c.inner, kernel=c.kernel, dof=c.dof, stopping=stop,
+                            register_full_first=c.register_full_first,
                             target_tree=inp.tree, normals=n, estimate_radius=OVERLAP_RADIUS_M,
                             cleaner=cleaner, weights=inp.weights)
             return Refinement(o.T, o.iterations, o.converged, o.overlap, o.rounds)

@@ -32,15 +32,41 @@ from roversim.mapping.registration.icp import (CleanerNormals, PairWeights, bbox
 INNER_STEPS = ("point_to_point", "point_to_plane", "gicp")
 
 
+@dataclass(frozen=True)
+class Stopping:
+    """When overlap estimation stops: ``max_iterations`` per inner registration, at most
+    ``max_rounds`` deletion rounds, a step moving no point more than ``tol_m``, a round changing
+    the kept sets by at most ``set_tol`` (fraction of points)."""
+
+    max_iterations: int = 50
+    max_rounds: int = 12
+    tol_m: float = 1e-4
+    set_tol: float = 1e-3
+
+
+@dataclass(frozen=True)
+class Round:
+    """One round: its deletion threshold (None: the full maps), the kept source fraction, the
+    inner iterations and how far the round moved the pose (m)."""
+
+    round: int
+    threshold_m: float | None
+    overlap: float
+    iterations: int
+    pose_change_m: float = 0.0
+
+
 @dataclass
 class OverlapResult:
+    """The pose, the kept fractions of source and target at it, iterations, rounds."""
+
     T: np.ndarray
     overlap: float
     overlap_target: float
     iterations: int
     rounds: int
     converged: bool
-    history: list[dict] = field(default_factory=list)
+    history: list[Round] = field(default_factory=list)
 
 
 def _inner(source: np.ndarray, target: np.ndarray, target_index: np.ndarray, T: np.ndarray, *,
@@ -75,8 +101,7 @@ def _inner(source: np.ndarray, target: np.ndarray, target_index: np.ndarray, T: 
 def overlap_icp(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
                 thresholds: tuple[float, ...] = (1.0, 0.5, 0.25, 0.1),
                 inner: str = "point_to_point", kernel: str = "tukey", dof: str = "3d",
-                max_iterations: int = 50, max_rounds: int = 12, tol_m: float = 1e-4,
-                set_tol: float = 1e-3, register_full_first: bool = True,
+                stopping: Stopping = Stopping(), register_full_first: bool = True,
                 target_tree: NNTree | None = None, source_tree: NNTree | None = None,
                 normals: np.ndarray | None = None,
                 estimate_radius: float | None = None,
@@ -85,8 +110,8 @@ def overlap_icp(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
     """Register ``source`` to ``target`` from ``T0`` by iterative overlap estimation.
 
     ``thresholds`` shrink round by round; the last one is repeated until the kept sets change by
-    less than ``set_tol`` (fraction of points) and the pose by less than ``tol_m``, or for at most
-    ``max_rounds`` deletion rounds in all. The reported overlap is the final deletion with
+    less than ``stopping.set_tol`` (fraction of points) and the pose by less than
+    ``stopping.tol_m``, or for at most ``stopping.max_rounds`` deletion rounds in all. The reported overlap is the final deletion with
     ``estimate_radius`` (default: the last threshold), which should exceed the point spacing.
     ``cleaner`` lets the point-to-plane step take each pair's cleaner normal, ``weights``
     weight the pairs by the points' errors (both indexed like the full maps; see
@@ -102,20 +127,22 @@ def overlap_icp(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
     all_t = np.arange(len(target))
     T = np.array(T0, dtype=np.float64)
     iters = 0
-    history: list[dict] = []
+    history: list[Round] = []
+    tol_m, set_tol = stopping.tol_m, stopping.set_tol
     kw = dict(inner=inner, normals=normals, kernel=kernel, dof=dof,
-              max_iterations=max_iterations, tol_m=tol_m, cleaner=cleaner, weights=weights)
+              max_iterations=stopping.max_iterations, tol_m=tol_m, cleaner=cleaner,
+              weights=weights)
     if register_full_first:
         cap = np.inf if inner == "point_to_point" else thresholds[0]
         T, n = _inner(source, target, all_t, T, threshold=cap, full_tree=target_tree, **kw)
         iters += n
-        history.append({"round": 0, "threshold_m": None, "overlap": 1.0, "iterations": n})
+        history.append(Round(0, None, 1.0, n))
     prev_s = prev_t = None
     converged = False
     rounds = 0
     sm = np.ones(len(source), bool)
     tm = np.ones(len(target), bool)
-    for rnd in range(1, max_rounds + 1):
+    for rnd in range(1, stopping.max_rounds + 1):
         rounds = rnd
         thr = thresholds[min(rnd - 1, len(thresholds) - 1)]
         sm = overlap_mask(source @ T[:3, :3].T + T[:3, 3], target_tree, thr)
@@ -129,8 +156,7 @@ def overlap_icp(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
         iters += n
         moved = increment_size(T_new @ invert(T), bbox_corners(target[tm]))
         T = T_new
-        history.append({"round": rnd, "threshold_m": thr, "overlap": float(sm.mean()),
-                        "iterations": n, "pose_change_m": moved})
+        history.append(Round(rnd, thr, float(sm.mean()), n, moved))
         last = rnd >= len(thresholds)
         if last and prev_s is not None:
             changed = (np.count_nonzero(sm != prev_s) / len(sm)
