@@ -15,9 +15,11 @@ trust (too little overlap, an implausibly large correction) keep odometry's incr
 - Registration is the study's method (the ``study`` preset of
   ``roversim.mapping.registration.presets``, the one Table 1 runs) on only the points standing
   above the local ground (``registration.obstacles.min_height_m``, 3 cm here,
-  ``roversim.mapping.ground_filter``): the rocks. (The scenario default is 5 cm; the decimated depth image has a sixteenth of the full camera's
-  points, and at 5 cm the final errors of seeds 0-2 were 0.27, 0.11, 0.58 m against 0.04,
-  0.10, 0.20 m at 3 cm.) Flat ground
+  ``roversim.mapping.ground_filter``): the rocks. (The scenario default is 5 cm; the decimated
+  depth image has a sixteenth of the full camera's points, and at 5 cm the final errors of
+  seeds 0-2 were 0.27, 0.11, 0.58 m against 0.04, 0.10, 0.20 m at 3 cm; these and the figures
+  below were measured with the env's earlier registration, overlap ICP with thresholds
+  0.1/0.05 m and no first full-map registration.) Flat ground
   constrains nothing horizontally but holds most points, and its correspondences pin ICP to
   its starting pose: on 21 consecutive 1 m pairs of a default episode (decimated camera),
   whole maps left 2.3 cm of odometry's 4.4 cm mean along-track error per pair, points 3 cm or

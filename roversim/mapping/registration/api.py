@@ -120,9 +120,6 @@ class RefineInput:
     weights: PairWeights | None = None
 
 
-Refiner = Callable[[RefineInput, np.ndarray], Refinement]
-
-
 def resolve_config(cfg: RegistrationConfig | None, overrides: dict[str, Any]) -> RegistrationConfig:
     """``cfg`` (default: the pipeline default) with keyword overrides, validated; a nested
     section given as a dict (``stopping={"max_iterations": 50}``) updates that section."""
@@ -226,7 +223,7 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     overlap = float(ok.mean()) if own_overlap is None else float(own_overlap)
     all_cells = _cells(moved)
     kept_cells = _cells(moved[ok]) if ok.any() else np.zeros(0, np.int64)
-    normals_s = getattr(refine, "normals_s", 0.0)
+    normals_s = refine.normals_s
     return RegistrationResult(T, overlap, len(kept_cells) / max(len(all_cells), 1),
                               int(best.iterations), rmse, bool(best.converged), c.method,
                               c.initializer, T_init, time.perf_counter() - t_start,
@@ -237,18 +234,17 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
 
 
 class _Normals:
-    """The target's normals (and, for the cleaner choice, the source's) of one registration,
-    estimated on the first call and reused by every start."""
+    """The target's normals (and, for the cleaner choice, the source's) of one set of maps,
+    estimated on the first call and reused by every start from the same maps."""
 
     def __init__(self, c: RegistrationConfig) -> None:
         self.cleaner = CLEANER_NORMALS and c.method == "overlap_icp"
-        self._key: tuple[int, int] | None = None
+        self._inp: RefineInput | None = None  # held, so the identity test below is sound
         self._value: tuple[np.ndarray, CleanerNormals | None] = (np.zeros((0, 3)), None)
         self.seconds = 0.0
 
     def __call__(self, inp: RefineInput) -> tuple[np.ndarray, CleanerNormals | None]:
-        key = (id(inp.source), id(inp.target))
-        if key != self._key:
+        if inp is not self._inp:
             t0 = time.perf_counter()
             normals, t_var = estimate_normals(inp.target, inp.tree, NORMALS_K, inp.dims,
                                               with_variation=True)
@@ -257,14 +253,29 @@ class _Normals:
                 s_n, s_var = estimate_normals(inp.source, build_tree(inp.source), NORMALS_K,
                                               inp.dims, with_variation=True)
                 cleaner = CleanerNormals(s_n, s_var, t_var)
-            self._key, self._value = key, (normals, cleaner)
+            self._inp, self._value = inp, (normals, cleaner)
             self.seconds = time.perf_counter() - t0
         return self._value
 
 
+class Refiner:
+    """A method chosen once from the config (:func:`refiner`): call it with the maps and a
+    start pose; ``normals_s`` is the time its normals took (0 when it needs none)."""
+
+    def __init__(self, run: Callable[[RefineInput, np.ndarray], Refinement],
+                 normals: _Normals | None = None) -> None:
+        self._run, self._normals = run, normals
+
+    def __call__(self, inp: RefineInput, T0: np.ndarray) -> Refinement:
+        return self._run(inp, T0)
+
+    @property
+    def normals_s(self) -> float:
+        return 0.0 if self._normals is None else self._normals.seconds
+
+
 def refiner(c: RegistrationConfig) -> Refiner:
-    """The refinement ``c.method`` stands for, as a function of (maps, start pose): the one
-    place a method name is turned into code."""
+    """The refinement ``c.method`` stands for: the one place a method name becomes code."""
     s = c.stopping
     if c.method == "icp":
         def icp(inp: RefineInput, T0: np.ndarray) -> Refinement:
@@ -273,7 +284,7 @@ def refiner(c: RegistrationConfig) -> Refiner:
                         max_iterations=s.max_iterations, tol_m=s.tolerance_m,
                         weights=inp.weights)
             return Refinement(r.T, r.iterations, r.converged)
-        return icp
+        return Refiner(icp)
     if c.method == "overlap_icp":
         normals = _Normals(c)
         stop = Stopping(s.max_iterations, s.max_rounds, s.tolerance_m)
@@ -286,7 +297,7 @@ def refiner(c: RegistrationConfig) -> Refiner:
                             target_tree=inp.tree, normals=n, estimate_radius=OVERLAP_RADIUS_M,
                             cleaner=cleaner, weights=inp.weights)
             return Refinement(o.T, o.iterations, o.converged, o.overlap, o.rounds)
-        return _timed(overlap, normals)
+        return Refiner(overlap, normals)
     if c.method == "trimmed_icp":
         def trimmed(inp: RefineInput, T0: np.ndarray) -> Refinement:
             r, xi = trimmed_icp(inp.source, inp.target, T0, tree=inp.tree,
@@ -294,7 +305,7 @@ def refiner(c: RegistrationConfig) -> Refiner:
                                 max_iterations=s.max_iterations, tol_m=s.tolerance_m,
                                 max_distance=MAX_CORRESPONDENCE_M)
             return Refinement(r.T, r.iterations, r.converged, xi)
-        return trimmed
+        return Refiner(trimmed)
     if c.method == "open3d_icp":
         normals = _Normals(c)
 
@@ -304,28 +315,14 @@ def refiner(c: RegistrationConfig) -> Refiner:
                            estimation=OPEN3D_ESTIMATION, kernel=c.kernel, dof=c.dof,
                            max_iterations=s.max_iterations, normals=n)
             return Refinement(r.T, r.iterations, True)
-        return _timed(o3d_icp, normals)
+        return Refiner(o3d_icp, normals)
     if c.method == "gicp":
         def gicp(inp: RefineInput, T0: np.ndarray) -> Refinement:
             r = gicp_schedule(inp.source, inp.target, T0, SCHEDULE_M,
                               max_iterations=s.max_iterations, dof=c.dof, voxel_m=c.voxel_m,
                               tol_m=s.tolerance_m)
             return Refinement(r.T, r.iterations, r.converged)
-        return gicp
+        return Refiner(gicp)
     # unreachable: the config validates the name
     raise ConfigError("unknown method", key="registration.method", value=c.method,
                       allowed=", ".join(METHODS))
-
-
-class _timed:  # noqa: N801 - a function-like wrapper
-    """A refiner that also reports the seconds its normals took (``normals_s``)."""
-
-    def __init__(self, fn: Refiner, normals: _Normals) -> None:
-        self.fn, self.normals = fn, normals
-
-    def __call__(self, inp: RefineInput, T0: np.ndarray) -> Refinement:
-        return self.fn(inp, T0)
-
-    @property
-    def normals_s(self) -> float:
-        return self.normals.seconds

@@ -96,8 +96,8 @@ def iterate(source: np.ndarray, target: np.ndarray, tree: NNTree, T0: np.ndarray
     is a trimmed subset, so that ``normals`` of the full target can be reused).
 
     Point-to-plane with ``cleaner`` (the source's normals and both maps' surface variation) uses,
-    for each pair, the normal of the map whose neighbourhood is the cleaner plane (rotated into the target
-    frame for the source). Stereo depth noise grows with range squared, so in a forward-drive
+    for each pair, the normal of the map whose neighbourhood is the cleaner plane (rotated into
+    the target frame for the source). Stereo depth noise grows with range squared, so in a forward-drive
     pair one map sees the overlap near (clean normals) and the other far (normals tilted by the
     along-ray smear); a tilted ground normal couples x into the residual and biased the pose by
     about 2.5 cm along the drive here, which the cleaner normal removes.

@@ -111,8 +111,9 @@ def overlap_icp(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
 
     ``thresholds`` shrink round by round; the last one is repeated until the kept sets change by
     less than ``stopping.set_tol`` (fraction of points) and the pose by less than
-    ``stopping.tol_m``, or for at most ``stopping.max_rounds`` deletion rounds in all. The reported overlap is the final deletion with
-    ``estimate_radius`` (default: the last threshold), which should exceed the point spacing.
+    ``stopping.tol_m``, or for at most ``stopping.max_rounds`` deletion rounds in all. The
+    reported overlap is the final deletion with ``estimate_radius`` (default: the last
+    threshold), which should exceed the point spacing.
     ``cleaner`` lets the point-to-plane step take each pair's cleaner normal, ``weights``
     weight the pairs by the points' errors (both indexed like the full maps; see
     ``icp.iterate``).
