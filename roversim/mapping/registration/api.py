@@ -1,18 +1,20 @@
 """One entry point for every registration method: :func:`register`.
 
-Frames: ``source`` and ``target`` are point arrays, each in its own frame (for local maps: the
-base frame at capture, levelled); ``init`` is the initial guess of ``T_target_source`` (for
-local maps: odometry's relative pose). The result's ``transform`` maps source points into the
-target frame. Preprocessing thins both maps to one random point per ``voxel_m`` voxel (seeded:
-the same inputs give the same numbers), builds one k-d tree per map and the target normals once.
+Frames: ``source`` and ``target`` are point arrays, each in its own frame (for local maps: the base
+frame at capture, levelled); ``init`` is the initial guess of ``T_target_source`` (for local maps:
+odometry's relative pose). The result's ``transform`` maps source points into the target frame.
+Preprocessing thins both maps to one random point per ``voxel_m`` voxel (seeded: the same inputs
+give the same numbers), builds one k-d tree per map and the target normals once. The method is
+chosen once (:func:`refiner`, the one factory from a method name to code) and refines from every
+start the initialiser gives (:class:`Refinement`).
 
 Every method reports the same fields (:class:`RegistrationResult`). ``overlap_ratio`` is the
 method's own estimate where it has one (overlap_icp: the kept fraction; trimmed_icp: ``xi``),
-otherwise the fraction of source points with a target point within ``overlap_radius_m`` at the
-final pose; ``overlap_cells`` is the same estimate counted in 10 cm cells, the unit of the true
-overlap of ``roversim.mapping.stations``. ``rmse_m`` is the RMS nearest-neighbour distance of
-the overlapping source points at the final pose. ``converged`` is the method's own stopping test
-(it says the optimiser settled, not that the answer is right).
+otherwise the fraction of source points with a target point within ``OVERLAP_RADIUS_M`` (0.1 m) at
+the final pose; ``overlap_cells`` is the same estimate counted in 10 cm cells, the unit of the true
+overlap of ``roversim.mapping.stations``. ``rmse_m`` is the RMS nearest-neighbour distance of the
+overlapping source points at the final pose. ``converged`` is the method's own stopping test (it
+says the optimiser settled, not that the answer is right).
 """
 
 from __future__ import annotations
