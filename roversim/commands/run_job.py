@@ -15,6 +15,7 @@ from roversim.commands.drive import write_drive_outputs
 from roversim.config import Scenario
 from roversim.experiments.traversal import drive, final_errors, map_rmse, register_maps
 from roversim.io import write_json, write_npz, write_text
+from roversim.mapping.metrics import SUCCESS_ERROR_M
 from roversim.report.provenance import versions_line
 from roversim.report.run_figs import plot_global_map
 from roversim.versions import versions
@@ -36,7 +37,7 @@ def run_job(scen: Scenario, out: Path, args: argparse.Namespace | None = None) -
     _, err_odom = map_rmse(trav, pipe, "odom")
     trav.timings_s["global_map"] = time.perf_counter() - t_map
     pairs = [p.to_dict() for p in pipe.pairs]
-    n_ok = sum(p["error_after_m"] < scen.registration.success_error_m for p in pairs)
+    n_ok = sum(p["error_after_m"] < SUCCESS_ERROR_M for p in pairs)
     dsum = trav.summary
     summary = {
         "scenario": scen.name, "seed": scen.seed,
