@@ -61,7 +61,6 @@ class CraterConfig(Strict):
     law: Literal["trask", "viper"] = "trask"
     min_diameter_m: float = Field(2.0, gt=0.0, le=1000.0)
     max_diameter_m: float = Field(20.0, gt=0.0, le=1000.0)
-    depth_ratio: float = Field(0.11, gt=0.0, le=0.5)
 
     @model_validator(mode="after")
     def _range(self) -> "CraterConfig":
@@ -217,12 +216,9 @@ class StudyConfig(Strict):
                                         min_length=1)
     translation_error_m: float = Field(0.5, ge=0.0, le=10.0)
     overlap: float = Field(0.7, gt=0.0, lt=1.0)
-    success_error_m: float = Field(0.05, gt=0.0, le=10.0)
-    success_yaw_deg: float = Field(0.5, gt=0.0, le=180.0)
     scan_height_m: float = Field(0.1, gt=0.0, le=10.0)
     scan_rays: int = Field(1440, ge=16, le=100000)
     scan_max_range_m: float = Field(10.0, gt=0.0, le=1000.0)
-    scan_sigma_m: float = Field(0.005, ge=0.0, le=1.0)
     obstacle_min_height_m: float = Field(0.0, ge=0.0, le=5.0)
     map_voxel_m: Optional[float] = Field(None, ge=0.0, le=5.0)
     units_note: str = ""
@@ -257,11 +253,7 @@ class RoverConfig(Strict):
 
     urdf: Optional[str] = None
     max_speed_mps: float = Field(0.3, gt=0.0, le=5.0)
-    max_yaw_rate_deg_s: float = Field(20.0, gt=0.0, le=360.0)
-    max_accel_mps2: float = Field(0.2, gt=0.0, le=20.0)
-    steer_rate_deg_s: float = Field(60.0, gt=0.0, le=3600.0)
     wheel_friction: float = Field(0.8, gt=0.0, le=3.0)
-    drive_torque_nm: float = Field(40.0, gt=0.0, le=1.0e5)
     tip_over_deg: float = Field(45.0, gt=0.0, lt=90.0)
     stuck_window_s: float = Field(10.0, gt=0.0, le=3600.0)
 
@@ -422,12 +414,11 @@ class RegistrationConfig(Strict):
 
 
 class GridMapConfig(Strict):
-    """The global 2.5D elevation grid (``roversim.mapping.gridmap``): cell size, fusion gate."""
+    """The global 2.5D elevation grid (``roversim.mapping.gridmap``): its cell size. The fusion
+    gate, the per-cell measurement sigma and the scoring's samples per cell are constants of
+    that module (``GATE_SIGMA``, ``POINT_SIGMA_M``, ``TRUTH_SAMPLES``)."""
 
     resolution_m: float = Field(0.1, gt=0.0, le=10.0)
-    gate_sigma: float = Field(2.5, gt=0.0, le=100.0)
-    point_sigma_m: float = Field(0.02, gt=0.0, le=10.0)
-    truth_samples: int = Field(3, ge=1, le=10)
 
 
 class MappingConfig(Strict):

@@ -12,6 +12,7 @@ from __future__ import annotations
 import atexit
 import contextlib
 from importlib import resources
+
 try:  # Python 3.11+
     from importlib.resources.abc import Traversable
 except ImportError:  # Python 3.10

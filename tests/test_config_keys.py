@@ -18,13 +18,16 @@ REMOVED_SCENARIO_KEYS = [
     "world.tile_m", "study.station_margin_m", "rover.physics_solver_iterations",
     "rover.physics_cone_friction", "rover.stuck_progress_fraction", "drive.heading_gain_per_s",
     "drive.control_rate_hz", "drive.start_margin_m", "drive.corridor_max_rock_height_m",
-    "drive.timeout_factor",
+    "drive.timeout_factor", "study.success_error_m", "study.success_yaw_deg", "study.scan_sigma_m",
+    "gridmap.gate_sigma", "gridmap.point_sigma_m", "gridmap.truth_samples",
+    "terrain.craters.depth_ratio", "rover.max_yaw_rate_deg_s", "rover.max_accel_mps2",
+    "rover.steer_rate_deg_s", "rover.drive_torque_nm",
 ]
 REMOVED_NAV_KEYWORDS = [
     "reward", "field_margin_m", "start_clear_radius_m", "clear_rock_height_m",
     "hit_rock_height_m", "time_limit_factor", "time_limit_extra_s", "stuck_window_s",
     "stuck_progress_fraction", "patch_resolution_m", "patch_behind_m", "patch_height_clip_m",
-    "map_reducer", "camera_every", "physics_hz", "control_hz",
+    "map_reducer", "camera_every", "physics_hz", "control_hz", "site", "shapes", "settle_s",
 ]
 
 
@@ -82,5 +85,13 @@ def test_the_constants_keep_the_removed_defaults() -> None:
     assert (task.REWARD_PROGRESS_PER_M, task.REWARD_GOAL, task.REWARD_COLLISION_PER_STEP,
             task.REWARD_TIP_OVER, task.REWARD_STUCK, task.REWARD_OUT_OF_FIELD,
             task.REWARD_TIME_PER_S) == (1.0, 10.0, 0.1, 10.0, 10.0, 10.0, 0.05)
+    from roversim.experiments.registration_trials import SCAN_SIGMA_M
+    from roversim.mapping import gridmap, metrics
+
+    assert (metrics.SUCCESS_ERROR_M, metrics.SUCCESS_YAW_DEG, SCAN_SIGMA_M) == (0.05, 0.5, 0.005)
+    assert (gridmap.GATE_SIGMA, gridmap.POINT_SIGMA_M, gridmap.TRUTH_SAMPLES) == (2.5, 0.02, 3)
+    assert ground.CRATER_DEPTH_RATIO == 0.11 and ec.SETTLE_S == 1.0
+    assert (rover.MAX_YAW_RATE_DEG_S, rover.MAX_ACCEL_MPS2, rover.STEER_RATE_DEG_S,
+            rover.DRIVE_TORQUE_NM) == (20.0, 0.2, 60.0, 40.0)
     cfg = nav_config()
     assert cfg.field_side_m == 60.0 and cfg.physics_steps_per_control == 12

@@ -263,7 +263,7 @@ def test_mapped_variant_is_deterministic_and_registers_maps():
 
 
 @pytest.mark.parametrize("kw", [
-    dict(site="surveyor_i", shapes=["prism3", "cylinder"]),
+    dict(terrain={"site": "surveyor_i", "shapes": ["prism3", "cylinder"]}),
     dict(camera_decimation=8, camera={"sigma_disparity_px": 0.5},
          odometry={"heading_source": "wheels"}),
     dict(slip={"model": "slope"}, pose="true", patch_cells=32),
@@ -280,7 +280,7 @@ def test_keyword_variants_make_and_step(kw):
         cam = env.unwrapped.physics.camera.model
         k = kw.get("camera_decimation", 4)
         assert (cam.width, cam.height) == (640 // k, 480 // k)
-        if "site" in kw:
+        if "terrain" in kw:
             f = env.unwrapped.physics.field
             assert set(f.shape) <= {"prism3", "cylinder"} and f.law.name == "surveyor_i"
     finally:
@@ -296,8 +296,10 @@ def test_bad_keywords_are_config_errors(tmp_path):
         gym.make(V0, goal_distance_m=(30, 20))
     with pytest.raises(ConfigError, match="terrain.area_m"):
         gym.make(V0, terrain={"area_m": [10, 10]})
-    with pytest.raises(ConfigError, match="site"):
-        gym.make(V0, site="atlantis")
+    with pytest.raises(ConfigError, match="terrain.site"):
+        gym.make(V0, terrain={"site": "atlantis"})
+    with pytest.raises(ConfigError, match="unknown"):  # one place for the site: terrain.site
+        gym.make(V0, site="surveyor_i")
     env = gym.make(V0, **SMALL)
     try:
         with pytest.raises(ConfigError, match="options.start_xy"):
@@ -377,12 +379,12 @@ def test_resets_do_not_grow_memory_or_clients_and_close_disconnects():
     flat; close() disconnects. A small field keeps the test fast (the heavy suite repeats it
     on the default one)."""
     _resets_keep_memory_and_clients_flat(100, goal_distance_m=(5.0, 10.0), panorama_views=1,
-                                         settle_s=0.2)
+                                         )
 
 
 def test_several_fields_are_built_once_each():
     _resets_keep_memory_and_clients_flat(12, fields=3, goal_distance_m=(3.0, 5.0),
-                                         panorama_views=1, settle_s=0.2)
+                                         panorama_views=1)
 
 
 # --- roversim nav ------------------------------------------------------------------------------

@@ -58,7 +58,7 @@ def _env_kwargs(args: argparse.Namespace) -> dict:
     if args.goal_distance is not None:
         kw["goal_distance_m"] = args.goal_distance
     if args.site is not None:
-        kw["site"] = args.site
+        kw["terrain"] = {"site": args.site}
     if args.pose is not None:
         kw["pose"] = args.pose
     return kw

@@ -25,6 +25,7 @@ import numpy as np
 
 from roversim.envs.config import HIT_ROCK_HEIGHT_M, PATCH_BEHIND_M, PATCH_RESOLUTION_M
 from roversim.errors import ConfigError
+from roversim.rover.rover import MAX_YAW_RATE_DEG_S
 
 
 class HeuristicAgent:
@@ -37,7 +38,7 @@ class HeuristicAgent:
                  yaw_gain: float = 2.0, headings_deg: np.ndarray | None = None) -> None:
         cfg = env.unwrapped.cfg
         self.vmax = cfg.rover.max_speed_mps
-        self.wmax = math.radians(cfg.rover.max_yaw_rate_deg_s)
+        self.wmax = math.radians(MAX_YAW_RATE_DEG_S)
         self.obstacle_m = float(HIT_ROCK_HEIGHT_M if obstacle_m is None else obstacle_m)
         self.lookahead_m = float(lookahead_m)
         self.yaw_gain = float(yaw_gain)

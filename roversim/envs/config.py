@@ -50,6 +50,10 @@ CONTROL_HZ = 5.0
 # distance plus this margin at each end: 60 m); 5 m keeps the rover's 6 m camera footprint
 # mostly on the field
 FIELD_MARGIN_M = 5.0
+# seconds the rover settles, braked, after it is placed at an episode's start, before the first
+# observation (formerly the keyword ``settle_s``, set only by tests to save time): one second
+# brings the spawn drop's vertical speed under 1 mm/s on the Moon (``docs/envs.md``)
+SETTLE_S = 1.0
 # rocks whose top stands higher than this above the ground count: a collision when one touches
 # the chassis or blocks a wheel (0.15 m, half the 0.30 m ground clearance), and the heuristic
 # agent's obstacles
@@ -80,8 +84,6 @@ class NavConfig(Strict):
     """All parameters of a navigation environment (the constructor's keyword arguments)."""
 
     # terrain
-    site: str = "surveyor_vii"
-    shapes: list[str] = Field(default_factory=lambda: ["irregular"], min_length=1)
     terrain: TerrainConfig = Field(default_factory=TerrainConfig)
     # the task
     goal_distance_m: tuple[float, float] = (20.0, 50.0)
@@ -94,7 +96,6 @@ class NavConfig(Strict):
     slip: SlipConfig = Field(default_factory=_default_slip)
     odometry: OdometryConfig = Field(default_factory=OdometryConfig)
     pose: Literal["estimated", "true"] = "estimated"
-    settle_s: float = Field(1.0, ge=0.0, le=60.0)
     # the sensor and the observation
     camera: CameraConfig = Field(default_factory=CameraConfig)
     camera_decimation: int = Field(4, ge=1, le=64)
@@ -116,16 +117,6 @@ class NavConfig(Strict):
             return (float(v), float(v))
         return v
 
-    @field_validator("shapes")
-    @classmethod
-    def _shapes(cls, v: list[str]) -> list[str]:
-        return TerrainConfig._shapes(v)
-
-    @field_validator("site")
-    @classmethod
-    def _site(cls, v: str) -> str:
-        return TerrainConfig._site(v)
-
     @model_validator(mode="after")
     def _consistent(self) -> "NavConfig":
         lo, hi = self.goal_distance_m
@@ -138,9 +129,6 @@ class NavConfig(Strict):
         if self.camera.width_px // self.camera_decimation < 8 or \
                 self.camera.height_px // self.camera_decimation < 8:
             raise ValueError("camera_decimation leaves fewer than 8 pixels across the image")
-        if self.site == "power_law" and (self.terrain.power_law_K_per_m2 is None
-                                         or self.terrain.power_law_gamma is None):
-            raise ValueError("site power_law needs terrain.power_law_K_per_m2 and power_law_gamma")
         return self
 
     # --- derived ---------------------------------------------------------------------------
@@ -165,9 +153,8 @@ class NavConfig(Strict):
                                     for k in range(1, self.fields)]
 
     def terrain_config(self) -> TerrainConfig:
-        """The terrain section with the site, shapes and field area of this environment."""
-        return self.terrain.model_copy(update={"site": self.site, "shapes": list(self.shapes),
-                                               "area_m": self.field_area_m})
+        """The terrain section (site, shapes, ...) with the field area of this environment."""
+        return self.terrain.model_copy(update={"area_m": self.field_area_m})
 
     def camera_config(self) -> CameraConfig:
         """The decimated depth image: 1/k of the pixels each way, noise in decimated pixels."""

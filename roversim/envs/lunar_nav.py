@@ -36,7 +36,7 @@ class LunarNavEnv(gym.Env):
     ## Action Space
 
     ``Box(-1, 1, (2,), float32)``: ``[speed, yaw_rate]`` as fractions of the rover's limits
-    (``rover.max_speed_mps`` = 0.3 m/s, ``rover.max_yaw_rate_deg_s`` = 20 deg/s); negative speed
+    (``rover.max_speed_mps`` = 0.3 m/s, ``roversim.rover.rover.MAX_YAW_RATE_DEG_S`` = 20 deg/s); negative speed
     reverses. The rover's acceleration limits ramp toward the command. One step lasts
     1 / ``CONTROL_HZ`` = 0.2 s (12 physics steps at 60 Hz).
 
@@ -82,9 +82,9 @@ class LunarNavEnv(gym.Env):
 
     ``gymnasium.make("roversim/LunarNav-v0", render_mode="rgb_array", **kwargs)``; keywords
     (``roversim.envs.config.NavConfig``, every one validated, mistakes raise ``ConfigError``):
-    - ``site`` (``"surveyor_vii"``; any ``terrain.site``), ``shapes`` (``["irregular"]``; e.g.
-      ``["prism3"]``, ``["cylinder"]``), ``terrain`` (other ``TerrainConfig`` keys: sizes,
-      heights, ground roughness, craters);
+    - ``terrain`` (``TerrainConfig`` keys: ``site``, default ``"surveyor_vii"``; ``shapes``,
+      default ``["irregular"]``, e.g. ``["prism3"]``; sizes, heights, ground roughness,
+      craters; the area is the environment's);
     - ``goal_distance_m`` ((20, 50) or one number), ``goal_radius_m`` (2), ``field_size_m``
       (longest goal distance + 2 margins of 5 m), ``field_seed`` (0),
       ``fields`` (1);
@@ -94,7 +94,7 @@ class LunarNavEnv(gym.Env):
       the map use), ``rover`` (``RoverConfig`` keys);
     - ``camera`` (``CameraConfig`` keys), ``camera_decimation`` (4: the sensor resolution is
       ``camera.width_px / 4`` x ``camera.height_px / 4``), ``patch_cells`` (64),
-      ``panorama_views`` (8), ``settle_s`` (1). Rates (5 Hz control, 60 Hz physics), the
+      ``panorama_views`` (8). The 1 s settling at the start, the rates (5 Hz control, 60 Hz physics), the
       patch's cell size and the reward weights are constants (``roversim.envs.config``,
       ``roversim.envs.task``).
 

@@ -54,7 +54,6 @@ from roversim.mapping.localmap import LocalMap
 from roversim.mapping.pipeline import MappingPipeline
 from roversim.mapping.registration import preset
 
-
 ENV_MIN_HEIGHT_M = 0.03  # the rock cut on the decimated depth image (see the module)
 
 

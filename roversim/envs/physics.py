@@ -37,6 +37,7 @@ from roversim.envs.config import (
     PATCH_HEIGHT_CLIP_M,
     PATCH_RESOLUTION_M,
     PHYSICS_HZ,
+    SETTLE_S,
     STUCK_WINDOW_S,
     NavConfig,
 )
@@ -245,7 +246,7 @@ class NavPhysics:
         streams; settle it; odometry and the estimate start at its pose; clear the map."""
         cfg = self.cfg
         rover = self.rover
-        start_episode(self.active.sim, x, y, yaw, episode_seed, cfg.settle_s)
+        start_episode(self.active.sim, x, y, yaw, episode_seed, SETTLE_S)
         L = rover.body.layout
         self._tick += 1
         self.t_s = 0.0

@@ -39,6 +39,7 @@ from roversim.envs.config import (
 )
 from roversim.errors import ConfigError
 from roversim.geometry import rpy_from_matrix, yaw_of
+from roversim.rover.rover import MAX_YAW_RATE_DEG_S
 from roversim.rover.start import exposed_height
 
 MAX_TRIES = 10_000
@@ -94,7 +95,7 @@ def sample_episode(cfg: NavConfig, field, rng: np.random.Generator, field_seed: 
         limit = TIME_LIMIT_FACTOR * d / max_speed_mps + TIME_LIMIT_EXTRA_S
         return Episode((sx, sy), yaw, (gx, gy), math.hypot(gx - sx, gy - sy), limit,
                        field_seed, episode_seed)
-    raise ConfigError("found no start clear of rocks", key="site", value=cfg.site,
+    raise ConfigError("found no start clear of rocks", key="terrain.site", value=cfg.terrain.site,
                       allowed=f"a sparser site (no rock above {CLEAR_ROCK_HEIGHT_M:g} m within "
                       f"{START_CLEAR_RADIUS_M:g} m of the start)")
 
@@ -140,7 +141,7 @@ class NavTask:
         ax, ay = cfg.field_area_m
         self.goal_bound = float(2.0 * (ax + ay))
         vmax = cfg.rover.max_speed_mps
-        wmax = math.radians(cfg.rover.max_yaw_rate_deg_s)
+        wmax = math.radians(MAX_YAW_RATE_DEG_S)
         self.speed_bound = float(4.0 * vmax)
         self.yaw_rate_bound = float(max(4.0 * wmax, math.pi))
         hc = PATCH_HEIGHT_CLIP_M
@@ -188,7 +189,7 @@ class NavTask:
         """[-1, 1]^2 -> (speed m/s, yaw rate rad/s) at the rover's limits."""
         a = np.clip(np.asarray(action, float).reshape(2), -1.0, 1.0)
         return (float(a[0]) * self.cfg.rover.max_speed_mps,
-                float(a[1]) * math.radians(self.cfg.rover.max_yaw_rate_deg_s))
+                float(a[1]) * math.radians(MAX_YAW_RATE_DEG_S))
 
     # --- observation -----------------------------------------------------------------------
 

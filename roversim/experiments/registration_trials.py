@@ -88,6 +88,9 @@ TIMING_COLUMNS = ("seconds",)
 # so a 6 m camera footprint or a 10 m scan around them stays on the rock field (formerly the
 # key ``study.station_margin_m``, never set by a scenario or test)
 STATION_MARGIN_M = 10.0
+# range noise of the 2D study's planar scanner: 5 mm, a laser scanner's order of magnitude (the
+# study gives none); formerly the key ``study.scan_sigma_m``, set only to this value
+SCAN_SIGMA_M = 0.005
 
 
 def method_config(scen: Scenario, name: str) -> RegistrationConfig:
@@ -159,7 +162,7 @@ def capture_pair(scen: Scenario, task: Task) -> dict[str, Any]:
     local = field.around(0.5 * (x0 + x1), 0.5 * (y0 + y1), s.scan_max_range_m + spacing)
     V, F, _ = local.scene_mesh()
     scanner = PlanarScanner(EmbreeCaster(V, F), s.scan_rays, s.scan_height_m, s.scan_max_range_m,
-                            sigma_m=s.scan_sigma_m)
+                            sigma_m=SCAN_SIGMA_M)
     Tt = pose(x0, y0, float(field.ground.height_at(x0, y0)), yaw=heading)
     Ts = pose(x1, y1, float(field.ground.height_at(x1, y1)), yaw=heading)
     return {"source": scanner.scan(Ts, noise_rng), "target": scanner.scan(Tt, noise_rng),
@@ -243,7 +246,7 @@ def register_trial(scen: Scenario, task: Task, spec: TrialSpec, pair: dict[str, 
                    seed=task.trial_seed(spec) % (2 ** 32))
     pe = pose_error(res.transform, pair["T_true"])
     row.update({"final_error_m": pe.error_m, "final_yaw_error_deg": pe.yaw_error_deg,
-                "success": is_success(pe, scen.study.success_error_m, scen.study.success_yaw_deg),
+                "success": is_success(pe),
                 "converged": bool(res.converged), "iterations": int(res.iterations),
                 "overlap_estimated": float(res.overlap_ratio), "rmse_m": float(res.rmse_m),
                 "n_source": len(source), "n_target": len(target),

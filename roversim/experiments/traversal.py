@@ -138,7 +138,7 @@ def map_rmse(trav: Traversal, pipe: MappingPipeline, which: str = "corrected"): 
     (``roversim.mapping.gridmap.map_error``: RMSE over observed cells)."""
 
     grid = pipe.global_map(trav.scen.gridmap, which)
-    return grid, map_error(grid, trav.scene, trav.scen.gridmap.truth_samples)
+    return grid, map_error(grid, trav.scene)
 
 
 def final_errors(pipe: MappingPipeline) -> dict[str, float]:

@@ -27,6 +27,17 @@ import numpy as np
 
 from roversim.geometry import transform_points
 
+# the fusion's Mahalanobis gate, in standard deviations: ANYbotics elevation_mapping's 2.5
+# (Fankhauser et al.); a new height outside it inflates the cell's variance instead
+GATE_SIGMA = 2.5
+# measurement standard deviation of one scan's height in a cell: 2 cm, of the order of the
+# default stereo pair's depth error in the middle of its footprint (1 cm at 3 m, 4 cm at 6 m)
+POINT_SIGMA_M = 0.02
+# the true surface of a 10 cm cell is the highest of 3 x 3 vertical rays over it, enough to
+# find a rock's top at 3 cm spacing; the scoring's only knob, never set by a scenario or test
+TRUTH_SAMPLES = 3
+# (the three were the keys gridmap.gate_sigma, point_sigma_m and truth_samples)
+
 
 @dataclass
 class GridMap:
@@ -38,12 +49,12 @@ class GridMap:
     elevation: np.ndarray
     variance: np.ndarray
     count: np.ndarray
-    gate_sigma: float = 2.5
-    point_sigma_m: float = 0.02
+    gate_sigma: float = GATE_SIGMA
+    point_sigma_m: float = POINT_SIGMA_M
 
     @classmethod
     def empty(cls, extent: tuple[float, float, float, float], resolution: float = 0.1,
-              gate_sigma: float = 2.5, point_sigma_m: float = 0.02) -> "GridMap":
+              gate_sigma: float = GATE_SIGMA, point_sigma_m: float = POINT_SIGMA_M) -> "GridMap":
         """An unobserved map over ``(xmin, xmax, ymin, ymax)`` snapped to the cell lattice."""
         if resolution <= 0:
             raise ValueError("resolution must be positive")
@@ -57,7 +68,7 @@ class GridMap:
     @classmethod
     def from_config(cls, cfg, extent: tuple[float, float, float, float]) -> "GridMap":
         """From a :class:`roversim.config.GridMapConfig`."""
-        return cls.empty(extent, cfg.resolution_m, cfg.gate_sigma, cfg.point_sigma_m)
+        return cls.empty(extent, cfg.resolution_m)
 
     @property
     def shape(self) -> tuple[int, int]:
@@ -175,7 +186,7 @@ def true_heights(scene: tuple[np.ndarray, np.ndarray, np.ndarray] | tuple[np.nda
     return out
 
 
-def map_error(grid: GridMap, scene, samples: int = 3) -> dict[str, float]:
+def map_error(grid: GridMap, scene, samples: int = TRUTH_SAMPLES) -> dict[str, float]:
     """RMSE, mean and 95th-percentile absolute error of the elevation over observed cells."""
     truth = true_heights(scene, grid, samples=samples)
     ok = grid.observed & np.isfinite(truth)

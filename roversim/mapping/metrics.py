@@ -6,8 +6,8 @@ origin at ``origin`` in its own frame (the rover's base at capture, (0, 0, 0) fo
 - ``error_m``: horizontal distance between where ``T_est`` and ``T_true`` put that origin;
 - ``yaw_error_deg``: the heading of ``T_est T_true^-1``, in degrees, absolute, wrapped;
 - success: ``error_m < SUCCESS_ERROR_M`` (5 cm, half a 10 cm map cell, as in the study) and
-  ``yaw_error_deg < SUCCESS_YAW_DEG`` (0.5 deg); a registration study may set its own
-  (``study.success_error_m``, ``study.success_yaw_deg``).
+  ``yaw_error_deg < SUCCESS_YAW_DEG`` (0.5 deg): the one success criterion of the main job,
+  the studies and the sweeps.
 
 :func:`score_pairs` scores the mapping pipeline's estimates against the ground truth: the
 pipeline estimates (``roversim.mapping.pipeline``), this module scores.
@@ -24,7 +24,7 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from roversim.geometry import invert, yaw_of, wrap_angle
+from roversim.geometry import invert, wrap_angle, yaw_of
 from roversim.mapping.localmap import LocalMap
 from roversim.mapping.stations import overlap_fraction
 from roversim.stats import wilson_interval

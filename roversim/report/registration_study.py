@@ -21,6 +21,7 @@ import numpy as np
 
 import roversim.report  # noqa: F401  (Agg backend)
 from roversim.io import save_figure, write_json, write_text
+from roversim.mapping.metrics import SUCCESS_ERROR_M, SUCCESS_YAW_DEG
 from roversim.report.provenance import versions_line
 from roversim.report.trial_rows import unique_trials
 from roversim.rng import generator
@@ -88,8 +89,8 @@ def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, 
         "study": scen.name, "seed": scen.seed, "kind": s.kind, "dims": s.dims,
         "trials_total": trials_total, "trials_done": len(rows),
         "trials_failed": sum(1 for r in rows if r.get("error")),
-        "success_definition": {"error_m_below": s.success_error_m,
-                               "yaw_error_deg_below": s.success_yaw_deg},
+        "success_definition": {"error_m_below": SUCCESS_ERROR_M,
+                               "yaw_error_deg_below": SUCCESS_YAW_DEG},
         "initial_error": {"yaw_errors_deg": s.yaw_errors_deg,
                           "translation_uniform_m": [-s.translation_error_m, s.translation_error_m]},
         "overlap_target": s.overlap, "units_note": s.units_note,

@@ -13,9 +13,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from roversim.world._pybullet import p
 
 from roversim.geometry import invert
+from roversim.world._pybullet import p
 
 
 def _pose_from_pq(pos, quat) -> np.ndarray:  # noqa: ANN001

@@ -21,6 +21,7 @@ import numpy as np
 from roversim.errors import ConfigError
 from roversim.rover.controller import heading_hold_rate
 from roversim.rover.log import DriveLog
+from roversim.rover.rover import MAX_ACCEL_MPS2, MAX_YAW_RATE_DEG_S
 
 OnStation = Callable[[int, np.ndarray, np.ndarray], None]
 
@@ -127,8 +128,8 @@ def drive_straight(world, rover, distance_m: float, speed_mps: float, *,  # noqa
     else:
         def progress() -> float:
             return rover.odom_distance_m - d0
-    a_max = rover.cfg.max_accel_mps2
-    w_max = math.radians(rover.cfg.max_yaw_rate_deg_s)
+    a_max = MAX_ACCEL_MPS2
+    w_max = math.radians(MAX_YAW_RATE_DEG_S)
     n_events = len(rover.events)
     reason = "completed"
     for target, station in targets:

@@ -45,6 +45,15 @@ PHYSICS_CONE_FRICTION = False
 # rate of the rover's controller (command ramps, steering, odometry, hazard checks): 10 Hz, a
 # rover's usual navigation rate; formerly the key ``drive.control_rate_hz``, never set
 CONTROL_RATE_HZ = 10.0
+# the shipped rover's actuators and controller limits (formerly the keys rover.max_yaw_rate_deg_s,
+# max_accel_mps2, steer_rate_deg_s and drive_torque_nm, set by no scenario or test): properties
+# of the vehicle like its URDF, not of a scenario. 20 deg/s and 0.2 m/s^2 keep the 0.3 m/s
+# rover's turns and ramps gentle; 60 deg/s steering turns a wheel through 90 degrees in 1.5 s;
+# 40 N m per drive motor is ample for the 22 N wheel load on the Moon (the motors never limit)
+MAX_YAW_RATE_DEG_S = 20.0
+MAX_ACCEL_MPS2 = 0.2
+STEER_RATE_DEG_S = 60.0
+DRIVE_TORQUE_NM = 40.0
 
 
 def resolve_urdf(value: str | None, scen=None) -> Path:  # noqa: ANN001
@@ -89,7 +98,7 @@ class Rover:
         ground_mu = static_friction(world.client, world.static_bodies[0]) if world.static_bodies else 1.0
         self.body = RoverBody(world.client, path, np.asarray(start_pose, float),
                               wheel_friction=self.cfg.wheel_friction, ground_friction=ground_mu,
-                              drive_effort_nm=self.cfg.drive_torque_nm, steer_effort_nm=200.0)
+                              drive_effort_nm=DRIVE_TORQUE_NM, steer_effort_nm=200.0)
         L = self.body.layout
         self.substeps = max(1, int(round(1.0 / (control_rate_hz * world.timestep_s))))
         self.dt = self.substeps * world.timestep_s
@@ -100,7 +109,7 @@ class Rover:
                                      STUCK_PROGRESS_FRACTION)
         self._left = L.wheel_xyz[:, 1] > 0.0
         # yaw acceleration whose wheel-speed change matches the linear limit at the track's edge
-        self._yaw_accel = self.cfg.max_accel_mps2 / max(float(np.abs(L.wheel_xyz[:, 1]).max()), 1e-3)
+        self._yaw_accel = MAX_ACCEL_MPS2 / max(float(np.abs(L.wheel_xyz[:, 1]).max()), 1e-3)
         self.track_penetration = track_penetration
         self.max_penetration_m = 0.0
         self.t_s = 0.0
@@ -148,7 +157,7 @@ class Rover:
     def command(self, v_mps: float, yaw_rate_rps: float) -> None:
         """Set the target forward speed and yaw rate (clipped to the rover's limits)."""
         vmax = self.cfg.max_speed_mps
-        wmax = math.radians(self.cfg.max_yaw_rate_deg_s)
+        wmax = math.radians(MAX_YAW_RATE_DEG_S)
         self._cmd = (float(np.clip(v_mps, -vmax, vmax)), float(np.clip(yaw_rate_rps, -wmax, wmax)))
 
     @property
@@ -160,7 +169,7 @@ class Rover:
         """Advance one control step; returns hazard events that started in it."""
         body, L = self.body, self.body.layout
         dt = self.dt
-        self._v, self._w = ramp_twist((self._v, self._w), self._cmd, self.cfg.max_accel_mps2,
+        self._v, self._w = ramp_twist((self._v, self._w), self._cmd, MAX_ACCEL_MPS2,
                                       self._yaw_accel, dt)
         T = self.true_pose()
         roll0, pitch0, yaw0 = rpy_from_matrix(T[:3, :3])
@@ -171,7 +180,7 @@ class Rover:
         moving = self._v != 0.0 or self._w != 0.0
         if moving:
             target, omega = wheel_commands(self._v, self._w, L.wheel_xyz, L.wheel_radius, self._steer)
-            self._steer = rate_limit(self._steer, target, math.radians(self.cfg.steer_rate_deg_s) * dt)
+            self._steer = rate_limit(self._steer, target, math.radians(STEER_RATE_DEG_S) * dt)
             body.apply(self._steer + self.slip.lateral_rad, (1.0 - s_i) * omega)
         else:
             omega = np.zeros(len(L.steer))

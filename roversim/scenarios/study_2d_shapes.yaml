@@ -24,7 +24,6 @@ study:
   scan_height_m: 0.05
   scan_rays: 1440
   scan_max_range_m: 10.0
-  scan_sigma_m: 0.005
   units_note: >-
     Translation "-50 to 50 [m]" read as centimetres: uniform in [-0.50, 0.50] m per axis.
     Yaw -30..30 degrees in 10-degree steps.

@@ -21,8 +21,6 @@ study:
   yaw_errors_deg: [-30, -20, -10, 0, 10, 20, 30]
   translation_error_m: 0.7
   overlap: 0.7
-  success_error_m: 0.05
-  success_yaw_deg: 0.5
   reference_rates: {cylinder: 0.104, prism3: 0.533}
   units_note: >-
     Table 1 gives the initial errors only as "within +/-70 cm"; read as a translation uniform

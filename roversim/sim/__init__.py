@@ -12,9 +12,17 @@ Layering: ``cli``/``commands``/``experiments``/``envs`` -> ``sim`` -> ``rover``/
 ``mapping`` -> ``world`` -> ``terrain``.
 """
 
-from roversim.sim.builder import (DriveResult, Simulation, build_episode_simulation, build_field,
-                                  build_simulation, build_world_for, place_rover, run_drive,
-                                  start_episode)
+from roversim.sim.builder import (
+                                  DriveResult,
+                                  Simulation,
+                                  build_episode_simulation,
+                                  build_field,
+                                  build_simulation,
+                                  build_world_for,
+                                  place_rover,
+                                  run_drive,
+                                  start_episode,
+)
 
 __all__ = ["DriveResult", "Simulation", "build_episode_simulation", "build_field",
            "build_simulation", "build_world_for", "place_rover", "run_drive", "start_episode"]

@@ -13,8 +13,8 @@ Models (sources tagged [S] published, [E] commonly quoted engineering figures):
 - Craters: lunar equilibrium N(>=D) = 10^-1.1 D^-2 per m^2 (Trask 1966 [S], confirmed by Minton
   et al. 2019 [P]) or the VIPER spec 0.0292 D^-1.92 [S]; radial profile of Fassett & Thomson
   2014 eq. 4 [S] (floor, wall and rim polynomials in units of D, r = distance / radius),
-  scaled so the depth/diameter ratio matches ``depth_ratio`` (about 0.10-0.11 for small fresh
-  craters, Stopar et al. 2017 [S]).
+  scaled so the depth/diameter ratio matches ``CRATER_DEPTH_RATIO`` (about 0.10-0.11 for
+  small fresh craters, Stopar et al. 2017 [S]).
 """
 
 from __future__ import annotations
@@ -26,6 +26,9 @@ import numpy as np
 
 CRATER_LAWS = {"trask": (10 ** -1.1, -2.0), "viper": (0.0292, -1.92)}
 FT_FLOOR_DEPTH = 0.181  # Fassett & Thomson floor depth in units of D
+# depth / diameter of the craters (formerly the key ``craters.depth_ratio``, never set): 0.11,
+# small fresh lunar craters measure 0.10-0.11 (Stopar et al. 2017)
+CRATER_DEPTH_RATIO = 0.11
 # baseline of the RMS slope that ``ground.rms_slope_deg`` sets: 0.5 m, about the rover's
 # wheelbase, so the slope is the one a wheel pair rides (formerly ``ground.slope_baseline_m``)
 SLOPE_BASELINE_M = 0.5
@@ -185,7 +188,7 @@ def make_ground(cfg, area_m: tuple[float, float], rng: np.random.Generator) -> G
                                  (0.0, area_m[0], 0.0, area_m[1]), rng)
         xs = extent[0] + res * np.arange(nx)
         ys = extent[2] + res * np.arange(ny)
-        scale = c.depth_ratio / FT_FLOOR_DEPTH
+        scale = CRATER_DEPTH_RATIO / FT_FLOOR_DEPTH
         for cr in craters:
             R = cr.diameter / 2.0
             ix0, ix1 = np.searchsorted(xs, [cr.x - 1.5 * R, cr.x + 1.5 * R])

@@ -29,9 +29,14 @@ from pydantic import ValidationError
 from roversim.config import RegistrationConfig
 from roversim.errors import ConfigError
 from roversim.mapping.ground_filter import above_ground
-from roversim.mapping.registration.correspondences import (NNTree, as_points, build_tree,
-                                                           estimate_normals, nearest,
-                                                           voxel_sample)
+from roversim.mapping.registration.correspondences import (
+    NNTree,
+    as_points,
+    build_tree,
+    estimate_normals,
+    nearest,
+    voxel_sample,
+)
 from roversim.mapping.registration.gicp import gicp_schedule, project_dof
 from roversim.mapping.registration.global_init import fpfh_fgr, grid_search
 from roversim.mapping.registration.icp import CleanerNormals, PairWeights, iterate

@@ -26,8 +26,13 @@ import numpy as np
 
 from roversim.geometry import invert
 from roversim.mapping.registration.correspondences import NNTree, build_tree, overlap_mask
-from roversim.mapping.registration.icp import (CleanerNormals, PairWeights, bbox_corners,
-                                               increment_size, iterate)
+from roversim.mapping.registration.icp import (
+    CleanerNormals,
+    PairWeights,
+    bbox_corners,
+    increment_size,
+    iterate,
+)
 
 INNER_STEPS = ("point_to_point", "point_to_plane", "gicp")
 
