@@ -25,7 +25,7 @@ from roversim.sim import build_field, build_simulation
 DISTANCE_M = 20.0
 
 
-def _drive(scen, field, meshes) -> tuple[float, float, float, float]:  # noqa: ANN001
+def _drive(scen, field, meshes) -> tuple[float, float, float, float]:
     with build_simulation(scen, field=field, meshes=meshes, distance_m=DISTANCE_M) as s:
         c0, w0 = time.process_time(), time.perf_counter()
         log = drive_straight(s.world, s.rover, DISTANCE_M, scen.drive.speed_mps,

@@ -27,7 +27,7 @@ from roversim.envs.agents import HeuristicAgent
 STEPS = 600
 
 
-def _stepping(env_id: str, **kwargs) -> tuple[float, float, float]:  # noqa: ANN003
+def _stepping(env_id: str, **kwargs) -> tuple[float, float, float]:
     env = gym.make(env_id, **kwargs)
     try:
         agent = HeuristicAgent(env)

@@ -2,7 +2,7 @@
 
 __version__ = "0.1.0"
 
-from roversim._libusb import preload_libusb as _preload_libusb  # noqa: E402
+from roversim._libusb import preload_libusb as _preload_libusb
 
 # Open3D links libusb at import; preloading the libusb-package copy here makes a user's own
 # `import open3d` work after `import roversim` (Open3D itself is not imported: import stays light)

@@ -294,8 +294,8 @@ def test_run_over_seeds_gives_each_seeds_run_and_their_median(tmp_path, small):
 def test_progress_bar_on_a_terminal_and_none_in_a_log(tmp_path, small):
     """On a pseudo-terminal the drive shows a bar with elapsed<remaining time; piped to a log
     the same command prints its result line only."""
-    import shutil
     import shlex
+    import shutil
 
     if not shutil.which("script"):
         pytest.skip("script(1) is needed for a pseudo-terminal")

@@ -17,7 +17,7 @@ pytestmark = pytest.mark.heavy
 SEEDS = range(20)
 
 
-def _rate(env_id: str, agent_cls) -> tuple[float, list]:  # noqa: ANN001
+def _rate(env_id: str, agent_cls) -> tuple[float, list]:
     env = gym.make(env_id)
     try:
         agent = agent_cls(env)

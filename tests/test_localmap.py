@@ -11,8 +11,7 @@ from scipy.spatial import cKDTree
 from roversim.config import CameraConfig, TerrainConfig
 from roversim.geometry import invert, pose, transform_points
 from roversim.mapping.localmap import LocalMap, capture_local_map, elevation_grid
-from roversim.mapping.stations import (overlap_fraction, predicted_overlap, station_distances,
-                                       station_spacing)
+from roversim.mapping.stations import overlap_fraction, predicted_overlap, station_distances, station_spacing
 from roversim.rng import generator
 from roversim.sensors import CameraModel, DepthCamera
 from roversim.terrain.field import generate_field

@@ -6,13 +6,12 @@ import json
 
 import numpy as np
 import pytest
+from test_localmap import distance_to_mesh
 
 from roversim.cli import main
 from roversim.geometry import pose, transform_points
 from roversim.io import read_ply
 from roversim.mapping.capture import POSE_COLUMNS, read_poses_csv
-
-from test_localmap import distance_to_mesh  # noqa: E402  (same folder, exact point-mesh distance)
 
 SCENARIO = """
 name: capture-test

@@ -148,7 +148,7 @@ def test_drives_over_rocks_lower_than_its_ground_clearance(tmp_path):
     with build_world(field) as world:
         rover = make_rover(world, field, 3.0, 5.0, 0.0)
 
-        def watch(r) -> None:  # noqa: ANN001
+        def watch(r) -> None:
             belly[0] += _chassis_rock_contacts(world, r)
             T = r.true_pose()
             att[0] = max(att[0], math.degrees(math.acos(min(1.0, T[2, 2]))))
@@ -260,7 +260,7 @@ def test_stations_stop_settle_and_report_poses():
     with build_world(field) as world:
         rover = make_rover(world, field, 5.0, 5.0, 1.0)
 
-        def on_station(i, T_true, T_odom):  # noqa: ANN001
+        def on_station(i, T_true, T_odom):
             calls.append((i, T_true.copy(), T_odom.copy(), rover.speed(), rover.odom_distance_m))
             np.testing.assert_allclose(T_true, rover.true_pose())
 

@@ -21,7 +21,7 @@ def test_asset_is_the_generated_urdf():
         "roversim/assets/rover/rover.urdf is stale: run python -m roversim.rover.urdf"
 
 
-def _solid_mesh(kind: str, centre, dims) -> trimesh.Trimesh:  # noqa: ANN001
+def _solid_mesh(kind: str, centre, dims) -> trimesh.Trimesh:
     if kind == "box":
         m = trimesh.creation.box(extents=dims)
     else:

@@ -15,11 +15,9 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from roversim.config import OdometryConfig, RoverConfig, SlipConfig, TerrainConfig, WorldConfig, \
-    load_scenario
+from roversim.config import OdometryConfig, RoverConfig, SlipConfig, TerrainConfig, WorldConfig, load_scenario
 from roversim.envs.physics import rock_contacts
-from roversim.sim import (build_episode_simulation, build_simulation, build_world_for, run_drive,
-                          start_episode)
+from roversim.sim import build_episode_simulation, build_simulation, build_world_for, run_drive, start_episode
 from roversim.terrain.field import generate_field
 from roversim.world import Contact, build_world
 

@@ -1,13 +1,12 @@
 """Wilson intervals against published values; the trial store survives torn writes."""
 
-import os
 
 import numpy as np
 import pytest
 
 from roversim.errors import ConfigError
-from roversim.stats import mean_interval, wilson_interval
 from roversim.experiments.store import TrialStore, read_trials
+from roversim.stats import mean_interval, wilson_interval
 
 
 @pytest.mark.parametrize("k,n,lo,hi", [

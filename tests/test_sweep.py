@@ -10,8 +10,14 @@ import sys
 from pathlib import Path
 
 import pytest
-from sweep_helpers import (alive, kill_coordinator_mid_sweep, kill_group, kill_mid_sweep,
-                           start_sweep, wait_rows)
+from sweep_helpers import (
+    alive,
+    kill_coordinator_mid_sweep,
+    kill_group,
+    kill_mid_sweep,
+    start_sweep,
+    wait_rows,
+)
 
 from roversim.config import load_scenario
 from roversim.experiments.study import build_tasks, run_order, trial_count, trial_spec

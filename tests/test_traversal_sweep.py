@@ -5,7 +5,6 @@ resume, one-line errors."""
 from __future__ import annotations
 
 import csv
-import math
 import subprocess
 import sys
 from pathlib import Path

@@ -79,7 +79,7 @@ def _files(d: Path) -> set[str]:
     return {p.relative_to(d).as_posix() for p in d.rglob("*") if p.is_file()}
 
 
-def _strip(x):  # noqa: ANN001, ANN202
+def _strip(x):
     """``x`` without the VOLATILE_KEYS at any depth."""
     if isinstance(x, dict):
         return {k: _strip(v) for k, v in x.items() if k not in VOLATILE_KEYS}

@@ -77,7 +77,7 @@ def _check(args: argparse.Namespace) -> None:
         raise ConfigError("must be >= 0", key="--seed", value=args.seed)
 
 
-def summarize(results: list, goal_radius_m: float) -> dict:  # noqa: ANN001
+def summarize(results: list, goal_radius_m: float) -> dict:
     """Success rate, collisions, path lengths and ends over episodes."""
     n = len(results)
     ok = [r for r in results if r.success]
