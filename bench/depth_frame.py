@@ -9,7 +9,8 @@ quantization, and conversion to base-frame points.
 Metrics: ``ms`` (median time of one frame with the Embree backend, the Open3D scene already
 built), ``speedup_vs_bullet`` (median time of the same frames with the PyBullet
 ``rayTestBatch`` backend, in the same run, divided by ours), ``scene_build_s`` (building the
-Open3D scene once: Embree builds its BVH at the first query), and ``points`` (median number of points per frame).
+Open3D scene once: Embree builds its BVH at the first query), and ``points`` (median number of
+points per frame).
 """
 
 from __future__ import annotations

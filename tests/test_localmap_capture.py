@@ -46,7 +46,8 @@ def test_station_capture_writes_plys_depth_pngs_and_poses(tmp_path):
     for r, lm in zip(rows, cap.maps):
         R = rot_rpy(r["roll_rad"], r["pitch_rad"], r["yaw_rad"])
         assert np.allclose(R, lm.T_world_base_true[:3, :3], atol=1e-5)
-        assert (r["x_m"], r["odom_x_m"]) == pytest.approx((lm.T_world_base_true[0, 3], lm.T_world_base_odom[0, 3]), abs=1e-6)
+        assert (r["x_m"], r["odom_x_m"]) == pytest.approx(
+            (lm.T_world_base_true[0, 3], lm.T_world_base_odom[0, 3]), abs=1e-6)
         V, F = read_ply(out / f"{r['index']:03d}.ply")
         assert F is None and len(V) == r["n_points"] == len(lm) > 1000
         assert np.allclose(V, lm.points, atol=1e-4)  # float32 on disk

@@ -172,7 +172,7 @@ def test_window_ncc_equals_the_direct_sums():
     ncc, n = window_ncc(_Target(tg), mv, di0, K, dj0, L)
     for k in range(K):
         for l in range(L):
-            a, b, both = [], [], 0
+            a, b = [], []
             for r in range(17):
                 for c in range(21):
                     i, j = mv.i0 + r + di0 + k - tg.i0, mv.j0 + c + dj0 + l - tg.j0

@@ -267,7 +267,7 @@ def test_stations_stop_settle_and_report_poses():
         log = drive_straight(world, rover, 3.0, FAST, stations_m=[0.0, 1.5, 3.0],
                              on_station=on_station, settle_s=1.0)
     assert [c[0] for c in calls] == [0, 1, 2]
-    for (i, Tt, To, v, d), target in zip(calls, [0.0, 1.5, 3.0]):
+    for (_i, Tt, To, v, d), target in zip(calls, [0.0, 1.5, 3.0]):
         assert abs(v) < 1e-3
         assert d == pytest.approx(target, abs=0.003)
         assert Tt.shape == (4, 4) and To.shape == (4, 4)

@@ -36,7 +36,9 @@ def test_golombek_number_is_consistent_with_its_area_law():
     q = 1.79 + 0.152 / k
     D = np.geomspace(0.01, 20.0, 20001)
     dN = -np.gradient(law.cumulative(D), D)
-    area_above = lambda d0: np.trapezoid((np.pi * D ** 2 / 4 * dN)[D >= d0], D[D >= d0])
+    def area_above(d0):
+        return np.trapezoid((np.pi * D ** 2 / 4 * dN)[D >= d0], D[D >= d0])
+
     for d0 in (0.2, 0.5, 1.0):
         assert area_above(d0) == pytest.approx(k * math.exp(-q * d0), rel=0.02)
 
@@ -61,7 +63,9 @@ def test_diameters_follow_the_truncated_power_law():
     law = PRESETS["surveyor_vii"]
     d = sample_diameters(law, 5000.0, 0.1, 2.0, np.random.default_rng(4))
     a, b, g = 0.1, 2.0, law.gamma
-    cdf = lambda x: (a ** g - np.clip(x, a, b) ** g) / (a ** g - b ** g)
+    def cdf(x):
+        return (a ** g - np.clip(x, a, b) ** g) / (a ** g - b ** g)
+
     assert stats.kstest(d, cdf).pvalue > 0.01
     assert d.min() >= 0.1 and d.max() < 2.0
 

@@ -129,7 +129,7 @@ def write_seed_summary(out: Path, scen: Scenario, rows: list[dict[str, Any]]) ->
     """seeds.json, seeds.csv, seeds.md and seeds.png from the per-seed rows."""
 
     metrics = {}
-    for key, label, unit, scale in METRICS:
+    for key, label, _unit, _scale in METRICS:
         vals = [r[key] for r in rows if r[key] is not None]
         metrics[key] = {"label": label, "median": statistics.median(vals) if vals else None,
                         "min": min(vals) if vals else None, "max": max(vals) if vals else None,

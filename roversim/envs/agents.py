@@ -8,8 +8,8 @@
   clear (or, if none is, the one that stays clear longest), turns toward it at a yaw rate
   proportional to the error and slows down in sharp turns and near rocks. A goal more than 100 degrees
   off the bow is turned to on the spot, always the same way, until it is within 45 degrees
-  (the hysteresis keeps rocks on one side from making it dither). ``obstacle_m`` defaults to the task's ``HIT_ROCK_HEIGHT_M`` (0.15 m,
-  half the chassis clearance): rocks lower than that are driven over.
+  (the hysteresis keeps rocks on one side from making it dither). ``obstacle_m`` defaults to the
+  task's ``HIT_ROCK_HEIGHT_M`` (0.15 m, half the chassis clearance): rocks lower than that are driven over.
 - :class:`RandomAgent`: uniform actions from its own seeded Generator.
 
 :func:`run_episode` plays one seeded episode and returns an :class:`EpisodeResult`.

@@ -36,8 +36,8 @@ class LunarNavEnv(gym.Env):
     ## Action Space
 
     ``Box(-1, 1, (2,), float32)``: ``[speed, yaw_rate]`` as fractions of the rover's limits
-    (``rover.max_speed_mps`` = 0.3 m/s, ``roversim.rover.rover.MAX_YAW_RATE_DEG_S`` = 20 deg/s); negative speed
-    reverses. The rover's acceleration limits ramp toward the command. One step lasts
+    (``rover.max_speed_mps`` = 0.3 m/s, ``roversim.rover.rover.MAX_YAW_RATE_DEG_S`` = 20 deg/s); negative
+    speed reverses. The rover's acceleration limits ramp toward the command. One step lasts
     1 / ``CONTROL_HZ`` = 0.2 s (12 physics steps at 60 Hz).
 
     ## Observation Space
@@ -59,7 +59,8 @@ class LunarNavEnv(gym.Env):
 
     Per step: +1 per metre the true distance to the goal shrinks, -0.05 per second, -0.1 while a
     rock touches the chassis or blocks a wheel (a face steeper than 60 degrees); +10 on reaching
-    the goal; -10 on tipping over, getting stuck or leaving the field. Weights: ``roversim.envs.task.REWARD_*``.
+    the goal; -10 on tipping over, getting stuck or leaving the field. Weights:
+    ``roversim.envs.task.REWARD_*``.
 
     ## Starting State
 

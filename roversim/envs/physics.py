@@ -8,8 +8,8 @@ episode, with fresh random streams), the decimated depth camera, the rover's pos
 
 Contacts with rocks are read from the rover (``Rover.contacts``) after every control step
 (``RockContact``): a *body strike* is any contact of a rock with a link that is not a wheel
-(chassis, steering brackets, mast, camera bar); a *wheel strike* is a wheel touching a rock that stands more than
-``HIT_ROCK_HEIGHT_M`` (0.15 m, half the chassis clearance) above the ground. Rocks are merged
+(chassis, steering brackets, mast, camera bar); a *wheel strike* is a wheel touching a rock that stands
+more than ``HIT_ROCK_HEIGHT_M`` (0.15 m, half the chassis clearance) above the ground. Rocks are merged
 into tile bodies, so a contact is assigned to the rocks whose footprint (plus 5 cm) holds its
 point. Wheels rolling over lower rocks are ordinary driving, not collisions.
 

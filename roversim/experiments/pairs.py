@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
@@ -25,6 +26,10 @@ from roversim.mapping.localmap import LocalMap, capture_local_map
 from roversim.mapping.stations import overlap_fraction, station_spacing
 from roversim.sensors.camera import CameraModel
 from roversim.sensors.depth import DepthCamera
+
+if TYPE_CHECKING:
+    from roversim.config import CameraConfig
+    from roversim.terrain.field import RockField
 
 BASE_HEIGHT_M = 0.4  # base-link origin above the ground (assets/rover/rover.urdf, CameraConfig)
 
@@ -43,7 +48,7 @@ class MapPair:
     spacing_m: float
 
 
-def base_pose(field, x: float, y: float, heading: float,
+def base_pose(field: RockField, x: float, y: float, heading: float,
               base_height_m: float = BASE_HEIGHT_M) -> np.ndarray:
     """The base pose standing at (x, y) with ``heading``: level, ``base_height_m`` above ground."""
     z = float(field.ground.height_at(x, y)) + base_height_m
@@ -61,14 +66,15 @@ def perturb(T_world_base: np.ndarray, yaw_rad: float, dx: float, dy: float) -> n
     return T
 
 
-def pair_spacing(camera_cfg, target_overlap: float = 0.7,
+def pair_spacing(camera_cfg: CameraConfig, target_overlap: float = 0.7,
                  base_height_m: float = BASE_HEIGHT_M) -> float:
     """Station spacing for ``target_overlap`` with this camera (flat-ground prediction)."""
     return station_spacing(CameraModel.from_config(camera_cfg), target_overlap, base_height_m)
 
 
-def make_pair(field, camera_cfg, rng: np.random.Generator, *, target_overlap: float = 0.7,
-              spacing_m: float | None = None, yaw_range_deg: float = 10.0, offset_m: float = 0.5,
+def make_pair(field: RockField, camera_cfg: CameraConfig, rng: np.random.Generator, *,
+              target_overlap: float = 0.7, spacing_m: float | None = None, yaw_range_deg: float = 10.0,
+              offset_m: float = 0.5,
               yaw_error_deg: float | None = None, station_xy: tuple[float, float] | None = None,
               heading_rad: float | None = None, margin_m: float = 10.0,
               base_height_m: float = BASE_HEIGHT_M, noise: bool | None = None,

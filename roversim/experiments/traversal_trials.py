@@ -171,7 +171,8 @@ def drive_scenario(scen: Scenario, values: tuple[tuple[str, Any], ...], seed: in
     except ValidationError as e:
         err = e.errors()[0]
         loc = ".".join(str(p) for p in err.get("loc", ()))
-        axis = next((k for k, _ in values if loc.startswith(k.replace("terrain.shape", "terrain.shapes"))), None)
+        axis = next((k for k, _ in values if loc.startswith(k.replace("terrain.shape", "terrain.shapes"))),
+                    None)
         raise ConfigError(err.get("msg", "invalid value").removeprefix("Value error, "),
                           key=f"traversal_study.axes.{axis}" if axis else loc,
                           value=dict(values).get(axis) if axis else err.get("input")) from None

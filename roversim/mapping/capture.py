@@ -19,7 +19,7 @@ import csv
 import io
 import math
 from pathlib import Path
-from typing import Iterable
+from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
 
@@ -27,6 +27,11 @@ from roversim.geometry import rpy_from_matrix
 from roversim.io import atomic_writer, write_ply
 from roversim.mapping.localmap import LocalMap, capture_local_map
 from roversim.mapping.stations import overlap_fraction, station_distances, station_spacing
+
+if TYPE_CHECKING:
+    from roversim.config import CameraConfig, LocalMapConfig, Scenario, SlipConfig
+    from roversim.sensors.depth import DepthCamera
+    from roversim.world import World
 
 # The local maps' elevation-grid cell and the unit of the true overlap: 10 cm, the study's map
 # cell (former key localmap.grid_resolution_m, set by no scenario or test; likewise
@@ -38,7 +43,7 @@ POSE_COLUMNS = ("index", "x_m", "y_m", "z_m", "roll_rad", "pitch_rad", "yaw_rad"
                 "odom_pitch_rad", "n_points")
 
 
-def nominal_slip(slip_cfg) -> float:
+def nominal_slip(slip_cfg: SlipConfig | None) -> float:
     """The slip a planner expects from a ``SlipConfig``: 0 (none), ``ratio`` (constant), the
     distribution's mean clipped to [low, high] (stochastic), ``slope_c`` (slope, flat ground)."""
     if slip_cfg is None or slip_cfg.model == "none":
@@ -51,8 +56,8 @@ def nominal_slip(slip_cfg) -> float:
     return float(slip_cfg.slope_c)
 
 
-def plan_stations(camera_cfg, localmap_cfg, distance_m: float, base_height_m: float,
-                  slip: float = 0.0) -> tuple[float, list[float]]:
+def plan_stations(camera_cfg: CameraConfig, localmap_cfg: LocalMapConfig, distance_m: float,
+                  base_height_m: float, slip: float = 0.0) -> tuple[float, list[float]]:
     """(odometry spacing, station odometry distances) for a straight drive of ``distance_m``.
 
     The true spacing is ``localmap.station_spacing_m`` when set, else the one that gives
@@ -92,7 +97,7 @@ def depth_png_bytes(depth: np.ndarray, vmin: float, vmax: float) -> bytes:
 class StationCapture:
     """Capture a local map at every station of a drive (an ``on_station`` callback)."""
 
-    def __init__(self, sensor, rng: np.random.Generator | None, *,
+    def __init__(self, sensor: DepthCamera, rng: np.random.Generator | None, *,
                  grid_resolution_m: float = CELL_M, grid_reducer: str = "max",
                  keep_depth: bool = True) -> None:
         self.sensor = sensor
@@ -104,7 +109,7 @@ class StationCapture:
         self.overlaps: list[float] = []
 
     @classmethod
-    def for_world(cls, world, scen, *, ignore_bodies: Iterable[int] = (),
+    def for_world(cls, world: World, scen: Scenario, *, ignore_bodies: Iterable[int] = (),
                   rng: np.random.Generator | None = None) -> "StationCapture":
         """The scenario's camera over ``world``; noise from ``generator(seed, "camera")``."""
         from roversim.rng import generator

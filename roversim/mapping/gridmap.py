@@ -22,10 +22,14 @@ rays per cell, matching the per-cell maximum).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from roversim.geometry import transform_points
+
+if TYPE_CHECKING:
+    from roversim.config import GridMapConfig
 
 # the fusion's Mahalanobis gate, in standard deviations: ANYbotics elevation_mapping's 2.5
 # (Fankhauser et al.); a new height outside it inflates the cell's variance instead
@@ -66,7 +70,7 @@ class GridMap:
                    np.full(shape, np.nan), np.zeros(shape, np.int64), gate_sigma, point_sigma_m)
 
     @classmethod
-    def from_config(cls, cfg, extent: tuple[float, float, float, float]) -> "GridMap":
+    def from_config(cls, cfg: GridMapConfig, extent: tuple[float, float, float, float]) -> "GridMap":
         """From a :class:`roversim.config.GridMapConfig`."""
         return cls.empty(extent, cfg.resolution_m)
 
@@ -186,7 +190,9 @@ def true_heights(scene: tuple[np.ndarray, np.ndarray, np.ndarray] | tuple[np.nda
     return out
 
 
-def map_error(grid: GridMap, scene, samples: int = TRUTH_SAMPLES) -> dict[str, float]:
+def map_error(grid: GridMap,
+              scene: tuple[np.ndarray, np.ndarray, np.ndarray] | tuple[np.ndarray, np.ndarray],
+              samples: int = TRUTH_SAMPLES) -> dict[str, float]:
     """RMSE, mean and 95th-percentile absolute error of the elevation over observed cells."""
     truth = true_heights(scene, grid, samples=samples)
     ok = grid.observed & np.isfinite(truth)

@@ -14,11 +14,14 @@ local map from a camera and a pose.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Literal
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
 from roversim.geometry import invert, rot_z, transform_points, yaw_of
+
+if TYPE_CHECKING:
+    from roversim.sensors.depth import DepthCamera
 
 Reducer = Literal["max", "mean"]
 
@@ -132,7 +135,8 @@ class LocalMap:
         return invert(other.T_world_base_odom) @ self.T_world_base_odom
 
 
-def capture_local_map(sensor, T_world_base_true: np.ndarray, T_world_base_odom: np.ndarray | None = None,
+def capture_local_map(sensor: DepthCamera, T_world_base_true: np.ndarray,
+                      T_world_base_odom: np.ndarray | None = None,
                       rng: np.random.Generator | None = None, *, index: int = 0,
                       grid_resolution_m: float = 0.1, grid_reducer: Reducer = "max",
                       keep_depth: bool = True) -> LocalMap:
@@ -140,8 +144,9 @@ def capture_local_map(sensor, T_world_base_true: np.ndarray, T_world_base_odom: 
 
     The frame is rendered from the **true** base pose ``T_world_base_true`` (4x4, world frame);
     the map is placed in the world by ``T_world_base_odom`` (defaults to the true pose, i.e.
-    perfect odometry), whose attitude also points a stabilized camera head. ``rng`` draws the stereo noise and is required when the sensor's noise
-    is on; with noise off it is ignored. Same sensor, poses and Generator state -> same map.
+    perfect odometry), whose attitude also points a stabilized camera head. ``rng`` draws the stereo
+    noise and is required when the sensor's noise is on; with noise off it is ignored. Same sensor,
+    poses and Generator state -> same map.
     """
     T_true = np.asarray(T_world_base_true, float)
     T_odom = T_true.copy() if T_world_base_odom is None else np.asarray(T_world_base_odom, float)

@@ -44,7 +44,7 @@ from typing import Any
 
 import numpy as np
 
-from roversim.config import MappingConfig, RegistrationConfig
+from roversim.config import GridMapConfig, MappingConfig, RegistrationConfig
 from roversim.geometry import invert
 from roversim.mapping.gridmap import GridMap, extent_of
 from roversim.mapping.localmap import LocalMap
@@ -214,7 +214,7 @@ class MappingPipeline:
             return [self.corrected_base_pose(k) for k in range(len(self.maps))]
         return [m.T_world_base(which) for m in self.maps]
 
-    def global_map(self, gridmap_cfg, which: str = "corrected") -> GridMap:
+    def global_map(self, gridmap_cfg: GridMapConfig, which: str = "corrected") -> GridMap:
         """Fuse every map placed by the ``which`` poses into one elevation grid."""
         pts = [m.points for m in self.maps]
         poses = self.poses(which)

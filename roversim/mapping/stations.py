@@ -16,8 +16,13 @@ tops, so the achieved overlap on a rock field differs a little; it is reported p
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from roversim.mapping.localmap import LocalMap
+    from roversim.sensors.camera import CameraModel
 
 _PHASES = ((0.0, 0.0), (0.5, 0.5), (0.25, 0.75), (0.75, 0.25))
 
@@ -38,13 +43,14 @@ def cell_overlap(cells_k: np.ndarray, cells_prev: np.ndarray) -> float:
     return float(len(np.intersect1d(cells_k, cells_prev, assume_unique=True)) / len(cells_k))
 
 
-def overlap_fraction(map_k, map_prev, resolution: float = 0.1, which: str = "true") -> float:
+def overlap_fraction(map_k: LocalMap, map_prev: LocalMap, resolution: float = 0.1,
+                     which: str = "true") -> float:
     """Achieved overlap of local map ``map_k`` with ``map_prev`` (poses ``which``: true/odom)."""
     return cell_overlap(observed_cells(map_k.points_world(which), resolution),
                         observed_cells(map_prev.points_world(which), resolution))
 
 
-def flat_ground_points(model, base_height_m: float) -> np.ndarray:
+def flat_ground_points(model: CameraModel, base_height_m: float) -> np.ndarray:
     """Base-frame points the camera measures on flat ground ``base_height_m`` below the base.
 
     Exact pinhole rays, the matcher's depth window and the left-right image-border rule of
@@ -61,7 +67,7 @@ def flat_ground_points(model, base_height_m: float) -> np.ndarray:
     return C + dirs[ok] * z[ok, None]
 
 
-def predicted_overlap(model, base_height_m: float, spacing_m: float, resolution: float = 0.1,
+def predicted_overlap(model: CameraModel, base_height_m: float, spacing_m: float, resolution: float = 0.1,
                       _pts: np.ndarray | None = None) -> float:
     """Overlap of two flat-ground captures ``spacing_m`` apart along the heading."""
     pts = flat_ground_points(model, base_height_m) if _pts is None else _pts
@@ -74,7 +80,7 @@ def predicted_overlap(model, base_height_m: float, spacing_m: float, resolution:
     return float(np.mean(vals))
 
 
-def station_spacing(model, target_overlap: float = 0.7, base_height_m: float = 0.0,
+def station_spacing(model: CameraModel, target_overlap: float = 0.7, base_height_m: float = 0.0,
                     resolution: float = 0.1, tol_m: float = 0.005) -> float:
     """Distance between stations for ``target_overlap`` on a straight drive over flat ground.
 
@@ -104,7 +110,7 @@ def station_distances(total_m: float, spacing_m: float) -> np.ndarray:
     return spacing_m * np.arange(n + 1)
 
 
-def footprint_extent(model, base_height_m: float) -> tuple[float, float, float, float]:
+def footprint_extent(model: CameraModel, base_height_m: float) -> tuple[float, float, float, float]:
     """(x_min, x_max, y_min, y_max) of the flat-ground footprint in the base frame."""
     pts = flat_ground_points(model, base_height_m)
     return (float(pts[:, 0].min()), float(pts[:, 0].max()), float(pts[:, 1].min()),

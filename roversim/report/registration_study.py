@@ -1,8 +1,9 @@
 """Summaries and figures of a registration Monte Carlo study.
 
 ``summary.json``: per group (shape x method) successes, trials, convergence rate, its Wilson
-95 % interval and the station-resampled interval (``roversim.stats.cluster_interval``), plus the convergence basin (rate against initial yaw and initial translation), and the
-software ``versions``; one row per trial id (``trial_rows.unique_trials``).
+95 % interval and the station-resampled interval (``roversim.stats.cluster_interval``), plus the
+convergence basin (rate against initial yaw and initial translation), and the software ``versions``;
+one row per trial id (``trial_rows.unique_trials``).
 ``summary.md``: a table like the study's Table 1. Figures: ``convergence_rate.png`` (rate per
 shape with interval bars, like the study's Figs. 4 and 6), ``basin_yaw.png`` and
 ``basin_translation.png`` (success against the initial error).
@@ -52,8 +53,9 @@ def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, 
     ok_rows = [r for r in rows if not r.get("error")]
     groups = []
     for (shape, method), rs in sorted(_groups(rows, ("shape", "method")).items(),
-                                      key=lambda kv: (s.shapes.index(kv[0][0]) if kv[0][0] in s.shapes else 99,
-                                                      s.methods.index(kv[0][1]) if kv[0][1] in s.methods else 99)):
+                                      key=lambda kv: (
+                                          s.shapes.index(kv[0][0]) if kv[0][0] in s.shapes else 99,
+                                          s.methods.index(kv[0][1]) if kv[0][1] in s.methods else 99)):
         summ = rate_summary(r["success"] == "1" for r in rs)
         stations = [(r["terrain_id"], r["station_id"]) for r in rs]
         lo, hi = cluster_interval([r["success"] == "1" for r in rs], stations,

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 import math
 from pathlib import Path
-from typing import Callable
+from typing import TYPE_CHECKING, Callable
 
 import numpy as np
 
@@ -34,6 +34,9 @@ from roversim.rover.controller import ramp_twist, rate_limit, wheel_commands
 from roversim.rover.hazards import STUCK_PROGRESS_FRACTION, HazardMonitor, RoverEvent
 from roversim.rover.odometry import Odometry
 from roversim.rover.slip import SlipModel
+
+if TYPE_CHECKING:
+    from roversim.world import World
 
 # PyBullet solver settings applied to the world when a rover is created (its only moving body):
 # 20 solver iterations instead of PyBullet's 50 and Bullet's two-direction friction instead of
@@ -84,8 +87,9 @@ class Rover:
     fixed streams of seed 0, never global state.
     """
 
-    def __init__(self, world, start_pose: np.ndarray, *, rover_cfg=None, slip_cfg=None,  # noqa: ANN001
-                 odom_cfg=None, control_rate_hz: float = CONTROL_RATE_HZ,
+    def __init__(self, world: World, start_pose: np.ndarray, *, rover_cfg: RoverConfig | None = None,
+                 slip_cfg: SlipConfig | None = None, odom_cfg: OdometryConfig | None = None,
+                 control_rate_hz: float = CONTROL_RATE_HZ,
                  slip_rng: np.random.Generator | None = None,
                  gyro_rng: np.random.Generator | None = None, urdf: str | Path | None = None,
                  track_penetration: bool = False) -> None:

@@ -26,10 +26,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from roversim.geometry import rot_rpy
+
+if TYPE_CHECKING:
+    from roversim.config import CameraConfig
 
 # optical axes expressed in a body frame (x forward, y left, z up): columns x_opt, y_opt, z_opt
 R_BODY_OPTICAL = np.array([[0.0, 0.0, 1.0],
@@ -75,7 +79,7 @@ class CameraModel:
         object.__setattr__(self, "_u32", None)
 
     @classmethod
-    def from_config(cls, cfg) -> "CameraModel":
+    def from_config(cls, cfg: CameraConfig) -> "CameraModel":
         """Build from a :class:`roversim.config.CameraConfig` (degrees converted here)."""
         f = (cfg.width_px / 2.0) / math.tan(math.radians(cfg.hfov_deg) / 2.0)
         T = mast_transform(cfg.mast_x_m, cfg.mast_height_m, math.radians(cfg.pitch_deg),

@@ -19,13 +19,19 @@ the ground and the rocks; the PyBullet backend skips hits on ``ignore_bodies``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Iterable
+from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
 
 from roversim.errors import ConfigError
 from roversim.sensors.camera import CameraModel, depth_to_points
 from roversim.sensors.stereo import StereoNoise, in_window, measure_depth
+
+if TYPE_CHECKING:
+    from roversim.config import CameraConfig
+    from roversim.sensors.bullet import BulletCaster
+    from roversim.sensors.embree import EmbreeCaster
+    from roversim.world import World
 
 CAST_MARGIN = 1.25  # rays reach 25 % past max_range so that noise can bring points into range
 OCCLUSION_REL_EPS = 5e-4  # the right camera's line of sight stops 0.05 % short of the point
@@ -93,16 +99,17 @@ class DepthFrame:
 class DepthCamera:
     """A stereo depth camera bound to a ray-casting backend over a world's geometry."""
 
-    def __init__(self, model: CameraModel, caster, noise: StereoNoise | None = None,
-                 face_owner: np.ndarray | None = None) -> None:
+    def __init__(self, model: CameraModel, caster: EmbreeCaster | BulletCaster,
+                 noise: StereoNoise | None = None, face_owner: np.ndarray | None = None) -> None:
         self.model = model
         self.caster = caster
         self.noise = noise
         self.face_owner = face_owner
 
     @classmethod
-    def from_config(cls, cfg, world=None, *, scene: tuple | None = None, backend: str | None = None,
-                    ignore_bodies: Iterable[int] = (), noise: bool | None = None) -> "DepthCamera":
+    def from_config(cls, cfg: CameraConfig, world: World | None = None, *, scene: tuple | None = None,
+                    backend: str | None = None, ignore_bodies: Iterable[int] = (),
+                    noise: bool | None = None) -> "DepthCamera":
         """A camera for a ``CameraConfig`` over ``world`` (or a bare ``scene=(V, F, owner)``).
 
         ``backend`` and ``noise`` override the config. The Embree backend reuses the world's

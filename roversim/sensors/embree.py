@@ -16,10 +16,14 @@ origins are shifted by the centre of the mesh (in float64) before the cast.
 from __future__ import annotations
 
 import weakref
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from roversim._open3d import o3d
+
+if TYPE_CHECKING:
+    from roversim.world import World
 
 
 class EmbreeCaster:
@@ -93,7 +97,7 @@ class EmbreeCaster:
 _WORLD_CASTERS: dict[int, tuple[weakref.ref, EmbreeCaster]] = {}
 
 
-def caster_for_world(world) -> EmbreeCaster:
+def caster_for_world(world: World) -> EmbreeCaster:
     """The world's Embree caster over ``world.scene``, built on first use and then reused."""
     key = id(world)
     hit = _WORLD_CASTERS.get(key)

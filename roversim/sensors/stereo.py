@@ -12,10 +12,14 @@ to sigma_d by the rounding). The matcher searches disparities only in
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from roversim.sensors.camera import CameraModel
+
+if TYPE_CHECKING:
+    from roversim.config import CameraConfig
 
 
 @dataclass(frozen=True)
@@ -26,7 +30,7 @@ class StereoNoise:
     step_px: float = 0.0625
 
     @classmethod
-    def from_config(cls, cfg) -> "StereoNoise | None":
+    def from_config(cls, cfg: CameraConfig) -> "StereoNoise | None":
         """The noise of a ``CameraConfig``, or None when ``noise`` is off (exact depth)."""
         return cls(cfg.sigma_disparity_px, cfg.disparity_step_px) if cfg.noise else None
 
@@ -88,7 +92,7 @@ class PointSigma:
     sigma_px: float
 
     @classmethod
-    def from_config(cls, cfg) -> "PointSigma":
+    def from_config(cls, cfg: CameraConfig) -> "PointSigma":
         """From a :class:`roversim.config.CameraConfig` (level rover; the head's mount)."""
         m = CameraModel.from_config(cfg)
         T = m.mount(np.eye(3))

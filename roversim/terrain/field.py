@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 
-from roversim.config import SHAPE_PATTERN, SHAPES_ALLOWED
+from roversim.config import SHAPE_PATTERN, SHAPES_ALLOWED, TerrainConfig
 from roversim.errors import ConfigError
 from roversim.io import atomic_writer
 from roversim.rng import generator
@@ -168,7 +168,7 @@ def _base_z(ground: Ground, x: np.ndarray, y: np.ndarray, diam: np.ndarray) -> n
     return z
 
 
-def generate_field(terrain_cfg, seed: int) -> RockField:
+def generate_field(terrain_cfg: TerrainConfig, seed: int) -> RockField:
     """Draw a rock field for a ``TerrainConfig`` (or load ``rocks_csv``) from one seed."""
     cfg = terrain_cfg
     area = (float(cfg.area_m[0]), float(cfg.area_m[1]))

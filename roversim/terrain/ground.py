@@ -21,8 +21,12 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
+
+if TYPE_CHECKING:
+    from roversim.config import TerrainConfig
 
 CRATER_LAWS = {"trask": (10 ** -1.1, -2.0), "viper": (0.0292, -1.92)}
 FT_FLOOR_DEPTH = 0.181  # Fassett & Thomson floor depth in units of D
@@ -166,7 +170,7 @@ def sample_craters(law: str, area_m2: float, d_min: float, d_max: float,
     return [Crater(float(x), float(y), float(di)) for x, y, di in zip(xs, ys, d)]
 
 
-def make_ground(cfg, area_m: tuple[float, float], rng: np.random.Generator) -> Ground:
+def make_ground(cfg: TerrainConfig, area_m: tuple[float, float], rng: np.random.Generator) -> Ground:
     """Build the ground for a ``TerrainConfig`` over [0, W] x [0, L] plus the margin."""
     g = cfg.ground
     m = GROUND_MARGIN_M

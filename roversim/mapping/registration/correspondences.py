@@ -132,7 +132,8 @@ def voxel_sample(points: np.ndarray, voxel: float, rng: np.random.Generator) -> 
 
 
 def estimate_normals(points: np.ndarray, tree: NNTree | None = None, k: int = 12,
-                     dims: int = 3, with_variation: bool = False):
+                     dims: int = 3, with_variation: bool = False
+                     ) -> np.ndarray | tuple[np.ndarray, np.ndarray]:
     """Unit surface normals by PCA of the ``k`` nearest neighbours (batched ``eigh``).
 
     3D normals are oriented towards +z (maps are seen from above); with ``dims == 2`` the points

@@ -12,6 +12,7 @@ warning per point then).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import small_gicp
@@ -39,7 +40,8 @@ def project_dof(T: np.ndarray, dof: str) -> np.ndarray:
     return P
 
 
-def _prep(points: np.ndarray, voxel_m: float, num_neighbors: int):
+def _prep(points: np.ndarray, voxel_m: float, num_neighbors: int
+          ) -> tuple[small_gicp.PointCloud, small_gicp.KdTree]:
     return small_gicp.preprocess_points(np.ascontiguousarray(points, np.float64),
                                         downsampling_resolution=max(float(voxel_m), 1e-3),
                                         num_neighbors=num_neighbors, num_threads=1)
@@ -67,6 +69,6 @@ def gicp_schedule(source: np.ndarray, target: np.ndarray, T0: np.ndarray,
 
 
 def gicp_align(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
-               max_distance: float = 1.0, **kw) -> GicpResult:
+               max_distance: float = 1.0, **kw: Any) -> GicpResult:
     """One small_gicp alignment of ``source`` onto ``target`` from ``T0``."""
     return gicp_schedule(source, target, T0, (max_distance,), **kw)

@@ -10,8 +10,9 @@ in the Fourier domain", IEEE TIP 21(5)): six FFT correlations give, at every shi
 the cells both grids observe (only the shifts within ``max_offset_m`` are needed, so each
 yaw correlates the source with the target cropped to the cells those shifts reach: a circular
 correlation of that size is exact there and about 2x cheaper than the full one). The best
-(yaw, shift) whose common area is at least ``min_overlap`` of the source's cells wins; a parabola through the neighbouring scores refines it below a cell and
-below a yaw step, and the height offset is the median difference over the common cells.
+(yaw, shift) whose common area is at least ``min_overlap`` of the source's cells wins; a parabola
+through the neighbouring scores refines it below a cell and below a yaw step, and the height offset
+is the median difference over the common cells.
 
 Planar scans (``dof="2d"``) carry no height: their grids are occupancy (1 where a point fell).
 Heights make the search blind to how each sensor sampled the ground (a flat patch is flat
@@ -243,7 +244,7 @@ def grid_search(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
     occ = dof == "2d"
 
     def level(res: float, yaws: np.ndarray, centre: tuple[float, float], window: float,
-              runners: list | None = None):
+              runners: list | None = None) -> tuple[HeightGrid, tuple[float, float, float, float, float]]:
         tgt = rasterise(target, res, occ)
         return tgt, _sweep(moved0, origin, tgt, _Target(tgt), yaws, centre, window,
                            min_overlap, occ, runners, candidates - 1)
@@ -309,7 +310,7 @@ def fpfh_fgr(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *, voxel_m:
 
     reg = o3d.pipelines.registration
 
-    def prep(p: np.ndarray):
+    def prep(p: np.ndarray) -> tuple[o3d.geometry.PointCloud, o3d.pipelines.registration.Feature]:
         pc = o3d.geometry.PointCloud(o3d.utility.Vector3dVector(p))
         pc = pc.voxel_down_sample(voxel_m)
         pc.estimate_normals(o3d.geometry.KDTreeSearchParamHybrid(radius=2.5 * voxel_m, max_nn=30))

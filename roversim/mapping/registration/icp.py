@@ -118,7 +118,7 @@ def iterate(source: np.ndarray, target: np.ndarray, tree: NNTree, T0: np.ndarray
     d_last = np.zeros(0)
     corners = bbox_corners(source)  # the increment bound holds for every source point
     every = select is None and not np.isfinite(max_distance)  # all points pair: skip masking
-    for it in range(1, max_iterations + 1):
+    for it in range(1, max_iterations + 1):  # noqa: B007 -- `it` is read after the loop (iterations run)
         moved = np.dot(source, T[:3, :3].T)
         moved += T[:3, 3]
         d, idx = nearest(tree, moved, max_distance)

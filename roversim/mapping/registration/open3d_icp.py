@@ -10,6 +10,7 @@ Open3D solves all six degrees of freedom; ``3d`` / ``2d`` results are projected 
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
@@ -26,13 +27,13 @@ class Open3dResult:
     rmse_m: float
 
 
-def _cloud(points: np.ndarray):
+def _cloud(points: np.ndarray) -> Any:  # an open3d.geometry.PointCloud
     from roversim._open3d import o3d
 
     return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(points)))
 
 
-def _kernel(name: str, scale: float):
+def _kernel(name: str, scale: float) -> Any:  # an open3d RobustKernel
     from roversim._open3d import o3d
 
     reg = o3d.pipelines.registration
