@@ -25,8 +25,7 @@ from roversim.geometry import pose
 from roversim.rng import generator
 from roversim.sensors import DepthCamera
 from roversim.sensors.embree import EmbreeCaster
-from roversim.terrain.field import generate_field
-from roversim.world import build_world
+from roversim.sim import build_field, build_world_for
 
 BASE_HEIGHT_M = 0.4
 HEADINGS = (0.0, 1.3, 2.6, 3.9, 5.2)
@@ -45,11 +44,11 @@ def _frame_times(cam: DepthCamera, poses: list[np.ndarray], rng: np.random.Gener
 
 def run() -> dict[str, float]:
     scen = load_scenario(None)
-    field = generate_field(scen.terrain, scen.seed)
+    field, meshes = build_field(scen)
     cx, cy = 0.5 * scen.terrain.area_m[0], 0.5 * scen.terrain.area_m[1]
     poses = [pose(cx, cy, float(field.ground.height_at(cx, cy)) + BASE_HEIGHT_M, 0.0, 0.0, h)
              for h in HEADINGS]
-    with build_world(field, gravity_body=scen.world.gravity_body) as w:
+    with build_world_for(field, scen.world, meshes=meshes) as w:
         V, F, owner = w.scene
         t0 = time.perf_counter()
         caster = EmbreeCaster(V, F)
