@@ -26,6 +26,7 @@ from pydantic import (
     model_validator,
 )
 
+from roversim import resources
 from roversim.errors import ConfigError
 
 #: the size-frequency laws a scenario may name (``terrain.site``): the presets of
@@ -576,7 +577,6 @@ def scenario_file(path: str | Path | None) -> Path:
     """The file a scenario argument names: None is the packaged default; an existing file is
     itself; else a shipped scenario's name (``study_table1`` or ``study_table1.yaml``). Anything
     else is a ConfigError (never a silent fallback to the defaults)."""
-    from roversim import resources
 
     if path is None:
         return resources.default_scenario()

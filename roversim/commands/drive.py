@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import sys
 
 from roversim.commands.common import (
     EXIT_DRIVE_FAILED,
@@ -76,8 +77,6 @@ def run(args: argparse.Namespace) -> int:
         say(args, f"roversim drive: {lm['local_maps']} local maps, overlap with the previous {ov}, "
                   f"target {lm['target_overlap']:g} -> {out / 'localmaps'}")
     if log.end_reason != "completed":
-        import sys
-
         sys.stderr.write(f"roversim drive: the drive ended {log.end_reason} (exit status "
                          f"{EXIT_DRIVE_FAILED})\n")
         return EXIT_DRIVE_FAILED

@@ -34,6 +34,7 @@ from pydantic import Field, ValidationError, field_validator, model_validator
 
 from roversim.config import CameraConfig, OdometryConfig, RoverConfig, SlipConfig, Strict, TerrainConfig
 from roversim.errors import ConfigError
+from roversim.rng import derive_seed
 
 
 def _default_slip() -> SlipConfig:
@@ -147,7 +148,6 @@ class NavConfig(Strict):
 
     def field_seeds(self) -> list[int]:
         """The seeds of the environment's ``fields`` fields (field 0 is ``field_seed`` itself)."""
-        from roversim.rng import derive_seed
 
         return [self.field_seed] + [derive_seed(self.field_seed, "nav_field", k)
                                     for k in range(1, self.fields)]

@@ -164,6 +164,7 @@ class LunarNavEnv(gym.Env):
             raise RuntimeError("call reset() before render()")
         ph = self.physics
         if self._renderer is None or self._renderer_seed != ph.field_seed:
+            # only for render_mode="rgb_array": a training loop never loads Matplotlib
             from roversim.envs.render import TopDownRenderer
 
             self._renderer = TopDownRenderer(ph.field, self.cfg.field_area_m,

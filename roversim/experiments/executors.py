@@ -8,6 +8,7 @@ seeds (``roversim.rng.derive_seed``) and workers hold no random state between ta
 
 from __future__ import annotations
 
+import multiprocessing as mp
 import os
 import sys
 from collections.abc import Callable, Sequence
@@ -54,7 +55,6 @@ def run_local(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callabl
                 bar.update(weight(t))
             return
         _single_threaded_env()
-        import multiprocessing as mp
 
         ctx = mp.get_context("spawn")
         with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
@@ -96,7 +96,7 @@ def run_ray(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callable[
     owns = not ray.is_initialized()
     reaper = None
     if owns and not address:  # our own local Ray: it must not outlive a killed sweep
-        from roversim.experiments import ray_reaper
+        from roversim.experiments import ray_reaper  # with the optional Ray extra only
 
         reaper = ray_reaper.start()
     if owns:

@@ -20,6 +20,7 @@ from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
+from scipy.spatial import cKDTree
 
 from roversim.geometry import pose, transform_points
 from roversim.mapping.localmap import LocalMap, capture_local_map
@@ -119,7 +120,6 @@ def make_pair(field: RockField, camera_cfg: CameraConfig, rng: np.random.Generat
 def true_overlap_points(pair: MapPair, radius: float = 0.1) -> float:
     """Point-level overlap at the true pose: fraction of source points within ``radius`` of a
     target point (a second definition beside the cell overlap, for diagnostics)."""
-    from scipy.spatial import cKDTree
 
     moved = transform_points(pair.T_true, pair.source.points)
     d, _ = cKDTree(pair.target.points).query(moved, distance_upper_bound=radius, workers=1)

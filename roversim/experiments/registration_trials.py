@@ -26,13 +26,22 @@ from typing import Any
 
 import numpy as np
 
-from roversim.config import RegistrationConfig, Scenario
+from roversim.config import CameraConfig, RegistrationConfig, Scenario
 from roversim.errors import ConfigError
+from roversim.experiments.pairs import make_pair, pair_spacing
 from roversim.experiments.trials import Task, TrialSpec
-from roversim.geometry import pose
+from roversim.geometry import invert, pose
+from roversim.io import write_json
+from roversim.mapping.ground_filter import above_ground
 from roversim.mapping.metrics import is_success, pose_error
 from roversim.mapping.registration import preset, register
-from roversim.rng import generator
+from roversim.mapping.registration.correspondences import as_points, voxel_sample
+from roversim.report.registration_study import write_registration_report
+from roversim.report.trial_figs import plot_trial
+from roversim.rng import derive_seed, generator
+from roversim.sensors.embree import EmbreeCaster
+from roversim.sensors.planar_scan import PlanarScanner, disc_overlap, spacing_for_disc_overlap
+from roversim.terrain.field import generate_field
 
 COLUMNS = ["trial_id", "shape", "terrain_id", "station_id", "error_id", "method", "seed",
            "station_x_m", "station_y_m", "heading_rad", "spacing_m", "init_dx_m", "init_dy_m",
@@ -116,8 +125,6 @@ def validate(scen: Scenario) -> None:
 
 
 def _terrain_field(scen: Scenario, shape: str, terrain_id: int):  # noqa: ANN202
-    from roversim.rng import derive_seed
-    from roversim.terrain.field import generate_field
 
     tc = scen.terrain.model_copy(update={"shapes": [shape]})
     return generate_field(tc, derive_seed(scen.seed, "terrain", terrain_id))
@@ -132,30 +139,22 @@ def _station(scen: Scenario, field, terrain_id: int, station_id: int) -> tuple[f
 
 @lru_cache(maxsize=16)
 def _spacing_3d(camera_json: str, overlap: float) -> float:
-    from roversim.config import CameraConfig
-    from roversim.experiments.pairs import pair_spacing
-
     return pair_spacing(CameraConfig.model_validate_json(camera_json), overlap)
 
 
 def capture_pair(scen: Scenario, task: Task) -> dict[str, Any]:
     """The task's two local maps and their true relative pose ``T_target_source``."""
-    from roversim.geometry import invert
 
     field = _terrain_field(scen, task.shape, task.terrain_id)
     x0, y0, heading = _station(scen, field, task.terrain_id, task.station_id)
     noise_rng = generator(scen.seed, "noise", task.shape, task.terrain_id, task.station_id)
     s = scen.study
     if s.dims == "3d":
-        from roversim.experiments.pairs import make_pair
-
         spacing = _spacing_3d(scen.camera.model_dump_json(), s.overlap)
         pr = make_pair(field, scen.camera, noise_rng, target_overlap=s.overlap, spacing_m=spacing,
                        yaw_error_deg=0.0, offset_m=0.0, station_xy=(x0, y0), heading_rad=heading)
         return {"source": pr.source.points, "target": pr.target.points, "T_true": pr.T_true,
                 "overlap_true": pr.overlap_true, "spacing": spacing, "station": (x0, y0, heading)}
-    from roversim.sensors.embree import EmbreeCaster
-    from roversim.sensors.planar_scan import PlanarScanner, disc_overlap, spacing_for_disc_overlap
 
     spacing = spacing_for_disc_overlap(s.overlap, s.scan_max_range_m)
     x1, y1 = x0 + spacing * math.cos(heading), y0 + spacing * math.sin(heading)
@@ -179,8 +178,6 @@ def thinned(scen: Scenario, task: Task, pair: dict[str, Any], voxel_m: float
     a Table 1 trial's time); the draw depends only on the task's indices, so every trial, method
     and worker count sees the same points.
     """
-    from roversim.mapping.ground_filter import above_ground
-    from roversim.mapping.registration.correspondences import as_points, voxel_sample
 
     cache = pair.setdefault("thinned", {})
     if voxel_m not in cache:
@@ -281,15 +278,11 @@ def failed_row(scen: Scenario, task: Task, spec: TrialSpec, message: str, second
 
 
 def write_report(scen: Scenario, out: Path, rows: list[dict[str, str]]) -> dict[str, Any]:
-    from roversim.report.registration_study import write_registration_report
-
     return write_registration_report(scen, out, rows, trial_count(scen))
 
 
 def rerun_trial(scen: Scenario, spec: TrialSpec, out: Path) -> dict[str, Any]:
     """Rerun one trial alone; write ``trial.json`` and ``trial.png`` (maps before / after)."""
-    from roversim.io import write_json
-    from roversim.report.trial_figs import plot_trial
 
     task = Task(scen.model_dump(mode="json"), spec.shape, spec.terrain_id, spec.station_id, [spec])
     pair = capture_pair(scen, task)

@@ -17,6 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from roversim.errors import ConfigError
+from roversim.io import atomic_writer
 from roversim.report.trial_rows import unique_trials
 
 
@@ -66,7 +67,6 @@ class TrialStore:
                 good.append(line)
             clean = "\n".join(good) + "\n"
             if clean != text:  # rewrite atomically without the torn tail
-                from roversim.io import atomic_writer
 
                 with atomic_writer(self.path) as f:
                     f.write(clean)
@@ -83,8 +83,6 @@ class TrialStore:
     def _write_line(self, values: Iterable[Any], create: bool = False) -> None:
         data = self._line(values).encode("utf-8")
         if create:
-            from roversim.io import atomic_writer
-
             with atomic_writer(self.path, "wb") as f:
                 f.write(data)
             return

@@ -34,7 +34,12 @@ from pydantic import ValidationError
 from roversim.config import RegistrationConfig, Scenario, set_dotted
 from roversim.errors import ConfigError
 from roversim.experiments.registration_trials import method_config as reg_method
+from roversim.experiments.traversal import drive, final_errors, map_rmse, odometry_only, register_maps
+from roversim.io import write_json
+from roversim.report.run_figs import plot_global_map
+from roversim.report.traversal_study import write_traversal_report
 from roversim.rng import derive_seed
+from roversim.rover.start import ROVER_HALF_LENGTH_M, START_MARGIN_M
 
 AXIS_SECTIONS = ("slip", "odometry")
 AXIS_TERRAIN = ("terrain.site", "terrain.shape")
@@ -141,7 +146,6 @@ def columns(scen: Scenario) -> list[str]:
 
 def strip_area(scen: Scenario, distance_m: float) -> tuple[float, float]:
     """A strip along +x holding the drive, its start margins and the view past its end."""
-    from roversim.rover.start import ROVER_HALF_LENGTH_M, START_MARGIN_M
 
     lo = START_MARGIN_M + ROVER_HALF_LENGTH_M
     return (distance_m + 2.0 * lo + 1.5 * scen.camera.max_range_m,
@@ -228,7 +232,6 @@ def task_drive(scen: Scenario, task: TraversalTask):  # noqa: ANN201
     """The task's drive: :func:`roversim.experiments.traversal.drive` (which builds the
     simulation with :func:`roversim.sim.build_simulation`) of the task's scenario, local maps
     captured; the world is closed."""
-    from roversim.experiments.traversal import drive
 
     values = task.trials[0].values
     return drive(drive_scenario(scen, values, task.trial_seed()), capture=True)
@@ -236,7 +239,6 @@ def task_drive(scen: Scenario, task: TraversalTask):  # noqa: ANN201
 
 def score(trav, spec: TraversalSpec, scen: Scenario, odom: dict[str, Any]) -> tuple[dict[str, Any], Any]:  # noqa: ANN001
     """Place the drive's maps with one method and score it; returns (metrics, pipeline)."""
-    from roversim.experiments.traversal import final_errors, map_rmse, odometry_only, register_maps
 
     t0 = time.perf_counter()
     cfg = method_config(trav.scen, spec.method)
@@ -263,7 +265,6 @@ def run_task(scen: Scenario, task: TraversalTask) -> list[dict[str, Any]]:
 
 def drive_and_score(scen: Scenario, task: TraversalTask):  # noqa: ANN201
     """(rows, traversal, pipeline per method) of one task."""
-    from roversim.experiments.traversal import final_errors, map_rmse, odometry_only
 
     t0 = time.perf_counter()
     trav = task_drive(scen, task)
@@ -308,17 +309,12 @@ def failed_row(scen: Scenario, task: TraversalTask, spec: TraversalSpec, message
 
 
 def write_report(scen: Scenario, out: Path, rows: list[dict[str, str]]) -> dict[str, Any]:
-    from roversim.report.traversal_study import write_traversal_report
-
     return write_traversal_report(scen, out, rows, trial_count(scen))
 
 
 def rerun_trial(scen: Scenario, spec: TraversalSpec, out: Path) -> dict[str, Any]:
     """Rerun one trial alone: ``trial.json`` (its row and per-pair records) and
     ``global_map.png`` (its global map with the true, odometry and method's poses)."""
-    from roversim.experiments.traversal import final_errors, map_rmse
-    from roversim.io import write_json
-    from roversim.report.run_figs import plot_global_map
 
     task = make_task(scen.model_dump(mode="json"), spec)
     task.trials.append(spec)

@@ -21,12 +21,17 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Iterable
 
+import matplotlib
 import numpy as np
+from matplotlib import colormaps
+from matplotlib.image import imsave
 
 from roversim.geometry import rpy_from_matrix
 from roversim.io import atomic_writer, write_ply
 from roversim.mapping.localmap import LocalMap, capture_local_map
 from roversim.mapping.stations import overlap_fraction, station_distances, station_spacing
+from roversim.rng import generator
+from roversim.sensors import CameraModel, DepthCamera
 
 if TYPE_CHECKING:
     from roversim.config import CameraConfig, LocalMapConfig, Scenario, SlipConfig
@@ -66,7 +71,6 @@ def plan_stations(camera_cfg: CameraConfig, localmap_cfg: LocalMapConfig, distan
     distances and the rover really moves (1 - slip) of them, so the odometry spacing is the
     true one divided by (1 - slip), ``slip`` being ``localmap.planning_slip`` when set.
     """
-    from roversim.sensors import CameraModel
 
     s = localmap_cfg.station_spacing_m
     if s is None:
@@ -80,11 +84,8 @@ def plan_stations(camera_cfg: CameraConfig, localmap_cfg: LocalMapConfig, distan
 
 def depth_png_bytes(depth: np.ndarray, vmin: float, vmax: float) -> bytes:
     """A PNG of a depth image: viridis from ``vmin`` to ``vmax`` metres, black where NaN."""
-    import matplotlib
 
     matplotlib.use("Agg")
-    from matplotlib import colormaps
-    from matplotlib.image import imsave
 
     x = np.clip((np.asarray(depth, float) - vmin) / max(vmax - vmin, 1e-9), 0.0, 1.0)
     rgba = colormaps["viridis"](np.nan_to_num(x, nan=0.0))
@@ -112,8 +113,6 @@ class StationCapture:
     def for_world(cls, world: World, scen: Scenario, *, ignore_bodies: Iterable[int] = (),
                   rng: np.random.Generator | None = None) -> "StationCapture":
         """The scenario's camera over ``world``; noise from ``generator(seed, "camera")``."""
-        from roversim.rng import generator
-        from roversim.sensors import DepthCamera
 
         cam = DepthCamera.from_config(scen.camera, world, ignore_bodies=ignore_bodies)
         rng = generator(scen.seed, "camera") if rng is None else rng

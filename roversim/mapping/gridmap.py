@@ -26,6 +26,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from roversim._open3d import o3d
 from roversim.geometry import transform_points
 
 if TYPE_CHECKING:
@@ -164,7 +165,6 @@ def true_heights(scene: tuple[np.ndarray, np.ndarray, np.ndarray] | tuple[np.nda
     ``samples`` x ``samples`` vertical rays per cell, cast down from above the mesh with
     Open3D's ray casting; the highest hit per cell is kept.
     """
-    from roversim._open3d import o3d
 
     V, F = np.asarray(scene[0]), np.asarray(scene[1])
     mask = grid.observed if mask is None else mask

@@ -51,6 +51,7 @@ from roversim.mapping.localmap import LocalMap
 from roversim.mapping.metrics import PairRecord, level_pose, score_pairs
 from roversim.mapping.registration import RegistrationResult, register
 from roversim.mapping.registration.api import MIN_OBSTACLE_POINTS
+from roversim.sensors.stereo import PointSigma
 
 # Former ``mapping`` keys that no scenario or test set (docs/traversal_sweeps.md):
 MIN_POINTS = MIN_OBSTACLE_POINTS  # fewer points in a map (or its rocks): keep odometry
@@ -99,7 +100,6 @@ class MappingPipeline:
         """From the scenario's ``registration`` and ``mapping`` sections; ``expected_slip`` is
         the planner's slip (the slip prior's start); ``camera_cfg`` gives the stereo error
         model the registration weights its pairs by (none: unweighted)."""
-        from roversim.sensors.stereo import PointSigma
 
         sigma = None if camera_cfg is None else PointSigma.from_config(camera_cfg)
         return cls(reg_cfg, seed, mapping_cfg, float(expected_slip), sigma)

@@ -121,6 +121,7 @@ class DepthCamera:
         use_noise = cfg.noise if noise is None else noise
         nz = StereoNoise(cfg.sigma_disparity_px, cfg.disparity_step_px) if use_noise else None
         if backend == "embree":
+            # each backend loads its own library (Open3D / PyBullet) only when chosen
             from roversim.sensors.embree import EmbreeCaster, caster_for_world
 
             if scene is not None:

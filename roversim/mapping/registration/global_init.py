@@ -32,7 +32,9 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import fft as sfft
 
+from roversim._open3d import o3d
 from roversim.geometry import rot_z
+from roversim.mapping.registration.gicp import project_dof
 
 INITIALIZERS = ("none", "grid", "fpfh_fgr")
 
@@ -305,8 +307,6 @@ def _height_offset(moved: np.ndarray, tgt: HeightGrid) -> float:
 def fpfh_fgr(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *, voxel_m: float = 0.1,
              dof: str = "3d") -> InitResult:
     """Open3D FPFH features + Fast Global Registration, from the source placed by ``T0``."""
-    from roversim._open3d import o3d
-    from roversim.mapping.registration.gicp import project_dof
 
     reg = o3d.pipelines.registration
 

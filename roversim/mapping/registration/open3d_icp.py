@@ -14,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from roversim._open3d import o3d
 from roversim.mapping.registration.gicp import project_dof
 
 ESTIMATIONS = ("point_to_point", "point_to_plane")
@@ -28,13 +29,11 @@ class Open3dResult:
 
 
 def _cloud(points: np.ndarray) -> Any:  # an open3d.geometry.PointCloud
-    from roversim._open3d import o3d
 
     return o3d.geometry.PointCloud(o3d.utility.Vector3dVector(np.ascontiguousarray(points)))
 
 
 def _kernel(name: str, scale: float) -> Any:  # an open3d RobustKernel
-    from roversim._open3d import o3d
 
     reg = o3d.pipelines.registration
     return {"tukey": reg.TukeyLoss, "huber": reg.HuberLoss, "cauchy": reg.CauchyLoss}[name](k=scale)
@@ -46,7 +45,6 @@ def open3d_icp(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
                max_iterations: int = 30, relative_rmse: float = 1e-6,
                normals: np.ndarray | None = None) -> Open3dResult:
     """Open3D ICP over ``schedule``; ``normals`` of the target (for point-to-plane) are reused."""
-    from roversim._open3d import o3d
 
     reg = o3d.pipelines.registration
     if estimation not in ESTIMATIONS:
@@ -79,7 +77,6 @@ def open3d_point_to_point_once(source: np.ndarray, target: np.ndarray, T0: np.nd
                                max_distance: float, max_iterations: int = 30,
                                relative_rmse: float = 1e-6) -> np.ndarray:
     """One plain Open3D point-to-point run (the benchmark's yardstick)."""
-    from roversim._open3d import o3d
 
     reg = o3d.pipelines.registration
     crit = reg.ICPConvergenceCriteria(relative_fitness=1e-6, relative_rmse=relative_rmse,

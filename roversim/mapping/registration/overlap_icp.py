@@ -26,6 +26,7 @@ import numpy as np
 
 from roversim.geometry import invert
 from roversim.mapping.registration.correspondences import NNTree, build_tree, overlap_mask
+from roversim.mapping.registration.gicp import gicp_align
 from roversim.mapping.registration.icp import (
     CleanerNormals,
     PairWeights,
@@ -81,8 +82,6 @@ def _inner(source: np.ndarray, target: np.ndarray, target_index: np.ndarray, T: 
            weights: PairWeights | None = None) -> tuple[np.ndarray, int]:
     """One registration of (trimmed) maps; returns the pose and the iterations it took."""
     if inner == "gicp":
-        from roversim.mapping.registration.gicp import gicp_align
-
         cap = threshold if np.isfinite(threshold) else 2.0
         r = gicp_align(source, target, T, max_distance=cap, max_iterations=max_iterations,
                        dof=dof, tol_m=tol_m)
