@@ -35,6 +35,7 @@ from roversim.config import RegistrationConfig, Scenario, set_dotted
 from roversim.errors import ConfigError
 from roversim.experiments.registration_trials import method_config as reg_method
 from roversim.experiments.traversal import drive, final_errors, map_rmse, odometry_only, register_maps
+from roversim.experiments.trials import StudyTask
 from roversim.io import write_json
 from roversim.report.run_figs import plot_global_map
 from roversim.report.traversal_study import write_traversal_report
@@ -67,17 +68,13 @@ class TraversalSpec:
 
 
 @dataclass
-class TraversalTask:
+class TraversalTask(StudyTask):
     """Trials sharing one drive (combination, seed): one unit of work for a worker."""
 
     scenario: dict[str, Any]
     combo_id: int
     seed_id: int
     trials: list[TraversalSpec] = field(default_factory=list)
-
-    @property
-    def study_seed(self) -> int:
-        return int(self.scenario["seed"])
 
     def trial_seed(self, spec: TraversalSpec | None = None) -> int:
         """The drive's scenario seed (shared by the task's methods)."""

@@ -21,8 +21,19 @@ class TrialSpec:
     method: str
 
 
+class StudyTask:
+    """What every kind's task shares: the study's scenario (a dict, to pickle to workers) and
+    the study seed every trial seed derives from."""
+
+    scenario: dict[str, Any]
+
+    @property
+    def study_seed(self) -> int:
+        return int(self.scenario["seed"])
+
+
 @dataclass
-class Task:
+class Task(StudyTask):
     """Trials sharing one (shape, terrain, station): one unit of work for a worker."""
 
     scenario: dict[str, Any]
@@ -30,10 +41,6 @@ class Task:
     terrain_id: int
     station_id: int
     trials: list[TrialSpec] = field(default_factory=list)
-
-    @property
-    def study_seed(self) -> int:
-        return int(self.scenario["seed"])
 
     def trial_seed(self, spec: TrialSpec) -> int:
         return derive_seed(self.study_seed, "trial", spec.trial_id)
