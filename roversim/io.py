@@ -15,8 +15,9 @@ from typing import Any, Iterator, TextIO
 import matplotlib.pyplot as plt
 import numpy as np
 
-_UMASK = os.umask(0)
-os.umask(_UMASK)
+#: the process umask, read once (os.umask can only be read by setting it)
+UMASK = os.umask(0)
+os.umask(UMASK)
 
 
 @contextlib.contextmanager
@@ -30,7 +31,7 @@ def atomic_writer(path: str | Path, mode: str = "w") -> Iterator[TextIO]:
             yield f  # type: ignore[misc]
             f.flush()
             os.fsync(f.fileno())
-        os.chmod(tmp, 0o666 & ~_UMASK)
+        os.chmod(tmp, 0o666 & ~UMASK)
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

@@ -21,6 +21,7 @@ from collections.abc import Iterator
 from pathlib import Path
 
 from roversim.errors import ConfigError
+from roversim.io import UMASK
 from roversim.versions import versions
 
 #: written into every output folder roversim made; only such folders are replaced by a rerun
@@ -112,7 +113,7 @@ def staged_out_dir(out: Path, command: str) -> Iterator[Path]:
     except BaseException:
         shutil.rmtree(stage, ignore_errors=True)
         raise
-    os.chmod(stage, 0o777 & ~_umask())
+    os.chmod(stage, 0o777 & ~UMASK)  # mkdtemp made it private
     old = None
     if out.exists():
         old = Path(tempfile.mkdtemp(prefix=f".{out.name}.old-{os.getpid()}-", dir=out.parent))
@@ -121,12 +122,6 @@ def staged_out_dir(out: Path, command: str) -> Iterator[Path]:
     os.replace(stage, out)
     if old is not None:
         shutil.rmtree(old, ignore_errors=True)
-
-
-def _umask() -> int:
-    mask = os.umask(0)
-    os.umask(mask)
-    return mask
 
 
 __all__ = ["MARKER", "check_out_dir", "staged_out_dir", "write_marker"]

@@ -163,4 +163,4 @@ def test_the_pipeline_estimate_carries_no_truth():
     est = pipe.add(m1)
     assert not est.accepted and math.isnan(est.overlap_estimated)
     np.testing.assert_allclose(est.T_used, pose(1.1, 0, 0))  # odometry kept
-    assert pipe.pairs[0].error_after_m == pytest.approx(0.1)
+    assert score_pairs(pipe.maps, pipe.estimates)[0].error_after_m == pytest.approx(0.1)

@@ -10,8 +10,8 @@ machine (:mod:`roversim.experiments.job_size`) -> work in a staging folder that 
 from __future__ import annotations
 
 import argparse
-import shutil
 import sys
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -20,6 +20,7 @@ from tqdm import tqdm
 from roversim.config import Scenario, load_scenario
 from roversim.experiments.job_size import check_fits, check_plannable_slip, estimate
 from roversim.outputs import check_out_dir
+from roversim.progress import bar
 
 #: exit status of a job whose drive ended stuck, tipped over or timed out (its outputs are
 #: written and say so); 2 is a user's mistake, 0 a drive that completed
@@ -54,13 +55,15 @@ def out_dir(args: argparse.Namespace) -> Path:
 
 
 def preflight(args: argparse.Namespace, scen: Scenario, command: str, *,
-              capture: bool = False, slip_flag: str | None = None) -> None:
-    """Refuse, before any work, a job that cannot plan its stations or would not fit."""
-
+              capture: bool = False, slip_flag: str | None = None, workers: int = 1) -> None:
+    """Refuse, before any work, a job that cannot plan its stations or would not fit (with
+    ``workers`` copies of it running at once)."""
     if capture or command == "run":
         check_plannable_slip(scen, slip_flag)
     est = estimate(scen, command, capture=capture)
-    check_fits(est, command, force=getattr(args, "force", False))
+    what = command if workers == 1 else f"{command} on {workers} workers"
+    check_fits(replace(est, memory_bytes=est.memory_bytes * workers), what,
+               force=getattr(args, "force", False))
     if est.seconds > 120:
         say(args, f"roversim {command}: estimated {est.describe()}")
 
@@ -75,12 +78,11 @@ def say(args: argparse.Namespace, message: str) -> None:
         print(message, flush=True)
 
 
-def progress_bar(args: argparse.Namespace, total: float, desc: str, unit: str):  # noqa: ANN201
-    """A tqdm bar with ETA on stderr when it is a terminal; silent in logs and with --quiet."""
+def shows_progress(args: argparse.Namespace) -> bool:
+    """Progress bars on a terminal only: silent in logs and with ``--quiet``."""
+    return not quiet(args) and sys.stderr.isatty()
 
-    enabled = not quiet(args) and sys.stderr.isatty()
-    size = shutil.get_terminal_size((100, 20))  # a pty of size 0 (tqdm would hide the bar)
-    return tqdm(total=total, desc=desc, unit=unit, disable=not enabled, mininterval=0.5,
-                ncols=size.columns, nrows=size.lines, file=sys.stderr,
-                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.1f}/{total:.1f} {unit} "
-                           "[{elapsed}<{remaining}]")
+
+def progress_bar(args: argparse.Namespace, total: float, desc: str, unit: str) -> tqdm:
+    """A bar with ETA for a long job (:func:`roversim.progress.bar`) when it shows."""
+    return bar(total, desc, unit, shows_progress(args), fractional=True)

@@ -14,15 +14,7 @@ import argparse
 import math
 import sys
 
-from roversim.commands.common import (
-    EXIT_DRIVE_FAILED,
-    add_scenario_args,
-    out_dir,
-    preflight,
-    progress_bar,
-    say,
-    scenario_from_args,
-)
+from roversim.commands import common
 from roversim.errors import ConfigError
 from roversim.experiments.traversal import drive
 from roversim.io import write_json, write_ply
@@ -33,7 +25,7 @@ from roversim.report.drive_figs import plot_trajectory
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("drive", help="drive straight with slip and odometry; write trajectory.csv, "
                                      "drive.json, trajectory.png, scene.ply")
-    add_scenario_args(p)
+    common.add_scenario_args(p)
     p.add_argument("--slip", type=float, default=None, metavar="S",
                    help="constant slip ratio S in [-1, 1] (sets slip.model: constant; with "
                         "--capture below 1, since stations need progress)")
@@ -55,31 +47,31 @@ def _overrides(args: argparse.Namespace) -> dict:
 
 
 def run(args: argparse.Namespace) -> int:
-    scen = scenario_from_args(args, _overrides(args))
-    out = out_dir(args)
-    preflight(args, scen, "drive", capture=args.capture,
+    scen = common.scenario_from_args(args, _overrides(args))
+    out = common.out_dir(args)
+    common.preflight(args, scen, "drive", capture=args.capture,
               slip_flag="--slip" if args.slip is not None else None)
     with staged_out_dir(out, "drive") as stage:
-        with progress_bar(args, scen.drive.distance_m, "drive", "m") as bar:
+        with common.progress_bar(args, scen.drive.distance_m, "drive", "m") as bar:
             trav = drive(scen, capture=args.capture,
                          on_progress=lambda d: bar.update(min(d, bar.total) - bar.n))
         write_drive_outputs(trav, stage)
     log, summary = trav.log, trav.summary
     ev = ", ".join(e["kind"] for e in log.events) or "none"
     d = summary["distance_m"]
-    say(args, f"roversim drive: {log.end_reason}; odometry {d['odometry']:.2f} m, true "
+    common.say(args, f"roversim drive: {log.end_reason}; odometry {d['odometry']:.2f} m, true "
               f"{d['true_path']:.2f} m, slip {summary['slip']['measured']:.3f}, final odometry "
               f"error {summary['final_odometry_error']['horizontal_m']:.3f} m; events: {ev} -> {out}")
     if args.capture:
         lm = summary["local_maps"]
         ov = "n/a" if lm["overlap_mean"] is None else \
             f"{lm['overlap_min']:.3f}-{lm['overlap_max']:.3f} (mean {lm['overlap_mean']:.3f})"
-        say(args, f"roversim drive: {lm['local_maps']} local maps, overlap with the previous {ov}, "
+        common.say(args, f"roversim drive: {lm['local_maps']} local maps, overlap with the previous {ov}, "
                   f"target {lm['target_overlap']:g} -> {out / 'localmaps'}")
     if log.end_reason != "completed":
         sys.stderr.write(f"roversim drive: the drive ended {log.end_reason} (exit status "
-                         f"{EXIT_DRIVE_FAILED})\n")
-        return EXIT_DRIVE_FAILED
+                         f"{common.EXIT_DRIVE_FAILED})\n")
+        return common.EXIT_DRIVE_FAILED
     return 0
 
 

@@ -15,14 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from roversim.commands.common import (
-    EXIT_DRIVE_FAILED,
-    add_scenario_args,
-    out_dir,
-    preflight,
-    say,
-    scenario_from_args,
-)
+from roversim.commands import common
 from roversim.commands.drive import _overrides
 from roversim.commands.run_job import run_job
 from roversim.commands.run_seeds import run_seeds
@@ -31,7 +24,7 @@ from roversim.outputs import staged_out_dir
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="the main job: drive, capture, register, fuse the global map")
-    add_scenario_args(p)
+    common.add_scenario_args(p)
     p.add_argument("--method", default=None, help="registration method (registration.method)")
     p.add_argument("--initializer", default=None, help="none, grid or fpfh_fgr (registration.initializer)")
     p.add_argument("--slip", type=float, default=None, metavar="S",
@@ -48,23 +41,23 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 def run(args: argparse.Namespace) -> int:
     ov = {**_overrides(args), "registration.method": args.method,
           "registration.initializer": args.initializer}
-    scen = scenario_from_args(args, ov)
+    scen = common.scenario_from_args(args, ov)
     slip_flag = "--slip" if args.slip is not None else None
     if args.seeds is not None:
         return run_seeds(args, scen, slip_flag)
-    out = out_dir(args)
-    preflight(args, scen, "run", slip_flag=slip_flag)
-    say(args, f"roversim run: {scen.name}: driving {scen.drive.distance_m:g} m ...")
+    out = common.out_dir(args)
+    common.preflight(args, scen, "run", slip_flag=slip_flag)
+    common.say(args, f"roversim run: {scen.name}: driving {scen.drive.distance_m:g} m ...")
     with staged_out_dir(out, "run") as stage:
-        summary = run_job(scen, stage, args)
+        summary = run_job(scen, stage, common.shows_progress(args))
     _print_result(args, summary, out)
-    return 0 if summary["drive"]["end_reason"] == "completed" else EXIT_DRIVE_FAILED
+    return 0 if summary["drive"]["end_reason"] == "completed" else common.EXIT_DRIVE_FAILED
 
 
 def _print_result(args: argparse.Namespace, s: dict[str, Any], out: Path) -> None:
     nan = float("nan")
     n_pairs = len(s["pairs"])
-    say(args, f"roversim run: {s['pairs_under_success_error']}/{n_pairs} pairs under 5 cm; map "
+    common.say(args, f"roversim run: {s['pairs_under_success_error']}/{n_pairs} pairs under 5 cm; map "
               f"RMSE {100 * s['map_rmse_m']:.1f} cm (odometry {100 * s['map_rmse_odometry_m']:.1f}"
               f" cm); final position error {s.get('final_position_error_corrected_m', nan):.3f} m "
               f"(odometry {s.get('final_position_error_odometry_m', nan):.3f} m); "
@@ -72,4 +65,4 @@ def _print_result(args: argparse.Namespace, s: dict[str, Any], out: Path) -> Non
     if s["drive"]["end_reason"] != "completed":
         sys.stderr.write(f"roversim run: the drive ended {s['drive']['end_reason']} after "
                          f"{s['drive']['distance_m']['odometry']:.2f} m of odometry; the "
-                         f"figures are at the last local map (exit status {EXIT_DRIVE_FAILED})\n")
+                         f"figures are at the last local map (exit status {common.EXIT_DRIVE_FAILED})\n")

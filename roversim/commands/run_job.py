@@ -4,39 +4,35 @@ files. ``roversim run`` runs it once, ``roversim run --seeds`` once per seed."""
 
 from __future__ import annotations
 
-import argparse
 import statistics
 import time
 from pathlib import Path
 from typing import Any
 
-from roversim.commands.common import progress_bar
 from roversim.commands.drive import write_drive_outputs
 from roversim.config import Scenario
 from roversim.experiments.traversal import drive, final_errors, map_rmse, register_maps
 from roversim.io import write_json, write_npz, write_text
-from roversim.mapping.metrics import SUCCESS_ERROR_M
+from roversim.mapping.metrics import SUCCESS_ERROR_M, score_pairs
+from roversim.progress import bar
 from roversim.report.provenance import versions_line
 from roversim.report.run_figs import plot_global_map
 from roversim.versions import versions
 
 
-def run_job(scen: Scenario, out: Path, args: argparse.Namespace | None = None) -> dict[str, Any]:
+def run_job(scen: Scenario, out: Path, show_progress: bool = False) -> dict[str, Any]:
     """The main job into the folder ``out``; returns ``summary.json``'s content."""
     t0 = time.perf_counter()
-    ns = args if args is not None else argparse.Namespace(quiet=True)
-    with progress_bar(ns, scen.drive.distance_m, "drive", "m") as bar:
-        def moved(d: float) -> None:
-            bar.update(min(d, bar.total) - bar.n)
-        trav = drive(scen, capture=True, on_progress=moved)
+    with bar(scen.drive.distance_m, "drive", "m", show_progress, fractional=True) as b:
+        trav = drive(scen, capture=True, on_progress=lambda d: b.update(min(d, b.total) - b.n))
     maps = trav.capture.maps
-    with progress_bar(ns, len(maps), "register", "maps") as bar:
-        pipe = register_maps(trav, on_map=lambda k: bar.update(1))
+    with bar(len(maps), "register", "maps", show_progress) as b:
+        pipe = register_maps(trav, on_map=lambda k: b.update(1))
     t_map = time.perf_counter()
     grid, err = map_rmse(trav, pipe, "corrected")
     _, err_odom = map_rmse(trav, pipe, "odom")
     trav.timings_s["global_map"] = time.perf_counter() - t_map
-    pairs = [p.to_dict() for p in pipe.pairs]
+    pairs = [p.to_dict() for p in score_pairs(pipe.maps, pipe.estimates)]
     n_ok = sum(p["error_after_m"] < SUCCESS_ERROR_M for p in pairs)
     dsum = trav.summary
     summary = {

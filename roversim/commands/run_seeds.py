@@ -19,18 +19,16 @@ import json
 import os
 import statistics
 import sys
-from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from roversim.commands.common import EXIT_DRIVE_FAILED, out_dir, preflight, quiet, say
+from roversim.commands.common import EXIT_DRIVE_FAILED, out_dir, preflight, say, shows_progress
 from roversim.commands.run_job import run_job
 from roversim.config import Scenario, scenario_source
 from roversim.errors import ConfigError
 from roversim.experiments.executors import execute
-from roversim.experiments.job_size import check_fits, estimate
 from roversim.io import write_json, write_text
 from roversim.outputs import MARKER, staged_out_dir, write_marker
 from roversim.report.provenance import versions_line
@@ -76,8 +74,7 @@ def run_seeds(args: argparse.Namespace, scen: Scenario, slip_flag: str | None) -
         raise ConfigError("must be at least 1", key="--workers", value=args.workers)
     out = out_dir(args)
     workers = min(n, args.workers or os.cpu_count() or 1)
-    preflight(args, scen, "run", slip_flag=slip_flag)
-    _check_workers_fit(args, scen, workers)
+    preflight(args, scen, "run", slip_flag=slip_flag, workers=workers)
     data = scen.model_dump(mode="json")
     text = yaml.safe_dump({k: v for k, v in data.items() if k != "seed"}, sort_keys=False)
     out.mkdir(parents=True, exist_ok=True)
@@ -104,7 +101,7 @@ def run_seeds(args: argparse.Namespace, scen: Scenario, slip_flag: str | None) -
         rows[row["seed"]] = row
 
     execute(_seed_task, todo, done, executor="local", workers=workers, desc="seeds",
-            progress=not quiet(args) and sys.stderr.isatty())
+            progress=shows_progress(args))
     summary = write_seed_summary(out, scen, [rows[s] for s in seeds])
     for key, label, unit, scale in METRICS:
         m = summary["metrics"][key]
@@ -117,12 +114,6 @@ def run_seeds(args: argparse.Namespace, scen: Scenario, slip_flag: str | None) -
                                        f"complete (exit status {EXIT_DRIVE_FAILED})\n")
         return EXIT_DRIVE_FAILED
     return 0
-
-
-def _check_workers_fit(args: argparse.Namespace, scen: Scenario, workers: int) -> None:
-    est = estimate(scen, "run")
-    check_fits(replace(est, memory_bytes=est.memory_bytes * workers), f"run on {workers} workers",
-               force=getattr(args, "force", False))
 
 
 def write_seed_summary(out: Path, scen: Scenario, rows: list[dict[str, Any]]) -> dict[str, Any]:

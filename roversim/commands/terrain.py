@@ -5,14 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
-from roversim.commands.common import (
-    add_scenario_args,
-    out_dir,
-    preflight,
-    progress_bar,
-    say,
-    scenario_from_args,
-)
+from roversim.commands import common
 from roversim.io import write_json, write_ply
 from roversim.outputs import staged_out_dir
 from roversim.report.terrain_figs import plot_rocks_top, plot_size_frequency
@@ -23,7 +16,7 @@ from roversim.versions import versions
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("terrain", help="generate a rock field and write rocks.csv, scene.ply, figures")
-    add_scenario_args(p)
+    common.add_scenario_args(p)
     p.add_argument("--site", default=None, help="size-frequency preset (e.g. surveyor_vii)")
     p.add_argument("--shape", default=None, action="append",
                    help="rock shape (prismN, cylinder, irregular); repeat for a mix")
@@ -31,13 +24,13 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    scen = scenario_from_args(args, {"terrain.site": args.site, "terrain.shapes": args.shape})
-    out = out_dir(args)
-    preflight(args, scen, "terrain")
+    scen = common.scenario_from_args(args, {"terrain.site": args.site, "terrain.shapes": args.shape})
+    out = common.out_dir(args)
+    common.preflight(args, scen, "terrain")
     with staged_out_dir(out, "terrain") as stage:
-        with progress_bar(args, 4, "terrain", "steps") as bar:
+        with common.progress_bar(args, 4, "terrain", "steps") as bar:
             n_rocks, n_tris = write_terrain(scen, stage, bar)
-    say(args, f"roversim terrain: {n_rocks} rocks, {n_tris} triangles -> {out}")
+    common.say(args, f"roversim terrain: {n_rocks} rocks, {n_tris} triangles -> {out}")
     return 0
 
 

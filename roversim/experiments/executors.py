@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
-import sys
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
@@ -19,6 +18,7 @@ from tqdm import tqdm
 
 from roversim.errors import ConfigError
 from roversim.experiments.parent_watch import die_with_parent
+from roversim.progress import bar
 
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 
@@ -36,10 +36,8 @@ def _worker_init(parent_pid: int) -> None:
     die_with_parent(parent_pid)
 
 
-def _progress(total: int, desc: str, enabled: bool):  # noqa: ANN202
-
-    return tqdm(total=total, desc=desc, unit="task", disable=not enabled, mininterval=1.0,
-                dynamic_ncols=True, file=sys.stderr)
+def _progress(total: int, desc: str, enabled: bool) -> tqdm:
+    return bar(total, desc, "task", enabled, mininterval=1.0)
 
 
 def run_local(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callable[[Any], None],

@@ -29,8 +29,7 @@ import numpy as np
 
 from roversim.config import Scenario, resolve_path, scenario_source
 from roversim.errors import ConfigError
-from roversim.mapping.capture import nominal_slip, plan_stations
-from roversim.mapping.stations import station_distances
+from roversim.mapping.capture import plan_stations, planned_slip
 from roversim.terrain.ground import GROUND_MARGIN_M
 from roversim.terrain.sfd import law_for
 from roversim.terrain.shapes import irregular_subdivisions, polygon_sides
@@ -161,7 +160,9 @@ def estimate(scen: Scenario, command: str, *, capture: bool = False) -> Estimate
 def _station_count(scen: Scenario) -> int:
     if scen.drive.stations_m:
         return len(scen.drive.stations_m)
-    slip = check_plannable_slip(scen)
+    slip = planned_slip(scen.localmap, scen.slip)
+    if slip >= 1.0:  # no progress: the command refuses it (check_plannable_slip)
+        return 1
     # the spacing depends on the field of view, not the pixel count: plan it with the same
     # camera at a few hundred pixels, which takes milliseconds whatever the real resolution
     cam = scen.camera
@@ -169,20 +170,19 @@ def _station_count(scen: Scenario) -> int:
     small = cam.model_copy(update={"width_px": max(8, round(k * cam.width_px)),
                                    "height_px": max(8, round(k * cam.height_px))})
     try:
-        spacing, stations = plan_stations(small, scen.localmap, scen.drive.distance_m,
-                                          BASE_HEIGHT_M, slip)
+        _, stations = plan_stations(small, scen.localmap, scen.drive.distance_m, BASE_HEIGHT_M,
+                                    slip)
     except ValueError:  # the camera sees no ground: the capture reports it
         return 1
-    return len(stations) if stations else len(station_distances(scen.drive.distance_m, spacing))
+    return len(stations)
 
 
 def check_plannable_slip(scen: Scenario, flag: str | None = None) -> float:
     """The slip stations are planned for; a ConfigError if it is 1 or more (no progress)."""
 
-    lm = scen.localmap
-    slip = lm.planning_slip if lm.planning_slip is not None else nominal_slip(scen.slip)
-    if slip >= 1.0:
-        key = "localmap.planning_slip" if lm.planning_slip is not None else (flag or "slip.ratio")
+    slip = planned_slip(scen.localmap, scen.slip)
+    if slip >= 1.0:  # planning_slip is at most 0.9: the slip model's nominal value
+        key = flag or "slip.ratio"
         raise ConfigError("with a slip of 1 the rover makes no progress, so no stations can be "
                           "spaced along the drive", file=None if flag else scenario_source(scen),
                           key=key, value=slip, allowed="a slip below 1 for run / drive --capture")

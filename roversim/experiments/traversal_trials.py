@@ -37,6 +37,7 @@ from roversim.experiments.registration_trials import method_config as reg_method
 from roversim.experiments.traversal import drive, final_errors, map_rmse, odometry_only, register_maps
 from roversim.experiments.trials import StudyTask
 from roversim.io import write_json
+from roversim.mapping.metrics import PairRecord, score_pairs
 from roversim.report.run_figs import plot_global_map
 from roversim.report.traversal_study import write_traversal_report
 from roversim.rng import derive_seed
@@ -216,8 +217,8 @@ def validate(scen: Scenario) -> None:
 # running
 
 
-def _pair_fraction(pipe, attr: str) -> float:  # noqa: ANN001
-    return (sum(bool(getattr(p, attr)) for p in pipe.pairs) / len(pipe.pairs)) if pipe.pairs else math.nan
+def _pair_fraction(pairs: list[PairRecord], attr: str) -> float:
+    return sum(bool(getattr(p, attr)) for p in pairs) / len(pairs) if pairs else math.nan
 
 
 def _base_row(task: TraversalTask, spec: TraversalSpec) -> dict[str, Any]:
@@ -244,10 +245,11 @@ def score(trav, spec: TraversalSpec, scen: Scenario, odom: dict[str, Any]) -> tu
     fe = final_errors(pipe)
     rmse = odom["map_rmse_odometry_m"] if cfg is None else map_rmse(trav, pipe, "corrected")[1]["rmse_m"]
     t2 = time.perf_counter()
-    m = {"pairs": len(pipe.pairs),
-         "converged_fraction": _pair_fraction(pipe, "converged"),
-         "accepted_fraction": _pair_fraction(pipe, "accepted"),
-         "success_fraction": _pair_fraction(pipe, "success"),
+    pairs = score_pairs(pipe.maps, pipe.estimates)
+    m = {"pairs": len(pairs),
+         "converged_fraction": _pair_fraction(pairs, "converged"),
+         "accepted_fraction": _pair_fraction(pairs, "accepted"),
+         "success_fraction": _pair_fraction(pairs, "success"),
          "slip_estimate": pipe.slip_estimate if cfg is not None and pipe.slip_prior == "online" else math.nan,
          "final_position_error_m": fe.get("final_position_error_corrected_m", math.nan),
          "final_heading_error_deg": fe.get("final_heading_error_corrected_deg", math.nan),
@@ -321,8 +323,8 @@ def rerun_trial(scen: Scenario, spec: TraversalSpec, out: Path) -> dict[str, Any
         raise RuntimeError(f"trial {spec.trial_id} failed: {row['error']}")
     pipe = pipes[spec.method]
     grid, err = map_rmse(trav, pipe, "corrected")
-    write_json(out / "trial.json", {**row, "pairs_detail": [p.to_dict() for p in pipe.pairs],
-                                    **final_errors(pipe)})
+    detail = [p.to_dict() for p in score_pairs(pipe.maps, pipe.estimates)]
+    write_json(out / "trial.json", {**row, "pairs_detail": detail, **final_errors(pipe)})
     plot_global_map(grid, trav.log, {"true": pipe.poses("true"), "odom": pipe.poses("odom"),
                                      "corrected": pipe.poses("corrected")},
                     out / "global_map.png",

@@ -61,6 +61,14 @@ def nominal_slip(slip_cfg: SlipConfig | None) -> float:
     return float(slip_cfg.slope_c)
 
 
+def planned_slip(localmap_cfg: LocalMapConfig, slip_cfg: SlipConfig | None) -> float:
+    """The slip the station planner and the slip prior expect: ``localmap.planning_slip`` when
+    set, else the slip model's nominal value (:func:`nominal_slip`)."""
+    if localmap_cfg.planning_slip is not None:
+        return float(localmap_cfg.planning_slip)
+    return nominal_slip(slip_cfg)
+
+
 def plan_stations(camera_cfg: CameraConfig, localmap_cfg: LocalMapConfig, distance_m: float,
                   base_height_m: float, slip: float = 0.0) -> tuple[float, list[float]]:
     """(odometry spacing, station odometry distances) for a straight drive of ``distance_m``.
@@ -69,15 +77,13 @@ def plan_stations(camera_cfg: CameraConfig, localmap_cfg: LocalMapConfig, distan
     ``localmap.target_overlap`` (:func:`roversim.mapping.stations.station_spacing`) for a base
     ``base_height_m`` above flat ground (the rover's rest height). Stations are odometry
     distances and the rover really moves (1 - slip) of them, so the odometry spacing is the
-    true one divided by (1 - slip), ``slip`` being ``localmap.planning_slip`` when set.
+    true one divided by (1 - slip), ``slip`` the planner's (:func:`planned_slip`).
     """
 
     s = localmap_cfg.station_spacing_m
     if s is None:
         s = station_spacing(CameraModel.from_config(camera_cfg), localmap_cfg.target_overlap,
                             base_height_m, CELL_M)
-    if localmap_cfg.planning_slip is not None:
-        slip = localmap_cfg.planning_slip
     s_odom = float(s) / (1.0 - float(slip))
     return s_odom, [float(d) for d in station_distances(distance_m, s_odom)]
 

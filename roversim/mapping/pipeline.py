@@ -10,7 +10,7 @@ the estimate. The first map anchors the map frame at its odometry pose (the star
 where odometry is exact).
 
 The pipeline only estimates (:class:`PairEstimate`); scoring against the ground truth is
-``roversim.mapping.metrics.score_pairs`` (:attr:`MappingPipeline.pairs` for convenience). A
+``roversim.mapping.metrics.score_pairs(pipe.maps, pipe.estimates)``. A
 pair's errors are those of the *relative* pose between map k and the map it is registered to
 (``roversim.mapping.metrics.pose_error``), so they do not accumulate along the drive.
 
@@ -48,7 +48,7 @@ from roversim.config import GridMapConfig, MappingConfig, RegistrationConfig
 from roversim.geometry import invert
 from roversim.mapping.gridmap import GridMap, extent_of
 from roversim.mapping.localmap import LocalMap
-from roversim.mapping.metrics import PairRecord, level_pose, score_pairs
+from roversim.mapping.metrics import PairRecord, level_pose
 from roversim.mapping.registration import RegistrationResult, register
 from roversim.mapping.registration.api import MIN_OBSTACLE_POINTS
 from roversim.sensors.stereo import PointSigma
@@ -91,7 +91,6 @@ class MappingPipeline:
     corrected_level: list[np.ndarray] = field(default_factory=list)
     estimates: list[PairEstimate] = field(default_factory=list)
     _reg_points: dict[int, np.ndarray] = field(default_factory=dict, repr=False)
-    _scored: list[PairRecord] = field(default_factory=list, repr=False)
 
     @classmethod
     def from_config(cls, reg_cfg: RegistrationConfig, mapping_cfg: MappingConfig,
@@ -108,13 +107,6 @@ class MappingPipeline:
     def slip_prior(self) -> str:
         """``online`` or ``none`` (``mapping.slip_prior``)."""
         return self.mapping.slip_prior
-
-    @property
-    def pairs(self) -> list[PairRecord]:
-        """The estimates scored against the ground truth (``metrics.score_pairs``)."""
-        if len(self._scored) != len(self.estimates):
-            self._scored = score_pairs(self.maps, self.estimates)
-        return self._scored
 
     def prior_increment(self, odom_inc: np.ndarray) -> np.ndarray:
         """The registration's start: odometry's increment, its horizontal translation scaled
