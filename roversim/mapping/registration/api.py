@@ -43,6 +43,7 @@ from roversim.mapping.registration.icp import CleanerNormals, PairWeights, itera
 from roversim.mapping.registration.open3d_icp import open3d_icp
 from roversim.mapping.registration.overlap_icp import Stopping, overlap_icp
 from roversim.mapping.registration.trimmed_icp import trimmed_icp
+from roversim.mapping.registration.verdict import Verdict
 
 METHODS = ("icp", "overlap_icp", "trimmed_icp", "open3d_icp", "gicp")
 
@@ -101,6 +102,7 @@ class RegistrationResult:
     candidate: int = 0  # which initialiser candidate won
     rounds: int = 0  # overlap_icp's deletion rounds
     timings: Timings | None = None
+    verdict: Verdict | None = None  # the confidence verdict (roversim.mapping.registration.verdict)
 
 
 @dataclass(frozen=True)
