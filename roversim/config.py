@@ -209,6 +209,18 @@ class LocalMapConfig(Strict):
     planning_slip: Optional[float] = Field(None, ge=-0.5, le=0.9)
 
 
+class ConditionConfig(Strict):
+    """One cell of a registration study's condition matrix (``study.conditions``): a ``name``,
+    the scenario's ``terrain`` section changed by the keys given (merged into it, nested
+    sections too, e.g. ``{site: surveyor_iii, ground: {type: fbm, rms_slope_deg: 8}}``), and
+    optionally its own ``overlap`` and ``attitude`` (default: the study's)."""
+
+    name: str = Field(min_length=1, max_length=80, pattern=r"^[A-Za-z0-9_.+-]+$")
+    terrain: dict[str, Any] = Field(default_factory=dict)
+    overlap: Optional[float] = Field(None, gt=0.0, lt=1.0)
+    attitude: Optional[Literal["level", "terrain"]] = None
+
+
 class StudyConfig(Strict):
     """A Monte Carlo study (``roversim sweep``): what is drawn, how often, how it is scored.
 
@@ -217,7 +229,11 @@ class StudyConfig(Strict):
     every shape (paired comparison); only the shape changes. The local maps every method sees:
     ``obstacle_min_height_m`` > 0 keeps only the points that far above the local ground (3D;
     ``roversim.mapping.ground_filter``), ``map_voxel_m`` thins them to one random point per voxel
-    (default: each method's own ``registration.voxel_m``).
+    (default: each method's own ``registration.voxel_m``). ``attitude``: ``level`` stands the
+    rover level at each station, ``terrain`` tilts it with the ground under its wheels
+    (``roversim.experiments.pairs``). ``conditions``: a condition matrix, each condition a
+    terrain / overlap / attitude (:class:`ConditionConfig`), crossed with everything above
+    (condition outermost); empty = the scenario's own terrain only.
     """
 
     kind: Literal["registration", "traversal", "slope"] = "registration"
@@ -231,6 +247,8 @@ class StudyConfig(Strict):
                                         min_length=1)
     translation_error_m: float = Field(0.5, ge=0.0, le=10.0)
     overlap: float = Field(0.7, gt=0.0, lt=1.0)
+    attitude: Literal["level", "terrain"] = "level"
+    conditions: list[ConditionConfig] = Field(default_factory=list)
     scan_height_m: float = Field(0.1, gt=0.0, le=10.0)
     scan_rays: int = Field(1440, ge=16, le=100000)
     scan_max_range_m: float = Field(10.0, gt=0.0, le=1000.0)
@@ -249,6 +267,14 @@ class StudyConfig(Strict):
     def _yaws(cls, v: list[float]) -> list[float]:
         if any(abs(x) > 180.0 for x in v):
             raise ValueError("yaw errors must lie in [-180, 180] degrees")
+        return v
+
+    @field_validator("conditions")
+    @classmethod
+    def _conditions(cls, v: list[ConditionConfig]) -> list[ConditionConfig]:
+        names = [c.name for c in v]
+        if len(set(names)) != len(names):
+            raise ValueError("two conditions share a name")
         return v
 
 
@@ -435,11 +461,14 @@ class ObstacleConfig(Strict):
     """Which points the refinement uses (``roversim.mapping.ground_filter``), the one ground
     filter of registration and of the mapping pipeline: the raw maps' points more than
     ``min_height_m`` above the local ground, thinned to one random point per ``voxel_m``;
-    ``min_height_m: 0`` refines on the whole (thinned) maps. The pipeline keeps odometry when a
+    ``min_height_m: 0`` refines on the whole (thinned) maps. ``ground``: the local ground is a
+    trimmed plane fit per cell (``plane``, holds on slopes and crater walls) or a low height
+    quantile per cell taken as level (``quantile``). The pipeline keeps odometry when a
     map has too few such points."""
 
     min_height_m: float = Field(0.05, ge=0.0, le=5.0)
     voxel_m: float = Field(0.01, ge=0.0, le=5.0)
+    ground: Literal["plane", "quantile"] = "plane"
 
 
 class StoppingConfig(Strict):

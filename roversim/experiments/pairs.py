@@ -8,6 +8,15 @@ uniform in ``+/-yaw_range_deg`` and an offset uniform on each horizontal axis in
 ``+/-offset_m`` (the study's protocol, NOTES.md section 3). The registration's job is to recover
 ``T_true`` (true ``T_target_source``) from ``T_init`` (odometry's).
 
+Attitude: ``level`` stands the rover level at each station (flat ground's case); ``terrain``
+gives it the roll and pitch of the least-squares plane through the ground under its six wheels
+(``roversim.rover.urdf.RoverGeometry``; rocks under a wheel are not modelled), so on rough
+ground the mast looks up and down the slopes as a real rover's does. The maps are registered in
+their **level frames** (``LocalMap.points_level``: the attitude sensor removes roll and pitch),
+so ``T_true`` and ``T_init`` are level-frame poses and :attr:`MapPair.source_points` /
+:attr:`MapPair.target_points` the level-frame points; on level stations they equal the base
+frame's.
+
 Stations are drawn uniformly inside the field less a margin, the heading uniformly; the camera
 only sees rocks near the stations, so the scene is cut to them (``RockField.around``), which
 keeps a pair cheap on a 100 m x 100 m field.
@@ -17,14 +26,16 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 from scipy.spatial import cKDTree
 
-from roversim.geometry import pose, transform_points
+from roversim.geometry import invert, pose, transform_points
 from roversim.mapping.localmap import LocalMap, capture_local_map
+from roversim.mapping.metrics import level_pose
 from roversim.mapping.stations import overlap_fraction, station_spacing
+from roversim.rover.urdf import RoverGeometry
 from roversim.sensors.camera import CameraModel
 from roversim.sensors.depth import DepthCamera
 
@@ -33,11 +44,14 @@ if TYPE_CHECKING:
     from roversim.terrain.field import RockField
 
 BASE_HEIGHT_M = 0.4  # base-link origin above the ground (assets/rover/rover.urdf, CameraConfig)
+Attitude = Literal["level", "terrain"]
+ATTITUDES: tuple[str, ...] = ("level", "terrain")
 
 
 @dataclass
 class MapPair:
-    """Two local maps with their true and initial relative poses (``T_target_source``)."""
+    """Two local maps with their true and initial relative poses (``T_target_source``, level
+    frames: see the module docstring)."""
 
     source: LocalMap
     target: LocalMap
@@ -48,12 +62,38 @@ class MapPair:
     offset_xy_m: tuple[float, float]
     spacing_m: float
 
+    @property
+    def source_points(self) -> np.ndarray:
+        """The source map's points in its level frame (what is registered)."""
+        return self.source.points_level()
+
+    @property
+    def target_points(self) -> np.ndarray:
+        """The target map's points in its level frame."""
+        return self.target.points_level()
+
 
 def base_pose(field: RockField, x: float, y: float, heading: float,
-              base_height_m: float = BASE_HEIGHT_M) -> np.ndarray:
-    """The base pose standing at (x, y) with ``heading``: level, ``base_height_m`` above ground."""
-    z = float(field.ground.height_at(x, y)) + base_height_m
-    return pose(x, y, z, 0.0, 0.0, heading)
+              base_height_m: float = BASE_HEIGHT_M, attitude: Attitude = "level") -> np.ndarray:
+    """The base pose standing at (x, y) with ``heading``, ``base_height_m`` above the ground:
+    level, or (``attitude="terrain"``) tilted to the plane through the ground under the wheels."""
+    if attitude == "level":
+        z = float(field.ground.height_at(x, y)) + base_height_m
+        return pose(x, y, z, 0.0, 0.0, heading)
+    if attitude != "terrain":
+        raise ValueError(f"attitude {attitude!r}; allowed: {', '.join(ATTITUDES)}")
+    wheels = np.array([p[:2] for p in RoverGeometry().wheel_positions.values()])
+    c, s = math.cos(heading), math.sin(heading)
+    wx = x + c * wheels[:, 0] - s * wheels[:, 1]
+    wy = y + s * wheels[:, 0] + c * wheels[:, 1]
+    wz = np.asarray(field.ground.height_at(wx, wy), float)
+    # z = a + b u + d v in the rover's own axes (u forward, v left): pitch from b, roll from d
+    A = np.column_stack([np.ones(len(wheels)), wheels[:, 0], wheels[:, 1]])
+    a, b, d = np.linalg.lstsq(A, wz, rcond=None)[0]
+    pitch, roll = -math.atan(b), math.atan(d)
+    T = pose(x, y, 0.0, roll, pitch, heading)
+    T[:3, 3] = (x, y, a) + T[:3, 2] * base_height_m  # the base above the plane, along its normal
+    return T
 
 
 def perturb(T_world_base: np.ndarray, yaw_rad: float, dx: float, dy: float) -> np.ndarray:
@@ -79,7 +119,7 @@ def make_pair(field: RockField, camera_cfg: CameraConfig, rng: np.random.Generat
               yaw_error_deg: float | None = None, station_xy: tuple[float, float] | None = None,
               heading_rad: float | None = None, margin_m: float = 10.0,
               base_height_m: float = BASE_HEIGHT_M, noise: bool | None = None,
-              camera: DepthCamera | None = None) -> MapPair:
+              camera: DepthCamera | None = None, attitude: Attitude = "level") -> MapPair:
     """One seeded pair on ``field`` (a :class:`roversim.terrain.field.RockField`).
 
     Draws, in this order from ``rng``: the first station (uniform in the field less
@@ -87,7 +127,7 @@ def make_pair(field: RockField, camera_cfg: CameraConfig, rng: np.random.Generat
     unless ``yaw_error_deg`` fixes it), the offset (uniform per axis in ``+/-offset_m``), then
     the stereo noise of the two frames. ``camera`` reuses a DepthCamera built over the whole
     field (faster for many pairs on one field); by default one is built over the rocks near the
-    two stations.
+    two stations. ``attitude``: ``level`` or ``terrain`` (see the module docstring).
     """
     ax, ay = field.area_m
     if station_xy is None:
@@ -100,8 +140,8 @@ def make_pair(field: RockField, camera_cfg: CameraConfig, rng: np.random.Generat
     s = pair_spacing(camera_cfg, target_overlap, base_height_m) if spacing_m is None else spacing_m
     x0, y0 = station_xy
     x1, y1 = x0 + s * math.cos(heading), y0 + s * math.sin(heading)
-    T_wt = base_pose(field, x0, y0, heading, base_height_m)
-    T_ws = base_pose(field, x1, y1, heading, base_height_m)
+    T_wt = base_pose(field, x0, y0, heading, base_height_m, attitude)
+    T_ws = base_pose(field, x1, y1, heading, base_height_m, attitude)
     if camera is None:
         reach = camera_cfg.max_range_m * 1.3 + camera_cfg.mast_x_m + s + 1.0
         local = field.around(0.5 * (x0 + x1), 0.5 * (y0 + y1), reach)
@@ -112,8 +152,9 @@ def make_pair(field: RockField, camera_cfg: CameraConfig, rng: np.random.Generat
     target = capture_local_map(cam, T_wt, T_wt, rng, index=0, keep_depth=False)
     source = capture_local_map(cam, T_ws, perturb(T_ws, yaw_err, dx, dy), rng, index=1,
                                keep_depth=False)
-    return MapPair(source, target, source.relative_true_pose(target),
-                   source.relative_odom_pose(target), overlap_fraction(source, target),
+    T_true = invert(level_pose(target, "true")) @ level_pose(source, "true")
+    T_init = invert(level_pose(target, "odom")) @ level_pose(source, "odom")
+    return MapPair(source, target, T_true, T_init, overlap_fraction(source, target),
                    yaw_err, (dx, dy), s)
 
 
@@ -121,10 +162,10 @@ def true_overlap_points(pair: MapPair, radius: float = 0.1) -> float:
     """Point-level overlap at the true pose: fraction of source points within ``radius`` of a
     target point (a second definition beside the cell overlap, for diagnostics)."""
 
-    moved = transform_points(pair.T_true, pair.source.points)
-    d, _ = cKDTree(pair.target.points).query(moved, distance_upper_bound=radius, workers=1)
+    moved = transform_points(pair.T_true, pair.source_points)
+    d, _ = cKDTree(pair.target_points).query(moved, distance_upper_bound=radius, workers=1)
     return float(np.isfinite(d).mean())
 
 
-__all__ = ["MapPair", "make_pair", "pair_spacing", "perturb", "base_pose", "true_overlap_points",
+__all__ = ["ATTITUDES", "Attitude", "MapPair", "make_pair", "pair_spacing", "perturb", "base_pose", "true_overlap_points",
            "BASE_HEIGHT_M"]

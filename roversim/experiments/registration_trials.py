@@ -14,6 +14,13 @@ Method names in ``study.methods`` are the registration presets
 ``study`` (the study's own method exactly), ``default`` (the section as it is), or a method of
 ``roversim.mapping.registration.METHODS`` started from odometry, optionally with a global
 initialiser: ``gicp``, ``overlap_icp+grid``, ``open3d_icp+fpfh_fgr``.
+
+A condition matrix (``study.conditions``) crosses all of this with named conditions, each the
+scenario's terrain changed by a few keys (site, ground, craters, shapes ...) and optionally its
+own overlap and rover attitude: the condition is the outermost index, and condition c's terrain
+k is drawn from the same seed as every other condition's (only the condition's keys change it),
+so conditions are compared on paired draws. Every row carries the registration's confidence
+verdict and its evidence (``roversim.mapping.registration.verdict``).
 """
 
 from __future__ import annotations
@@ -25,8 +32,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from pydantic import ValidationError
 
-from roversim.config import CameraConfig, RegistrationConfig, Scenario
+from roversim.config import CameraConfig, ConditionConfig, RegistrationConfig, Scenario, TerrainConfig
 from roversim.errors import ConfigError
 from roversim.experiments.pairs import make_pair, pair_spacing
 from roversim.experiments.trials import Task, TrialSpec
@@ -43,25 +51,30 @@ from roversim.sensors.embree import EmbreeCaster
 from roversim.sensors.planar_scan import PlanarScanner, disc_overlap, spacing_for_disc_overlap
 from roversim.terrain.field import generate_field
 
-COLUMNS = ["trial_id", "shape", "terrain_id", "station_id", "error_id", "method", "seed",
+COLUMNS = ["trial_id", "condition", "shape", "terrain_id", "station_id", "error_id", "method", "seed",
            "station_x_m", "station_y_m", "heading_rad", "spacing_m", "init_dx_m", "init_dy_m",
            "init_dyaw_deg", "init_error_m", "final_error_m", "final_yaw_error_deg", "success",
            "converged", "iterations", "overlap_estimated", "overlap_true", "rmse_m", "n_source",
-           "n_target", "seconds", "error"]
+           "n_target", "seconds", "verdict", "verdict_std_x_m", "verdict_std_y_m",
+           "verdict_std_yaw_deg", "verdict_peak_ratio", "verdict_inlier_fraction", "error"]
 
 
 # --------------------------------------------------------------------------------------------
-# enumeration (the protocol of roversim.experiments.study): shape x terrain x station x
-# initial error x method, method innermost
+# enumeration (the protocol of roversim.experiments.study): condition x shape x terrain x
+# station x initial error x method, method innermost
 
 def columns(scen: Scenario) -> list[str]:
     return list(COLUMNS)
 
 
+def _conditions(scen: Scenario) -> list[str]:
+    return [c.name for c in scen.study.conditions] or [""]
+
+
 def trial_count(scen: Scenario) -> int:
     s = scen.study
-    return (len(s.shapes) * s.terrains * s.stations_per_terrain * s.errors_per_station
-            * len(s.methods))
+    return (len(_conditions(scen)) * len(s.shapes) * s.terrains * s.stations_per_terrain
+            * s.errors_per_station * len(s.methods))
 
 
 def trial_spec(scen: Scenario, trial_id: int) -> TrialSpec:
@@ -70,28 +83,61 @@ def trial_spec(scen: Scenario, trial_id: int) -> TrialSpec:
     rest, m = divmod(trial_id, len(s.methods))
     rest, e = divmod(rest, s.errors_per_station)
     rest, st = divmod(rest, s.stations_per_terrain)
-    sh, te = divmod(rest, s.terrains)
-    return TrialSpec(trial_id, s.shapes[sh], te, st, e, s.methods[m])
+    rest, te = divmod(rest, s.terrains)
+    c, sh = divmod(rest, len(s.shapes))
+    return TrialSpec(trial_id, s.shapes[sh], te, st, e, s.methods[m], _conditions(scen)[c])
 
 
 def run_order(scen: Scenario) -> list[int]:
     """(terrain, station) blocks in id order; within a block each initial error in turn for
-    every shape and method (see ``roversim.experiments.study``)."""
+    every condition, shape and method (see ``roversim.experiments.study``): a study cut short
+    has the same stations in every condition."""
     s = scen.study
-    S, T, ST, E, M = (len(s.shapes), s.terrains, s.stations_per_terrain, s.errors_per_station,
-                      len(s.methods))
-    return [(((sh * T + te) * ST + st) * E + e) * M + m
+    C, S, T, ST, E, M = (len(_conditions(scen)), len(s.shapes), s.terrains,
+                         s.stations_per_terrain, s.errors_per_station, len(s.methods))
+    return [((((c * S + sh) * T + te) * ST + st) * E + e) * M + m
             for te in range(T) for st in range(ST) for e in range(E)
-            for sh in range(S) for m in range(M)]
+            for c in range(C) for sh in range(S) for m in range(M)]
 
 
-def task_key(spec: TrialSpec) -> tuple[str, int, int]:
-    """Trials of one (shape, terrain, station) share a captured pair of maps."""
-    return (spec.shape, spec.terrain_id, spec.station_id)
+def task_key(spec: TrialSpec) -> tuple[str, str, int, int]:
+    """Trials of one (condition, shape, terrain, station) share a captured pair of maps."""
+    return (spec.condition, spec.shape, spec.terrain_id, spec.station_id)
 
 
 def make_task(scenario: dict[str, Any], spec: TrialSpec) -> Task:
-    return Task(scenario, *task_key(spec))
+    return Task(scenario, spec.shape, spec.terrain_id, spec.station_id,
+                condition=spec.condition)
+
+
+def _merged(base: dict[str, Any], change: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for k, v in change.items():
+        out[k] = _merged(out[k], v) if isinstance(v, dict) and isinstance(out.get(k), dict) else v
+    return out
+
+
+def condition_scenario(scen: Scenario, name: str) -> Scenario:
+    """The scenario a condition's trials run on: its terrain keys merged into the scenario's
+    terrain, its overlap and attitude in place of the study's ("" = the scenario itself).
+    A bad key or value raises ConfigError naming ``study.conditions.<name>.terrain.<key>``."""
+    if not name:
+        return scen
+    c: ConditionConfig = next(c for c in scen.study.conditions if c.name == name)
+    try:
+        terrain = TerrainConfig.model_validate(_merged(scen.terrain.model_dump(), c.terrain))
+    except ValidationError as e:
+        err = e.errors()[0]
+        key = f"study.conditions.{name}.terrain." + ".".join(str(p) for p in err.get("loc", ()))
+        if err["type"] == "extra_forbidden":
+            raise ConfigError("unknown key", key=key,
+                              allowed=", ".join(TerrainConfig.model_fields)) from None
+        raise ConfigError(err.get("msg", "invalid value").removeprefix("Value error, "),
+                          key=key) from None
+    study = scen.study.model_copy(update={
+        "overlap": scen.study.overlap if c.overlap is None else c.overlap,
+        "attitude": scen.study.attitude if c.attitude is None else c.attitude})
+    return scen.model_copy(update={"terrain": terrain, "study": study})
 TIMING_COLUMNS = ("seconds",)
 # measurement stations are drawn at least this far inside the field (at most 45 % of a side),
 # so a 6 m camera footprint or a 10 m scan around them stays on the rock field (formerly the
@@ -118,6 +164,14 @@ def validate(scen: Scenario) -> None:
     """Fail early, with one line, on a study the trials cannot run."""
     for m in scen.study.methods:
         method_config(scen, m)
+    for c in scen.study.conditions:
+        if condition_scenario(scen, c.name).study.attitude == "terrain" and scen.study.dims == "2d":
+            raise ConfigError("a planar scan has no attitude to take from the terrain",
+                              key=f"study.conditions.{c.name}.attitude", value="terrain",
+                              allowed="level for dims: 2d")
+    if scen.study.dims == "2d" and scen.study.attitude == "terrain":
+        raise ConfigError("a planar scan has no attitude to take from the terrain",
+                          key="study.attitude", value="terrain", allowed="level for dims: 2d")
     if scen.study.dims == "2d" and scen.study.obstacle_min_height_m > 0:
         raise ConfigError("the ground filter needs 3D maps; planar scans have no ground",
                           key="study.obstacle_min_height_m",
@@ -147,13 +201,15 @@ def capture_pair(scen: Scenario, task: Task) -> dict[str, Any]:
 
     field = _terrain_field(scen, task.shape, task.terrain_id)
     x0, y0, heading = _station(scen, field, task.terrain_id, task.station_id)
-    noise_rng = generator(scen.seed, "noise", task.shape, task.terrain_id, task.station_id)
+    noise_rng = generator(scen.seed, "noise", task.shape, task.terrain_id, task.station_id,
+                          *([task.condition] if task.condition else []))
     s = scen.study
     if s.dims == "3d":
         spacing = _spacing_3d(scen.camera.model_dump_json(), s.overlap)
         pr = make_pair(field, scen.camera, noise_rng, target_overlap=s.overlap, spacing_m=spacing,
-                       yaw_error_deg=0.0, offset_m=0.0, station_xy=(x0, y0), heading_rad=heading)
-        return {"source": pr.source.points, "target": pr.target.points, "T_true": pr.T_true,
+                       yaw_error_deg=0.0, offset_m=0.0, station_xy=(x0, y0), heading_rad=heading,
+                       attitude=s.attitude)
+        return {"source": pr.source_points, "target": pr.target_points, "T_true": pr.T_true,
                 "overlap_true": pr.overlap_true, "spacing": spacing, "station": (x0, y0, heading)}
 
     spacing = spacing_for_disc_overlap(s.overlap, s.scan_max_range_m)
@@ -216,14 +272,17 @@ def _row(scen: Scenario, task: Task, spec: TrialSpec, pair: dict[str, Any] | Non
          err: tuple[float, float, float]) -> dict[str, Any]:
     yaw, dx, dy = err
     st = pair["station"] if pair else (math.nan, math.nan, math.nan)
-    return {"trial_id": spec.trial_id, "shape": spec.shape, "terrain_id": spec.terrain_id,
+    return {"trial_id": spec.trial_id, "condition": spec.condition, "shape": spec.shape, "terrain_id": spec.terrain_id,
             "station_id": spec.station_id, "error_id": spec.error_id, "method": spec.method,
             "seed": task.trial_seed(spec), "station_x_m": st[0], "station_y_m": st[1],
             "heading_rad": st[2], "spacing_m": pair["spacing"] if pair else math.nan,
             "init_dx_m": dx, "init_dy_m": dy, "init_dyaw_deg": round(math.degrees(yaw), 9),
             "init_error_m": math.hypot(dx, dy), "overlap_true": pair["overlap_true"] if pair else math.nan,
             "n_source": len(pair["source"]) if pair else 0,
-            "n_target": len(pair["target"]) if pair else 0, "error": ""}
+            "n_target": len(pair["target"]) if pair else 0, "verdict": "",
+            "verdict_std_x_m": math.nan, "verdict_std_y_m": math.nan,
+            "verdict_std_yaw_deg": math.nan, "verdict_peak_ratio": math.nan,
+            "verdict_inlier_fraction": math.nan, "error": ""}
 
 
 def register_trial(scen: Scenario, task: Task, spec: TrialSpec, pair: dict[str, Any]
@@ -248,12 +307,19 @@ def register_trial(scen: Scenario, task: Task, spec: TrialSpec, pair: dict[str, 
                 "overlap_estimated": float(res.overlap_ratio), "rmse_m": float(res.rmse_m),
                 "n_source": len(source), "n_target": len(target),
                 "seconds": time.perf_counter() - t0})
+    v = res.verdict
+    if v is not None:
+        row.update({"verdict": v.label(), "verdict_std_x_m": v.std_x_m,
+                    "verdict_std_y_m": v.std_y_m, "verdict_std_yaw_deg": v.std_yaw_deg,
+                    "verdict_peak_ratio": v.peak_ratio,
+                    "verdict_inlier_fraction": v.inlier_fraction})
     return row, res
 
 
 def run_task(scen: Scenario, task: Task) -> list[dict[str, Any]]:
     """Capture the task's pair once, then register every trial of it."""
     t0 = time.perf_counter()
+    scen = condition_scenario(scen, task.condition)
     pair = capture_pair(scen, task)
     share = (time.perf_counter() - t0) / max(1, len(task.trials))
     rows = []
@@ -284,7 +350,9 @@ def write_report(scen: Scenario, out: Path, rows: list[dict[str, str]]) -> dict[
 def rerun_trial(scen: Scenario, spec: TrialSpec, out: Path) -> dict[str, Any]:
     """Rerun one trial alone; write ``trial.json`` and ``trial.png`` (maps before / after)."""
 
-    task = Task(scen.model_dump(mode="json"), spec.shape, spec.terrain_id, spec.station_id, [spec])
+    task = Task(scen.model_dump(mode="json"), spec.shape, spec.terrain_id, spec.station_id, [spec],
+                condition=spec.condition)
+    scen = condition_scenario(scen, spec.condition)
     pair = capture_pair(scen, task)
     row, res = register_trial(scen, task, spec, pair)
     write_json(out / "trial.json", row)

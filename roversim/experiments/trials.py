@@ -19,6 +19,7 @@ class TrialSpec:
     station_id: int
     error_id: int
     method: str
+    condition: str = ""  # the study's condition (``study.conditions``), "" without a matrix
 
 
 class StudyTask:
@@ -34,13 +35,14 @@ class StudyTask:
 
 @dataclass
 class Task(StudyTask):
-    """Trials sharing one (shape, terrain, station): one unit of work for a worker."""
+    """Trials sharing one (condition, shape, terrain, station): one unit of work for a worker."""
 
     scenario: dict[str, Any]
     shape: str
     terrain_id: int
     station_id: int
     trials: list[TrialSpec] = field(default_factory=list)
+    condition: str = ""
 
     def trial_seed(self, spec: TrialSpec) -> int:
         return derive_seed(self.study_seed, "trial", spec.trial_id)

@@ -1,9 +1,12 @@
 """Summaries and figures of a registration Monte Carlo study.
 
-``summary.json``: per group (shape x method) successes, trials, convergence rate, its Wilson
-95 % interval and the station-resampled interval (``roversim.stats.cluster_interval``), plus the
-convergence basin (rate against initial yaw and initial translation), and the software ``versions``;
-one row per trial id (``trial_rows.unique_trials``).
+``summary.json``: per group (condition x shape x method) successes, trials, convergence rate,
+its Wilson 95 % interval and the station-resampled interval (``roversim.stats.cluster_interval``),
+the median time per pair and the verdicts (how many ``ok`` / ``degenerate`` / ``failed``), plus
+the verdict's quality pooled over all groups (``verdict_quality``: of the ``ok`` pairs, the
+fraction within ``GROSS_ERROR_M`` / ``GROSS_YAW_DEG`` and the fraction of successes; of the
+failures, the fraction not ``ok``), the convergence basin (rate against initial yaw and initial
+translation), and the software ``versions``; one row per trial id (``trial_rows.unique_trials``).
 ``summary.md``: a table like the study's Table 1. Figures: ``convergence_rate.png`` (rate per
 shape with interval bars, like the study's Figs. 4 and 6), ``basin_yaw.png`` and
 ``basin_translation.png`` (success against the initial error).
@@ -41,26 +44,71 @@ def _order(values: list[str], preferred: list[str]) -> list[str]:
     return [v for v in preferred if v in values] + sorted(v for v in values if v not in preferred)
 
 
+# a gross failure: further off than this (the verdict's "no gross failure passes as ok")
+GROSS_ERROR_M = 0.10
+GROSS_YAW_DEG = 1.0
+
+
+def _status(r: dict[str, str]) -> str:
+    """``ok`` / ``degenerate`` / ``failed`` of a row ("" when the method gave none)."""
+    return r.get("verdict", "").split("(")[0]
+
+
+def verdict_counts(rows: list[dict[str, str]]) -> dict[str, int]:
+    out = {"ok": 0, "degenerate": 0, "failed": 0, "none": 0}
+    for r in rows:
+        out[_status(r) or "none"] += 1
+    return out
+
+
+def verdict_quality(rows: list[dict[str, str]]) -> dict[str, Any]:
+    """How far the verdict can be trusted, over ``rows`` (errors excluded)."""
+    rows = [r for r in rows if not r.get("error") and _status(r)]
+    ok = [r for r in rows if _status(r) == "ok"]
+    fails = [r for r in rows if r["success"] != "1"]
+
+    def within(r: dict[str, str]) -> bool:
+        return (cell_float(r, "final_error_m") < GROSS_ERROR_M
+                and cell_float(r, "final_yaw_error_deg") < GROSS_YAW_DEG)
+
+    def frac(n: int, d: int) -> float | None:
+        return n / d if d else None
+
+    return {"pairs": len(rows), "ok": len(ok),
+            "ok_within_gross": frac(sum(within(r) for r in ok), len(ok)),
+            "ok_successes": frac(sum(r["success"] == "1" for r in ok), len(ok)),
+            "failures": len(fails),
+            "failures_not_ok": frac(sum(_status(r) != "ok" for r in fails), len(fails)),
+            "gross_error_m": GROSS_ERROR_M, "gross_yaw_deg": GROSS_YAW_DEG}
+
+
 def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, Any]:  # noqa: ANN001
-    """Group rows by (shape, method) with Wilson intervals; the basin by yaw and translation."""
+    """Group rows by (condition, shape, method) with Wilson intervals; the basin by yaw and
+    translation; the verdict's quality."""
     s = scen.study
     rows = unique_trials(rows)  # one row per trial id, whoever passed the rows
+    for r in rows:
+        r.setdefault("condition", "")
     ok_rows = [r for r in rows if not r.get("error")]
+    conds = [c.name for c in s.conditions]
     groups = []
-    for (shape, method), rs in sorted(_groups(rows, ("shape", "method")).items(),
-                                      key=lambda kv: (
-                                          s.shapes.index(kv[0][0]) if kv[0][0] in s.shapes else 99,
-                                          s.methods.index(kv[0][1]) if kv[0][1] in s.methods else 99)):
+    for (cond, shape, method), rs in sorted(
+            _groups(rows, ("condition", "shape", "method")).items(),
+            key=lambda kv: (conds.index(kv[0][0]) if kv[0][0] in conds else -1,
+                            s.shapes.index(kv[0][1]) if kv[0][1] in s.shapes else 99,
+                            s.methods.index(kv[0][2]) if kv[0][2] in s.methods else 99)):
         summ = rate_summary(r["success"] == "1" for r in rs)
         stations = [(r["terrain_id"], r["station_id"]) for r in rs]
         lo, hi = cluster_interval([r["success"] == "1" for r in rs], stations,
-                                  generator(scen.seed, "bootstrap", shape, method))
+                                  generator(scen.seed, "bootstrap", shape, method,
+                                            *([cond] if cond else [])))
         summ.update({"stations": len(set(stations)), "ci95_station_low": lo,
                      "ci95_station_high": hi})
         succ_err = [cell_float(r, "final_error_m") for r in rs if r["success"] == "1"]
         secs = [cell_float(r, "seconds") for r in rs]
         summ.update({
-            "shape": shape, "method": method,
+            "condition": cond, "shape": shape, "method": method,
+            "verdicts": verdict_counts(rs),
             "failed_trials": sum(1 for r in rs if r.get("error")),
             "median_error_of_successes_m": statistics.median(succ_err) if succ_err else None,
             "median_seconds": statistics.median(secs) if secs else None,
@@ -91,7 +139,8 @@ def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, 
         "initial_error": {"yaw_errors_deg": s.yaw_errors_deg,
                           "translation_uniform_m": [-s.translation_error_m, s.translation_error_m]},
         "overlap_target": s.overlap, "units_note": s.units_note,
-        "groups": groups, "by_yaw": by_yaw, "by_translation": by_t,
+        "groups": groups, "verdict_quality": verdict_quality(ok_rows),
+        "by_yaw": by_yaw, "by_translation": by_t,
         "versions": versions(),
     }
 
@@ -108,14 +157,25 @@ def summary_markdown(summary: dict[str, Any]) -> str:
              f"{summary['success_definition']['yaw_error_deg_below']:g} deg.", ""]
     if summary.get("units_note"):
         lines += [f"Units: {summary['units_note']}", ""]
-    lines += ["| shape | method | successes | runs | convergence rate | 95 % interval (Wilson) "
-              "| 95 % interval (stations resampled) | study |",
-              "|---|---|---|---|---|---|---|---|"]
+    lines += ["| condition | shape | method | successes | runs | convergence rate "
+              "| 95 % interval (Wilson) | 95 % interval (stations resampled) | ok / degenerate / "
+              "failed | median s | study |",
+              "|---|---|---|---|---|---|---|---|---|---|---|"]
     for g in summary["groups"]:
-        lines.append(f"| {g['shape']} | {g['method']} | {g['successes']} | {g['trials']} | "
+        v = g.get("verdicts", {})
+        med = g.get("median_seconds")
+        lines.append(f"| {g.get('condition') or '-'} | {g['shape']} | {g['method']} | "
+                     f"{g['successes']} | {g['trials']} | "
                      f"{_pct(g['rate'])} | {_pct(g['ci95_low'])} - {_pct(g['ci95_high'])} | "
                      f"{_pct(g.get('ci95_station_low'))} - {_pct(g.get('ci95_station_high'))} | "
-                     f"{_pct(g['reference_rate'])} |")
+                     f"{v.get('ok', 0)} / {v.get('degenerate', 0)} / {v.get('failed', 0)} | "
+                     f"{'-' if med is None else f'{med:.2f}'} | {_pct(g['reference_rate'])} |")
+    q = summary.get("verdict_quality")
+    if q and q["pairs"]:
+        lines += ["", f"Verdict, all groups pooled ({q['pairs']} pairs): {q['ok']} marked ok, "
+                  f"of which {_pct(q['ok_within_gross'])} within {100 * q['gross_error_m']:g} cm "
+                  f"and {q['gross_yaw_deg']:g} deg and {_pct(q['ok_successes'])} successes; "
+                  f"{_pct(q['failures_not_ok'])} of the {q['failures']} failures not marked ok."]
     lines += ["", "The Wilson interval treats every trial as independent; the trials of one "
               "station share its rocks, so the interval from resampling whole stations "
               "(percentile bootstrap, 2,000 replicates) is the one to quote."]
@@ -124,7 +184,8 @@ def summary_markdown(summary: dict[str, Any]) -> str:
 
 
 def plot_convergence(summary: dict[str, Any], path: Path) -> None:
-    groups = summary["groups"]
+    groups = [{**g, "shape": f"{g['condition']}/{g['shape']}" if g.get("condition") else g["shape"]}
+              for g in summary["groups"]]
     shapes = list(dict.fromkeys(g["shape"] for g in groups))
     methods = list(dict.fromkeys(g["method"] for g in groups))
     fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(shapes) * max(1, len(methods)) / 1.5), 4.5))
@@ -145,7 +206,8 @@ def plot_convergence(summary: dict[str, Any], path: Path) -> None:
     refs = [(i, r) for i, r in refs if r is not None]
     if refs:
         ax.plot([i for i, _ in refs], [r for _, r in refs], "k*", ms=12, label="study (Table 1)")
-    ax.set_xticks(range(len(shapes)), shapes)
+    ax.set_xticks(range(len(shapes)), shapes, rotation=30 if len(shapes) > 4 else 0,
+                  ha="right" if len(shapes) > 4 else "center", fontsize=8 if len(shapes) > 4 else 10)
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("convergence rate (95 %, stations resampled)")
     ax.set_title(f"{summary['study']}: success = error < "

@@ -43,7 +43,7 @@ from roversim.mapping.registration.icp import CleanerNormals, PairWeights, itera
 from roversim.mapping.registration.open3d_icp import open3d_icp
 from roversim.mapping.registration.overlap_icp import Stopping, overlap_icp
 from roversim.mapping.registration.trimmed_icp import trimmed_icp
-from roversim.mapping.registration.verdict import Verdict
+from roversim.mapping.registration.verdict import AXES, Verdict, decide, observability
 
 METHODS = ("icp", "overlap_icp", "trimmed_icp", "open3d_icp", "gicp")
 
@@ -185,7 +185,7 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     T0 = project_dof(np.eye(4) if init is None else np.asarray(init, float), c.dof)
     thin_s = time.perf_counter() - t_start
 
-    T_init, starts, init_score = T0, [T0], None
+    T_init, starts, init_score, peak_ratio = T0, [T0], None, float("nan")
     if c.initializer == "grid":
         g = grid_search(src, tgt, T0, resolution=GRID_RESOLUTION_M,
                         yaw_range_deg=c.grid.yaw_range_deg, yaw_step_deg=GRID_YAW_STEP_DEG,
@@ -193,7 +193,7 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
                         coarse_resolution=GRID_COARSE_RESOLUTION_M,
                         coarse_step_deg=GRID_COARSE_STEP_DEG, dof=c.dof,
                         candidates=c.grid.candidates)
-        T_init, starts, init_score = g.T, [g.T, *g.alternatives], g.score
+        T_init, starts, init_score, peak_ratio = g.T, [g.T, *g.alternatives], g.score, g.peak_ratio
     elif c.initializer == "fpfh_fgr":
         g = fpfh_fgr(src, tgt, T0, dof=c.dof)
         T_init, starts, init_score = g.T, [g.T], g.score
@@ -205,8 +205,11 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     h = c.obstacles.min_height_m
     if h > 0 and dims == 3:
         # rocks from the raw maps, the ground from the thinned ones
-        s_o = voxel_sample(above_ground(raw_src, h, reference=src), c.obstacles.voxel_m, rng)
-        t_o = voxel_sample(above_ground(raw_tgt, h, reference=tgt), c.obstacles.voxel_m, rng)
+        gm = c.obstacles.ground
+        s_o = voxel_sample(above_ground(raw_src, h, reference=src, method=gm), c.obstacles.voxel_m,
+                           rng)
+        t_o = voxel_sample(above_ground(raw_tgt, h, reference=tgt, method=gm), c.obstacles.voxel_m,
+                           rng)
         if min(len(s_o), len(t_o)) >= MIN_OBSTACLE_POINTS:
             src_r, tgt_r, tree_r, refined_on = s_o, t_o, build_tree(t_o), "obstacles"
     weights = None
@@ -233,13 +236,32 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     all_cells = _cells(moved)
     kept_cells = _cells(moved[ok]) if ok.any() else np.zeros(0, np.int64)
     normals_s = refine.normals_s
+    verdict = assess(src_r, tgt_r, tree_r, T, peak_ratio, dims)
     return RegistrationResult(T, overlap, len(kept_cells) / max(len(all_cells), 1),
                               int(best.iterations), rmse, bool(best.converged), c.method,
                               c.initializer, T_init, time.perf_counter() - t_start,
                               refined_on=refined_on, refine_points=(len(src_r), len(tgt_r)),
                               points=(len(src), len(tgt)), init_score=init_score, candidate=k,
                               rounds=best.rounds,
-                              timings=Timings(thin_s, init_s, normals_s, refine_s))
+                              timings=Timings(thin_s, init_s, normals_s, refine_s),
+                              verdict=verdict)
+
+
+def assess(source: np.ndarray, target: np.ndarray, tree: NNTree, T: np.ndarray,
+           peak_ratio: float = float("nan"), dims: int = 3) -> Verdict:
+    """The confidence verdict of pose ``T`` on the (N, 3) points it was refined on
+    (``roversim.mapping.registration.verdict``): point-to-plane observability over the pairs
+    within ``CANDIDATE_RADIUS_M``, the initialiser's peak ratio, the inlier fraction; planar
+    scans (``dims`` 2) solve x, y and yaw only."""
+    if not np.all(np.isfinite(T)):
+        return decide(observability(source[:0], target, np.zeros((0, 3)), np.zeros(0),
+                                    np.zeros(0, np.int64), CANDIDATE_RADIUS_M), peak_ratio,
+                      finite=False)
+    moved = source @ T[:3, :3].T + T[:3, 3]
+    d, idx = nearest(tree, moved, CANDIDATE_RADIUS_M)
+    normals = estimate_normals(target, tree, NORMALS_K, dims)  # planar scans: in-plane normals
+    return decide(observability(moved, target, normals, d, idx, CANDIDATE_RADIUS_M), peak_ratio,
+                  axes=("x", "y", "yaw") if dims == 2 else AXES)
 
 
 class _Normals:

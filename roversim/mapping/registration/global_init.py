@@ -47,6 +47,10 @@ class InitResult:
     yaw_rad: float
     shift_m: tuple[float, float]
     alternatives: list[np.ndarray] = field(default_factory=list)  # runner-up poses, best first
+    # the coarse level's best score over its best away from the winning peak (another yaw more
+    # than RUNNER_UP_YAW_STEPS steps off, or a shift more than RUNNER_UP_CELLS cells off): how
+    # unique the answer is (1 = a tie; NaN = nothing else scored)
+    peak_ratio: float = float("nan")
 
 
 @dataclass
@@ -158,14 +162,20 @@ def _parabola(y_minus: float, y0: float, y_plus: float) -> float:
     return float(np.clip(0.5 * (y_minus - y_plus) / d, -0.5, 0.5))
 
 
+RUNNER_UP_CELLS = 3  # a runner-up peak lies at least this many cells from the winner ...
+RUNNER_UP_YAW_STEPS = 2  # ... or more than this many yaw steps away
+
+
 def _sweep(moved0: np.ndarray, origin: np.ndarray, tgt: HeightGrid, fixed: _Target,
            yaws: np.ndarray, centre: tuple[float, float], window_m: float,
            min_overlap: float, occupancy: bool = False,
-           runners_up: list | None = None, max_runners_up: int = 0
-           ) -> tuple[float, float, float, float, float]:
+           runners_up: list | None = None, max_runners_up: int = 0,
+           second: list | None = None) -> tuple[float, float, float, float, float]:
     """Best (score, yaw, sx, sy, common fraction) over ``yaws`` and shifts within ``window_m``
     of ``centre``, with sub-cell / sub-step parabola refinement. With ``runners_up`` (a list),
-    also appends the (yaw, sx, sy) of up to ``max_runners_up`` other yaw peaks, best first."""
+    also appends the (yaw, sx, sy) of up to ``max_runners_up`` other yaw peaks, best first.
+    With ``second`` (a list), appends the best score away from the winning peak (see
+    :attr:`InitResult.runner_up`)."""
     res = tgt.res
     # the lattice shifts (cells) within the window: the same for every yaw
     di0 = int(np.ceil((centre[1] - window_m) / res - 1e-9))
@@ -207,6 +217,12 @@ def _sweep(moved0: np.ndarray, origin: np.ndarray, tgt: HeightGrid, fixed: _Targ
             _, aj, bj, _ = per[j]
             runners_up.append((float(yaws[j]), float(dj[bj] * res), float(di[aj] * res)))
     sc, a, b, frac = per[k]
+    if second is not None:
+        far = [scores[j] for j in range(len(yaws)) if abs(j - k) > RUNNER_UP_YAW_STEPS]
+        rr, cc = np.ogrid[:sc.shape[0], :sc.shape[1]]
+        away = np.maximum(np.abs(rr - a), np.abs(cc - b)) > RUNNER_UP_CELLS
+        cands = [*far, *(sc[away] if away.any() else [])]
+        second.append(float(np.max(cands)) if cands else float("nan"))
 
     def nb(i: int, j: int) -> float:
         if 0 <= i < sc.shape[0] and 0 <= j < sc.shape[1]:
@@ -246,10 +262,11 @@ def grid_search(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
     occ = dof == "2d"
 
     def level(res: float, yaws: np.ndarray, centre: tuple[float, float], window: float,
-              runners: list | None = None) -> tuple[HeightGrid, tuple[float, float, float, float, float]]:
+              runners: list | None = None, second: list | None = None
+              ) -> tuple[HeightGrid, tuple[float, float, float, float, float]]:
         tgt = rasterise(target, res, occ)
         return tgt, _sweep(moved0, origin, tgt, _Target(tgt), yaws, centre, window,
-                           min_overlap, occ, runners, candidates - 1)
+                           min_overlap, occ, runners, candidates - 1, second)
 
     if levels is None:
         two = coarse_resolution > resolution and coarse_step_deg > yaw_step_deg
@@ -258,7 +275,10 @@ def grid_search(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
     (c_res, c_step), finer = levels[0], levels[1:]
     yaws = np.deg2rad(np.arange(-yaw_range_deg, yaw_range_deg + 1e-9, c_step))
     runners: list = []
-    coarse_tgt, (score, yaw, sx, sy, frac) = level(c_res, yaws, (0.0, 0.0), max_offset_m, runners)
+    second: list = []
+    coarse_tgt, (score, yaw, sx, sy, frac) = level(c_res, yaws, (0.0, 0.0), max_offset_m, runners,
+                                                   second)
+    coarse_score = score
     tgt = coarse_tgt
     if not np.isfinite(score):
         return InitResult(np.array(T0, float), -1.0, 0.0, 0.0, (0.0, 0.0))
@@ -282,7 +302,10 @@ def grid_search(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
 
     T = placed(yaw, sx, sy, tgt)
     alts = [placed(y_, x_, s_, coarse_tgt) for y_, x_, s_ in runners]
-    return InitResult(T, score, float(frac), yaw, (float(sx), float(sy)), alts)
+    ratio = float("nan")
+    if second and np.isfinite(second[0]) and coarse_score > 0:
+        ratio = coarse_score / max(second[0], 1e-6) if second[0] > 0 else np.inf
+    return InitResult(T, score, float(frac), yaw, (float(sx), float(sy)), alts, ratio)
 
 
 def _height_offset(moved: np.ndarray, tgt: HeightGrid) -> float:

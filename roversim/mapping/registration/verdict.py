@@ -25,6 +25,8 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 from typing import Literal
 
+import numpy as np
+
 Status = Literal["ok", "degenerate", "failed"]
 STATUSES: tuple[str, ...] = ("ok", "degenerate", "failed")
 AXES: tuple[str, ...] = ("x", "y", "z", "yaw")
@@ -62,3 +64,96 @@ class Verdict:
     def label(self) -> str:
         """``ok``, ``failed`` or ``degenerate(x,yaw)``: the one-cell form of study rows."""
         return f"degenerate({','.join(self.axes)})" if self.status == "degenerate" else self.status
+
+
+# Thresholds of the verdict (chosen on the tuning seeds of docs/registration.md, "The verdict";
+# reported on the matrix's held-out seeds):
+OK_STD_XY_M = 0.01  # ok: every horizontal axis predicted within 1 cm (1 sigma) ...
+OK_STD_YAW_DEG = 0.15  # ... the yaw within 0.15 deg ...
+OK_STD_Z_M = 0.02  # ... the height within 2 cm
+OK_PEAK_RATIO = 1.05  # ... the initialiser's peak at least 5 % above any other pose's ...
+OK_INLIER_FRACTION = 0.3  # ... and this fraction of the refined points with a counterpart
+FAILED_INLIER_FRACTION = 0.05  # under this: no support at all
+FAILED_PEAK_RATIO = 1.0  # a tie (or worse) with another pose: no unique answer
+DEGENERATE_FACTOR = 3.0  # an axis this many times over its ok bound is "degenerate"
+CELL_M = 0.1  # pairs within one 10 cm cell count as one measurement (correlated stereo errors)
+SIGMA_FLOOR_M = 0.002  # the residual RMS is taken as at least this (noise-free maps)
+
+
+@dataclass(frozen=True)
+class Observability:
+    """The information of the point-to-plane problem at a pose: predicted standard deviations
+    (x, y, z at the inlier centroid, yaw) and the inlier fraction."""
+
+    std_x_m: float
+    std_y_m: float
+    std_z_m: float
+    std_yaw_deg: float
+    inlier_fraction: float
+    pairs: int
+
+
+def observability(moved: np.ndarray, target: np.ndarray, normals: np.ndarray,
+                  nn_dist: np.ndarray, nn_idx: np.ndarray, radius_m: float) -> Observability:
+    """The problem's observability from source points ``moved`` into the target frame, their
+    nearest target points (``nn_dist`` / ``nn_idx``, inf beyond ``radius_m``) and the target's
+    unit ``normals``: the information matrix of the point-to-plane residuals over (x, y, z, yaw)
+    about the inlier centroid, its inverse scaled by the residual variance and by the points per
+    occupied ``CELL_M`` cell (neighbouring stereo points share their errors)."""
+    ok = np.isfinite(nn_dist) & (nn_dist <= radius_m)
+    n_in = int(ok.sum())
+    frac = n_in / max(len(moved), 1)
+    inf = float("inf")
+    if n_in < 6:
+        return Observability(inf, inf, inf, inf, frac, n_in)
+    p = moved[ok]
+    q = target[nn_idx[ok]]
+    n = normals[nn_idx[ok]]
+    c = p.mean(axis=0)
+    pc = p - c
+    e = np.einsum("ij,ij->i", n, p - q)
+    sigma = max(float(np.sqrt(np.mean(e * e))), SIGMA_FLOOR_M)
+    J = np.column_stack([n[:, 0], n[:, 1], n[:, 2], pc[:, 0] * n[:, 1] - pc[:, 1] * n[:, 0]])
+    H = J.T @ J
+    cells = len(np.unique(np.floor(p[:, :2] / CELL_M).astype(np.int64) @ np.array([1, 1 << 32])))
+    scale = sigma * sigma * n_in / max(cells, 1)
+    w, V = np.linalg.eigh(H)
+    # a null direction gets a vanishing eigenvalue, hence an enormous (not infinite) variance
+    w = np.maximum(w, 1e-12 * max(float(w.max()), 1e-300))
+    var = (V ** 2 / w) @ np.ones(4) * scale
+    std = np.sqrt(var)
+    return Observability(float(std[0]), float(std[1]), float(std[2]),
+                         float(np.degrees(std[3])), frac, n_in)
+
+
+def decide(obs: Observability, peak_ratio: float = float("nan"), finite: bool = True,
+           axes: tuple[str, ...] = AXES) -> Verdict:
+    """The verdict from the evidence (the thresholds above; NaN peak ratio = no initialiser)
+    over the ``axes`` the problem solves (planar scans: x, y, yaw)."""
+    ev = dict(std_x_m=obs.std_x_m, std_y_m=obs.std_y_m, std_yaw_deg=obs.std_yaw_deg,
+              peak_ratio=peak_ratio, inlier_fraction=obs.inlier_fraction,
+              extra={"std_z_m": obs.std_z_m, "pairs": obs.pairs})
+    if not finite:
+        return Verdict("failed", reason="the pose is not finite", **ev)
+    if obs.inlier_fraction < FAILED_INLIER_FRACTION:
+        return Verdict("failed", reason=f"{100 * obs.inlier_fraction:.0f} % of the points have "
+                       "a counterpart", **ev)
+    if np.isfinite(peak_ratio) and peak_ratio <= FAILED_PEAK_RATIO:
+        return Verdict("failed", reason=f"another pose scores as well (peak ratio "
+                       f"{peak_ratio:.3f})", **ev)
+    bounds = {"x": (obs.std_x_m, OK_STD_XY_M), "y": (obs.std_y_m, OK_STD_XY_M),
+              "z": (obs.std_z_m, OK_STD_Z_M), "yaw": (obs.std_yaw_deg, OK_STD_YAW_DEG)}
+    weak = tuple(a for a in axes if not bounds[a][0] <= DEGENERATE_FACTOR * bounds[a][1])
+    if weak:
+        return Verdict("degenerate", weak, "unconstrained along " + ", ".join(weak), **ev)
+    loose = [a for a in axes if not bounds[a][0] <= bounds[a][1]]
+    if loose:
+        return Verdict("degenerate", tuple(loose), "weakly constrained along "
+                       + ", ".join(loose), **ev)
+    if np.isfinite(peak_ratio) and peak_ratio < OK_PEAK_RATIO:
+        return Verdict("degenerate", ("x", "y", "yaw"), f"the initialiser's peak is barely "
+                       f"unique (ratio {peak_ratio:.3f})", **ev)
+    if obs.inlier_fraction < OK_INLIER_FRACTION:
+        return Verdict("degenerate", ("x", "y", "yaw"), f"only {100 * obs.inlier_fraction:.0f} % "
+                       "of the points have a counterpart", **ev)
+    return Verdict("ok", reason="every axis constrained", **ev)
