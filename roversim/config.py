@@ -26,7 +26,7 @@ from pydantic import (
     model_validator,
 )
 
-from roversim import resources
+from roversim import plugins, resources
 from roversim.errors import ConfigError
 
 #: the size-frequency laws a scenario may name (``terrain.site``): the presets of
@@ -41,6 +41,11 @@ SITE_NAMES: tuple[str, ...] = ("surveyor_i", "surveyor_iii", "surveyor_vi", "sur
 #: (``roversim.terramechanics.motor.MOTORS``, the same check)
 SOIL_NAMES: tuple[str, ...] = ("lunar_regolith", "lrv_design", "toyoura_sand")
 MOTOR_NAMES: tuple[str, ...] = ("dc25_gear400", "dc25_gear100")
+
+#: the built-in registration methods ``registration.method`` may name
+#: (``roversim.mapping.registration.METHODS``, which checks at import that it defines exactly
+#: these); any other value is a plugin (``roversim.plugins``)
+REGISTRATION_METHODS: tuple[str, ...] = ("icp", "overlap_icp", "trimmed_icp", "open3d_icp", "gicp")
 
 SHAPE_PATTERN = re.compile(r"^(prism(\d+)|cylinder|irregular)$")
 SHAPES_ALLOWED = "prismN (N >= 3, e.g. prism3, prism6), cylinder, irregular"
@@ -217,7 +222,10 @@ class StudyConfig(Strict):
     every shape (paired comparison); only the shape changes. The local maps every method sees:
     ``obstacle_min_height_m`` > 0 keeps only the points that far above the local ground (3D;
     ``roversim.mapping.ground_filter``), ``map_voxel_m`` thins them to one random point per voxel
-    (default: each method's own ``registration.voxel_m``).
+    (default: each method's own ``registration.voxel_m``). ``methods``: the presets of
+    ``roversim.mapping.registration.presets`` (``study``, ``default``, a built-in method with an
+    optional ``+grid`` / ``+fpfh_fgr``, or a user's plugin ``package.module:function[+grid]``
+    or entry point name).
     """
 
     kind: Literal["registration", "traversal", "slope"] = "registration"
@@ -465,9 +473,15 @@ class RegistrationConfig(Strict):
     overlap_icp pairs by ``1 / (sigma_s^2 + sigma_t^2 + floor^2)`` when the caller passes the
     maps' error model (``register(..., sigma=PointSigma)``; the pipeline does). Named presets
     (the study's own method, the baselines): ``roversim.mapping.registration.presets``.
+
+    ``method`` may also name a user's callable (``docs/registration.md``, "Bring your own
+    method"): ``package.module:function`` or the name of an entry point of group
+    ``roversim.registration``; it is imported when the config is validated, so a spec that is
+    malformed, a module that cannot be imported, a missing attribute or a non-callable fails
+    here, naming the key.
     """
 
-    method: Literal["icp", "overlap_icp", "trimmed_icp", "open3d_icp", "gicp"] = "overlap_icp"
+    method: str = "overlap_icp"
     initializer: Literal["none", "grid", "fpfh_fgr"] = "grid"
     inner: Literal["point_to_point", "point_to_plane", "gicp"] = "point_to_point"
     kernel: Literal["none", "tukey", "huber", "cauchy"] = "tukey"
@@ -480,6 +494,18 @@ class RegistrationConfig(Strict):
     grid: GridInitConfig = Field(default_factory=GridInitConfig)
     obstacles: ObstacleConfig = Field(default_factory=ObstacleConfig)
     stopping: StoppingConfig = Field(default_factory=StoppingConfig)
+
+    @field_validator("method")
+    @classmethod
+    def _method(cls, v: str) -> str:
+        """A built-in name, or a plugin that loads (:func:`roversim.plugins.load`)."""
+        if v in REGISTRATION_METHODS:
+            return v
+        try:
+            plugins.load(v, REGISTRATION_METHODS)
+        except ConfigError as e:
+            raise ValueError(f"{e.message}; allowed: {e.allowed}") from None
+        return v
 
     @field_validator("overlap_thresholds_m")
     @classmethod
@@ -530,12 +556,13 @@ class TraversalStudyConfig(Strict):
     straight up it when ``strip_width_m`` is set) and ``rover.payload_kg``. Seed k is the same
     field, start and sensor noise for every combination (a paired comparison). ``methods``:
     ``none`` (odometry only), ``default`` (the scenario's ``registration`` section), ``study``,
-    or a registration method with an optional initialiser (``gicp``, ``overlap_icp+grid``); all
-    register the same drive. ``distance_m`` overrides ``drive.distance_m``. ``strip_width_m``:
-    draw rocks only on a strip this wide along the path (the drive starts heading +x; the strip
-    runs the drive's length plus margins and 1.5 ``camera.max_range_m`` ahead), so a field takes
-    milliseconds instead of a 100 m x 100 m one; null keeps ``terrain.area_m`` and a drawn
-    heading.
+    or a registration method with an optional initialiser (``gicp``, ``overlap_icp+grid``), or a
+    user's plugin (``package.module:function``, optionally ``+grid``, or an entry point's name of
+    group ``roversim.registration``); all register the same drive. ``distance_m`` overrides
+    ``drive.distance_m``. ``strip_width_m``: draw rocks only on a strip this wide along the
+    path (the drive starts heading +x; the strip runs the drive's length plus margins and 1.5
+    ``camera.max_range_m`` ahead), so a field takes milliseconds instead of a 100 m x 100 m one;
+    null keeps ``terrain.area_m`` and a drawn heading.
     """
 
     axes: dict[str, list[Any]] = Field(default_factory=dict)

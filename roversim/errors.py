@@ -1,4 +1,5 @@
-"""The one exception type for a user's mistake.
+"""The exception types for a user's mistake (``ConfigError``; ``PluginError``, a plugin of theirs
+that misbehaved when called).
 
 ``ConfigError`` carries the file, the key path, the bad value and what is allowed; the CLI prints
 it as one line on stderr and exits with status 2, never a traceback.
@@ -31,3 +32,9 @@ class ConfigError(Exception):
             return self
         return ConfigError(self.message, file=file, key=self.key, value=self.value,
                            allowed=self.allowed)
+
+
+class PluginError(ConfigError):
+    """A user's registration plugin misbehaved when called: it raised, or returned something
+    that is not a pose (wrong shape or type, non-finite) or not a verdict. A ConfigError, so the
+    CLI reports it as one line and exit status 2; a study records it in the trial's row."""

@@ -25,7 +25,10 @@ from roversim.outputs import staged_out_dir
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("run", help="the main job: drive, capture, register, fuse the global map")
     common.add_scenario_args(p)
-    p.add_argument("--method", default=None, help="registration method (registration.method)")
+    p.add_argument("--method", default=None,
+                   help="registration method (registration.method): icp, overlap_icp, "
+                        "trimmed_icp, open3d_icp, gicp, an entry point of roversim.registration, "
+                        "or a plugin package.module:function")
     p.add_argument("--initializer", default=None, help="none, grid or fpfh_fgr (registration.initializer)")
     p.add_argument("--slip", type=float, default=None, metavar="S",
                    help="constant slip ratio S in [-1, 1) (1 would mean no progress)")

@@ -13,7 +13,10 @@ Method names in ``study.methods`` are the registration presets
 (``roversim.mapping.registration.presets``) on the scenario's ``registration`` section:
 ``study`` (the study's own method exactly), ``default`` (the section as it is), or a method of
 ``roversim.mapping.registration.METHODS`` started from odometry, optionally with a global
-initialiser: ``gicp``, ``overlap_icp+grid``, ``open3d_icp+fpfh_fgr``.
+initialiser: ``gicp``, ``overlap_icp+grid``, ``open3d_icp+fpfh_fgr``; or a user's plugin,
+``package.module:function`` (optionally ``+grid``) or an entry point's name. A trial whose
+registration raises (a plugin's :class:`roversim.errors.PluginError` too) is recorded as an error
+row and the study goes on.
 """
 
 from __future__ import annotations
@@ -110,7 +113,7 @@ def method_config(scen: Scenario, name: str) -> RegistrationConfig:
     except ConfigError as e:
         if e.key != "registration.preset":  # a bad registration section: its own message
             raise
-        raise ConfigError("unknown method", key="study.methods", value=name,
+        raise ConfigError(e.message, key="study.methods", value=name,
                           allowed=e.allowed) from None
 
 

@@ -192,8 +192,9 @@ def method_config(scen: Scenario, name: str) -> RegistrationConfig | None:
     except ConfigError as e:
         if e.key != "study.methods":  # a bad registration section: its own message
             raise
-        raise ConfigError("unknown method", key="traversal_study.methods", value=name,
-                          allowed="none, " + (e.allowed or "")) from None
+        unknown = e.message == "unknown method"
+        raise ConfigError(e.message, key="traversal_study.methods", value=name,
+                          allowed="none, " + (e.allowed or "") if unknown else e.allowed) from None
     return cfg.model_copy(update={"obstacles": scen.registration.obstacles})
 
 

@@ -15,6 +15,12 @@ the final pose; ``overlap_cells`` is the same estimate counted in 10 cm cells, t
 overlap of ``roversim.mapping.stations``. ``rmse_m`` is the RMS nearest-neighbour distance of the
 overlapping source points at the final pose. ``converged`` is the method's own stopping test (it
 says the optimiser settled, not that the answer is right).
+
+A method that is not built in is a user's plugin (``package.module:function`` or an entry
+point, :mod:`roversim.mapping.registration.plugins`): it gets the same thinned maps and starts
+as a built-in refinement, its pose is projected onto ``dof`` and scored like theirs (overlap
+and RMSE as above), ``iterations`` is what it reported (else 0), ``converged`` is True and
+``verdict`` is its own verdict when it gave one.
 """
 
 from __future__ import annotations
@@ -26,7 +32,8 @@ from typing import Any, Callable
 import numpy as np
 from pydantic import ValidationError
 
-from roversim.config import RegistrationConfig
+from roversim import plugins
+from roversim.config import REGISTRATION_METHODS, RegistrationConfig
 from roversim.errors import ConfigError
 from roversim.mapping.ground_filter import above_ground
 from roversim.mapping.registration.correspondences import (
@@ -42,10 +49,15 @@ from roversim.mapping.registration.global_init import fpfh_fgr, grid_search
 from roversim.mapping.registration.icp import CleanerNormals, PairWeights, iterate
 from roversim.mapping.registration.open3d_icp import open3d_icp
 from roversim.mapping.registration.overlap_icp import Stopping, overlap_icp
+from roversim.mapping.registration.plugins import PluginOptions
+from roversim.mapping.registration.plugins import call as call_plugin
 from roversim.mapping.registration.trimmed_icp import trimmed_icp
 from roversim.mapping.registration.verdict import Verdict
 
 METHODS = ("icp", "overlap_icp", "trimmed_icp", "open3d_icp", "gicp")
+if METHODS != REGISTRATION_METHODS:  # the config validates the names this module runs
+    raise ImportError("roversim.config.REGISTRATION_METHODS differs from the methods of "
+                      "roversim.mapping.registration.api")
 
 # Former scenario keys that no scenario or test set (they served the parameter searches of
 # docs/registration.md); their values are the defaults those searches kept.
@@ -108,13 +120,15 @@ class RegistrationResult:
 @dataclass(frozen=True)
 class Refinement:
     """One method's answer from one start: pose, iterations, its own stopping test, its own
-    overlap estimate (None: the method has none) and overlap_icp's deletion rounds."""
+    overlap estimate (None: the method has none), overlap_icp's deletion rounds and a
+    plugin's own verdict (None: it gave none; the built-in methods give none)."""
 
     T: np.ndarray
     iterations: int
     converged: bool
     own_overlap: float | None = None
     rounds: int = 0
+    verdict: Verdict | None = None
 
 
 @dataclass(frozen=True)
@@ -170,10 +184,11 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     random per-voxel thinning. ``sigma`` is the maps' error model, points of a map in its own
     frame -> per-point standard deviations (m), e.g. ``roversim.sensors.PointSigma`` of the
     camera; with ``weighting: stereo`` the icp / overlap_icp steps weight each pair by it
-    (3D only). Bad option values raise ConfigError.
+    (3D only); a plugin method gets it in its options. Bad option values raise ConfigError;
+    a plugin that raises or returns something else than a pose raises PluginError.
     """
     c = resolve_config(cfg, overrides)
-    refine = refiner(c)
+    refine = refiner(c, seed=seed, sigma=sigma)
     t_start = time.perf_counter()
     dims = 2 if c.dof == "2d" else 3
     rng = np.random.Generator(np.random.PCG64(seed))
@@ -233,13 +248,16 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     all_cells = _cells(moved)
     kept_cells = _cells(moved[ok]) if ok.any() else np.zeros(0, np.int64)
     normals_s = refine.normals_s
+    # the one place the result's verdict is decided: a plugin's own, else none yet
+    verdict = best.verdict
     return RegistrationResult(T, overlap, len(kept_cells) / max(len(all_cells), 1),
                               int(best.iterations), rmse, bool(best.converged), c.method,
                               c.initializer, T_init, time.perf_counter() - t_start,
                               refined_on=refined_on, refine_points=(len(src_r), len(tgt_r)),
                               points=(len(src), len(tgt)), init_score=init_score, candidate=k,
                               rounds=best.rounds,
-                              timings=Timings(thin_s, init_s, normals_s, refine_s))
+                              timings=Timings(thin_s, init_s, normals_s, refine_s),
+                              verdict=verdict)
 
 
 class _Normals:
@@ -283,9 +301,20 @@ class Refiner:
         return 0.0 if self._normals is None else self._normals.seconds
 
 
-def refiner(c: RegistrationConfig) -> Refiner:
-    """The refinement ``c.method`` stands for: the one place a method name becomes code."""
+def refiner(c: RegistrationConfig, *, seed: int = 0,
+            sigma: Callable[[np.ndarray], np.ndarray] | None = None) -> Refiner:
+    """The refinement ``c.method`` stands for: the one place a method name becomes code.
+    ``seed`` and ``sigma`` reach a plugin through its :class:`PluginOptions`."""
     s = c.stopping
+    if c.method not in METHODS:  # validated by the config: a plugin that loads
+        fn = plugins.load(c.method)
+        options = PluginOptions(c, int(seed), sigma, c.dof)
+
+        def plugin(inp: RefineInput, T0: np.ndarray) -> Refinement:
+            a = call_plugin(fn, c.method, inp.source, inp.target, T0, options)
+            return Refinement(project_dof(a.transform, c.dof), a.iterations, True,
+                              verdict=a.verdict)
+        return Refiner(plugin)
     if c.method == "icp":
         def icp(inp: RefineInput, T0: np.ndarray) -> Refinement:
             r = iterate(inp.source, inp.target, inp.tree, T0, step="point_to_point",

@@ -9,7 +9,10 @@ environment, the benchmark and the pipeline's callers pick a method from.
   section; without one, ``RegistrationConfig()``);
 - a method of :data:`roversim.mapping.registration.METHODS` on the base configuration,
   started from odometry, optionally after a global initialiser: ``gicp``, ``overlap_icp+grid``,
-  ``open3d_icp+fpfh_fgr``.
+  ``open3d_icp+fpfh_fgr``;
+- a user's plugin, ``package.module:function`` or an entry point's name (group
+  ``roversim.registration``), the same way: ``mypkg.reg:align``, ``mypkg.reg:align+grid``
+  (``roversim.mapping.registration.plugins``).
 
 ``dims="2d"`` makes any of them planar (``dof: 2d``), for planar range scans.
 """
@@ -18,6 +21,7 @@ from __future__ import annotations
 
 from typing import Any, Literal
 
+from roversim import plugins
 from roversim.config import RegistrationConfig
 from roversim.errors import ConfigError
 from roversim.mapping.registration.api import METHODS, resolve_config
@@ -34,7 +38,8 @@ STUDY: dict[str, Any] = dict(
 
 def names() -> str:
     """The allowed names, for error messages."""
-    return ", ".join(NAMED) + ", " + ", ".join(METHODS) + " (optionally +grid or +fpfh_fgr)"
+    return (", ".join(NAMED) + ", " + ", ".join(METHODS) + ", " + plugins.allowed_entry_points()
+            + " or " + plugins.SPEC_FORM + " (a method optionally +grid or +fpfh_fgr)")
 
 
 def preset(name: str, base: RegistrationConfig | None = None,
@@ -42,16 +47,24 @@ def preset(name: str, base: RegistrationConfig | None = None,
     """The registration configuration ``name`` stands for (see the module), on ``base`` (default
     ``RegistrationConfig()``; ``study`` ignores it), planar for ``dims="2d"``, then keyword
     ``overrides`` (e.g. ``obstacles={"min_height_m": 0.03}``). An unknown name raises
-    ConfigError (key ``registration.preset``; callers re-key it to their own setting)."""
+    ConfigError (key ``registration.preset``; callers re-key it to their own setting), and so
+    does a plugin that cannot be loaded (with the loader's message)."""
     dof: dict[str, Any] = {"dof": "2d"} if dims == "2d" else {}
     if name == "study":
         return resolve_config(None, {**STUDY, **dof, **overrides})
     if name == "default":
         return resolve_config(base, {**dof, **overrides})
     method, _, init = name.partition("+")
-    if method not in METHODS or (init and init not in INITIALIZERS):
+    if init and init not in INITIALIZERS:
         raise ConfigError("unknown method", key="registration.preset", value=name,
                           allowed=names())
+    if method not in METHODS:  # a plugin, or no method at all
+        try:
+            plugins.load(method)
+        except ConfigError as e:
+            unknown = e.message == "unknown method"
+            raise ConfigError(e.message, key="registration.preset", value=name,
+                              allowed=names() if unknown else e.allowed) from None
     return resolve_config(base, {"method": method, "initializer": init or "none", **dof,
                                  **overrides})
 
