@@ -315,3 +315,43 @@ def test_method_flag_overrides_a_scenario_with_a_plugin():
     assert s.registration.method == f"{P}:icp"
     with pytest.raises(ConfigError, match="^command line: registration.method: cannot import"):
         load_scenario(None, {"registration.method": "roversim_no_such_module:fn"})
+
+
+TRAVERSAL = f"""
+name: plugin-traversal
+seed: 11
+terrain:
+  site: surveyor_vii
+  shapes: [irregular]
+localmap:
+  station_spacing_m: 0.8
+  planning_slip: 0.1
+study:
+  kind: traversal
+traversal_study:
+  axes:
+    slip.ratio: [0.1]
+  seeds: 1
+  methods: [none, "{P}:icp+grid", "{P}:raises"]
+  distance_m: 1.8
+"""
+
+
+def test_a_traversal_sweep_places_one_drive_by_a_plugin_and_records_a_raising_one(tmp_path):
+    """One drive (three local maps), placed by odometry, by the plugin after the grid
+    initialiser and by a plugin that raises: that one is an error row, the others are whole."""
+    scen = tmp_path / "trav.yaml"
+    scen.write_text(TRAVERSAL)
+    out = tmp_path / "sweep"
+    assert main(["--quiet", "sweep", str(scen), "--out", str(out), "--workers", "1",
+                 "--no-progress"]) == 0
+    with open(out / "trials.csv", newline="") as f:
+        rows = {r["method"]: r for r in csv.DictReader(f)}
+    assert set(rows) == {"none", f"{P}:icp+grid", f"{P}:raises"}
+    assert rows["none"]["error"] == "" and rows[f"{P}:icp+grid"]["error"] == ""
+    assert "PluginError" in rows[f"{P}:raises"]["error"]
+    assert "raised RuntimeError" in rows[f"{P}:raises"]["error"]
+    plug = rows[f"{P}:icp+grid"]
+    assert int(float(plug["pairs"])) >= 1 and float(plug["converged_fraction"]) == 1.0
+    # registration corrects the drive's slip that odometry cannot see
+    assert float(plug["final_position_error_m"]) < float(rows["none"]["final_position_error_m"])
