@@ -470,13 +470,15 @@ class ObstacleConfig(Strict):
     filter of registration and of the mapping pipeline: the raw maps' points more than
     ``min_height_m`` above the local ground, thinned to one random point per ``voxel_m``;
     ``min_height_m: 0`` refines on the whole (thinned) maps. ``ground``: the local ground is a
-    trimmed plane fit per cell (``plane``, holds on slopes and crater walls) or a low height
-    quantile per cell taken as level (``quantile``). The pipeline keeps odometry when a
+    trimmed plane fit per cell (``plane``, holds on slopes and crater walls), a low height
+    quantile per cell taken as level (``quantile``, keeps more of each rock's base), or
+    (``auto``) the quantile on level ground and the plane where the map's ground tilts by more
+    than ``ground_filter.LEVEL_TILT_DEG``. The pipeline keeps odometry when a
     map has too few such points."""
 
     min_height_m: float = Field(0.05, ge=0.0, le=5.0)
     voxel_m: float = Field(0.01, ge=0.0, le=5.0)
-    ground: Literal["plane", "quantile"] = "plane"
+    ground: Literal["auto", "plane", "quantile"] = "auto"
 
 
 class StoppingConfig(Strict):
@@ -502,6 +504,10 @@ class RegistrationConfig(Strict):
     overlap_icp pairs by ``1 / (sigma_s^2 + sigma_t^2 + floor^2)`` when the caller passes the
     maps' error model (``register(..., sigma=PointSigma)``; the pipeline does). Named presets
     (the study's own method, the baselines): ``roversim.mapping.registration.presets``.
+    ``rough_ground_deg``: when the target map's ground tilts by more than this (median of its
+    local ground planes, ``ground_filter.ground_tilt_deg``) and the ground filter is on, the
+    refinement runs GICP on the whole maps instead (rolling ground's relief constrains x, y and
+    yaw, and removing it as "ground" throws that away); null = always ``method``.
 
     ``method`` may also name a user's callable (``docs/registration.md``, "Bring your own
     method"): ``package.module:function`` or the name of an entry point of group
@@ -520,6 +526,7 @@ class RegistrationConfig(Strict):
                                               min_length=1)
     register_full_first: bool = False
     weighting: Literal["none", "stereo"] = "stereo"
+    rough_ground_deg: Optional[float] = Field(4.0, ge=0.0, le=90.0)
     grid: GridInitConfig = Field(default_factory=GridInitConfig)
     obstacles: ObstacleConfig = Field(default_factory=ObstacleConfig)
     stopping: StoppingConfig = Field(default_factory=StoppingConfig)

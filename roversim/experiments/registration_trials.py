@@ -88,7 +88,11 @@ def trial_spec(scen: Scenario, trial_id: int) -> TrialSpec:
     rest, st = divmod(rest, s.stations_per_terrain)
     rest, te = divmod(rest, s.terrains)
     c, sh = divmod(rest, len(s.shapes))
-    return TrialSpec(trial_id, s.shapes[sh], te, st, e, s.methods[m], _conditions(scen)[c])
+    cond = _conditions(scen)[c]
+    shape = s.shapes[sh]
+    if cond:  # a condition of one rock shape replaces the study's (single) shape
+        shape = next(x for x in s.conditions if x.name == cond).terrain.get("shapes", [shape])[0]
+    return TrialSpec(trial_id, shape, te, st, e, s.methods[m], cond)
 
 
 def run_order(scen: Scenario) -> list[int]:
@@ -168,6 +172,12 @@ def validate(scen: Scenario) -> None:
     for m in scen.study.methods:
         method_config(scen, m)
     for c in scen.study.conditions:
+        shapes = c.terrain.get("shapes")
+        if shapes is not None and (not isinstance(shapes, list) or len(shapes) != 1
+                                   or len(scen.study.shapes) != 1):
+            raise ConfigError("a condition names one rock shape, in a study of one shape",
+                              key=f"study.conditions.{c.name}.terrain.shapes", value=shapes,
+                              allowed="a list of one shape, with study.shapes of one")
         if condition_scenario(scen, c.name).study.attitude == "terrain" and scen.study.dims == "2d":
             raise ConfigError("a planar scan has no attitude to take from the terrain",
                               key=f"study.conditions.{c.name}.attitude", value="terrain",

@@ -39,6 +39,7 @@ TRIM_FLOOR_M = 0.01  # ... and never fewer than those within 1 cm of it
 START_QUANTILE = 0.3  # the first fit: the cell's lowest 30 % of points
 PLANE_ITERATIONS = 3
 MIN_PLANE_POINTS = 8  # a cell with fewer reference points falls back to its quantile height
+LEVEL_TILT_DEG = 1.5  # ``auto``: a map whose ground tilts more than this (median) gets the plane
 GroundMethod = Literal["plane", "quantile"]
 GROUND_METHODS: tuple[str, ...] = ("plane", "quantile")
 
@@ -140,3 +141,30 @@ def _plane_ground(u: np.ndarray, v: np.ndarray, z: np.ndarray, cell: np.ndarray,
                                                minlength=n_cells), 1.0))
         keep = r <= np.maximum(TRIM_SIGMA * rms[cell], TRIM_FLOOR_M)
     return out
+
+
+def ground_tilt_deg(points: np.ndarray, cell_m: float = PLANE_CELL_M) -> float:
+    """Median tilt (deg) of the local ground planes of a map (level frame): about half a degree
+    (the stereo noise) on a flat plain, several degrees on rolling ground; the median, so the
+    cells a rock fills do not count. How much the ground's own relief can tell a registration
+    about x, y and yaw."""
+    ref = np.asarray(points, float)
+    if len(ref) < MIN_PLANE_POINTS:
+        return 0.0
+    lo = np.floor(col_min(ref[:, :2]) / cell_m)
+    ij = (np.floor(ref[:, :2] / cell_m) - lo).astype(np.int64)
+    ny = int(col_max(ij)[1]) + 1
+    n_cells = (int(col_max(ij)[0]) + 1) * ny
+    cell = ij[:, 0] * ny + ij[:, 1]
+    planes = np.zeros((n_cells, 3))
+    planes[:, 0] = _quantile_ground(ref[:, 2], cell, n_cells, GROUND_QUANTILE)
+    u = ref[:, 0] - (lo[0] + ij[:, 0] + 0.5) * cell_m
+    v = ref[:, 1] - (lo[1] + ij[:, 1] + 0.5) * cell_m
+    start = ref[:, 2] <= _quantile_ground(ref[:, 2], cell, n_cells, START_QUANTILE)[cell]
+    planes = _plane_ground(u, v, ref[:, 2], cell, n_cells, planes, start)
+    counts = np.bincount(cell, minlength=n_cells)
+    fitted = counts >= MIN_PLANE_POINTS
+    if not fitted.any():
+        return 0.0
+    slope = np.hypot(planes[fitted, 1], planes[fitted, 2])
+    return float(np.degrees(np.arctan(np.median(slope))))

@@ -79,6 +79,7 @@ class PairRecord:
     iterations: int
     rmse_m: float
     seconds: float
+    verdict: str = ""  # the registration's confidence verdict ("" when none ran)
 
     def to_dict(self) -> dict[str, Any]:
         return dict(self.__dict__)
@@ -93,7 +94,8 @@ def score_pair(prev: LocalMap, lm: LocalMap, est: Any) -> PairRecord:
     return PairRecord(lm.index, before.error_m, after.error_m, before.yaw_error_deg,
                       after.yaw_error_deg, est.overlap_estimated,
                       float(overlap_fraction(lm, prev)), est.converged, est.accepted,
-                      is_success(after), est.iterations, est.rmse_m, est.seconds)
+                      is_success(after), est.iterations, est.rmse_m, est.seconds,
+                      getattr(est, "verdict", ""))
 
 
 def score_pairs(maps: Sequence[LocalMap], estimates: Sequence[Any]) -> list[PairRecord]:

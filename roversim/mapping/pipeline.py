@@ -29,11 +29,20 @@ overlap at the result, or a correction larger than odometry can plausibly be wro
 odometry is off by about slip x spacing, 11 cm at 10 % slip, and its gyro heading by hundredths
 of a degree).
 
+The registration's confidence verdict (``roversim.mapping.registration.verdict``) decides too:
+a pair marked ``ok`` is used; a ``degenerate`` one is used when its predicted x and y errors
+(1 sigma) are under ``USABLE_STD_XY_M``, half of what odometry drifts over one station,
+and its yaw comes from the gyro (the heading fusion below) whenever the yaw is unconstrained
+(e.g. a single rock); ``failed`` or worse keeps odometry's increment (the pair is not accepted).
+
 Heading fusion (``heading_from_odometry``, on by default): the gyro's heading increment over one
 station (bias ~1e-5 rad/s, docs/rover.md) is far better than a map-to-map yaw (tenths of a degree
 on lunar ground), while the translation is where wheel slip hurts and registration helps. The
 accepted increment therefore keeps odometry's rotation and takes the registration's translation,
-the loosely coupled fusion of an IMU with scan matching.
+the loosely coupled fusion of an IMU with scan matching. The registration's translation is
+taken where the registration is best determined, at the centroid of its matched points (the
+verdict's information matrix is about that point): the source is placed so that this point lands
+where the registration put it, turned by odometry's rotation.
 """
 
 from __future__ import annotations
@@ -57,6 +66,9 @@ from roversim.sensors.stereo import PointSigma
 MIN_POINTS = MIN_OBSTACLE_POINTS  # fewer points in a map (or its rocks): keep odometry
 SLIP_PRIOR_GAIN = 0.5  # the slip estimate moves half-way to each accepted registration's
 PLAUSIBLE_SLIP = (-0.2, 0.9)  # slip shortens the path: -0.2 (skid) .. 0.9 (nearly stuck)
+# a degenerate registration still beats odometry where its predicted x / y error (1 sigma) is
+# under half of odometry's drift over one station (about slip x spacing, 11 cm at 10 % slip)
+USABLE_STD_XY_M = 0.05
 
 __all__ = ["MappingPipeline", "PairEstimate", "PairRecord", "level_pose"]
 
@@ -76,6 +88,19 @@ class PairEstimate:
     iterations: int
     rmse_m: float
     seconds: float
+    verdict: str = ""  # the registration's verdict label ("" when none ran)
+
+
+def usable(verdict: Any, heading_from_odometry: bool) -> bool:
+    """Whether a registration's verdict lets the pipeline use it (see the module docstring);
+    a method that gives no verdict (a plugin without one) is used as before."""
+    if verdict is None or verdict.status == "ok":
+        return True
+    if verdict.status != "degenerate":
+        return False
+    xy = max(verdict.std_x_m, verdict.std_y_m)
+    yaw_free = "yaw" in verdict.axes
+    return bool(xy <= USABLE_STD_XY_M and (heading_from_odometry or not yaw_free))
 
 
 @dataclass
@@ -146,13 +171,19 @@ class MappingPipeline:
         if accepted and self.mapping.heading_from_odometry:
             T_used = T.copy()
             T_used[:3, :3] = init[:3, :3]
+            anchor = None if res is None or res.verdict is None else res.verdict.extra.get("centroid")
+            if anchor is not None:  # keep the matched points' centroid where registration put it
+                c_t = np.asarray(anchor, float)
+                c_s = T[:3, :3].T @ (c_t - T[:3, 3])
+                T_used[:3, 3] = c_t - init[:3, :3] @ c_s
         nan = float("nan")
         est = PairEstimate(lm.index, odom_inc, T_used, bool(accepted),
                            res is not None and bool(res.converged),
                            nan if res is None else float(res.overlap_ratio),
                            0 if res is None else int(res.iterations),
                            nan if res is None else float(res.rmse_m),
-                           0.0 if res is None else float(res.time_s))
+                           0.0 if res is None else float(res.time_s),
+                           "" if res is None or res.verdict is None else res.verdict.label())
         self.maps.append(lm)
         self.corrected_level.append(self.corrected_level[-1] @ T_used)
         self.estimates.append(est)
@@ -192,6 +223,7 @@ class MappingPipeline:
                     jump = math.inf
         m = self.mapping
         accepted = (res is not None and bool(np.all(np.isfinite(T)))
+                    and usable(res.verdict, m.heading_from_odometry)
                     and res.overlap_ratio >= m.min_overlap
                     and jump <= m.max_correction_m and turn <= m.max_correction_deg)
         return accepted, slip_measured

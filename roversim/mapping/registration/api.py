@@ -35,7 +35,7 @@ from pydantic import ValidationError
 from roversim import plugins
 from roversim.config import REGISTRATION_METHODS, RegistrationConfig
 from roversim.errors import ConfigError
-from roversim.mapping.ground_filter import above_ground
+from roversim.mapping.ground_filter import LEVEL_TILT_DEG, above_ground, ground_tilt_deg
 from roversim.mapping.registration.correspondences import (
     NNTree,
     as_points,
@@ -73,7 +73,8 @@ GRID_RESOLUTION_M = 0.05  # grid search, fine level: 5 cm cells ...
 GRID_YAW_STEP_DEG = 0.25  # ... and 0.25 deg yaw steps
 GRID_COARSE_RESOLUTION_M = 0.1  # coarse level: 10 cm cells ...
 GRID_COARSE_STEP_DEG = 1.0  # ... and 1 deg steps (a 3-level pyramid lost 3/30 pairs, 15 % faster)
-GRID_MIN_OVERLAP = 0.55  # least common fraction of the source's cells for a grid answer
+GRID_MIN_OVERLAP = 0.55  # least common fraction of the source's cells for a grid answer ...
+GRID_OVERLAP_FACTOR = 0.6  # ... or this fraction of the common area at odometry's pose, if less
 CANDIDATE_RADIUS_M = 0.05  # inlier radius that tells several grid candidates apart
 WEIGHT_FLOOR_M = 0.005  # stereo weighting floor: chosen between 5 and 10 mm, held-out checked
 MIN_OBSTACLE_POINTS = 30  # fewer obstacle points than this: refine on the whole maps
@@ -167,6 +168,12 @@ def resolve_config(cfg: RegistrationConfig | None, overrides: dict[str, Any]) ->
                           key=key, value=err.get("input")) from None
 
 
+def _common_fraction(moved: np.ndarray, target: np.ndarray, res: float = 0.1) -> float:
+    """The fraction of the source's ``res`` cells the target also observes."""
+    s, t = _cells(moved, res), _cells(target, res)
+    return float(np.isin(s, t).sum() / max(len(s), 1))
+
+
 def _cells(points: np.ndarray, res: float = 0.1) -> np.ndarray:
     ij = np.floor(points[:, :2] / res).astype(np.int64)
     return np.unique((ij[:, 0] << 32) + (ij[:, 1] & 0xFFFFFFFF))
@@ -202,9 +209,13 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
 
     T_init, starts, init_score, peak_ratio = T0, [T0], None, float("nan")
     if c.initializer == "grid":
+        # the least common area a grid answer needs: GRID_MIN_OVERLAP of the source's cells, or
+        # less when odometry itself predicts less (low-overlap pairs must still score the truth)
+        min_common = min(GRID_MIN_OVERLAP,
+                         GRID_OVERLAP_FACTOR * _common_fraction(src @ T0[:3, :3].T + T0[:3, 3], tgt))
         g = grid_search(src, tgt, T0, resolution=GRID_RESOLUTION_M,
                         yaw_range_deg=c.grid.yaw_range_deg, yaw_step_deg=GRID_YAW_STEP_DEG,
-                        max_offset_m=c.grid.max_offset_m, min_overlap=GRID_MIN_OVERLAP,
+                        max_offset_m=c.grid.max_offset_m, min_overlap=min_common,
                         coarse_resolution=GRID_COARSE_RESOLUTION_M,
                         coarse_step_deg=GRID_COARSE_STEP_DEG, dof=c.dof,
                         candidates=c.grid.candidates)
@@ -218,9 +229,16 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     tree = build_tree(tgt)
     src_r, tgt_r, tree_r, refined_on = src, tgt, tree, "all"
     h = c.obstacles.min_height_m
-    if h > 0 and dims == 3:
+    tilt = ground_tilt_deg(tgt) if h > 0 and dims == 3 else 0.0
+    relief = (c.rough_ground_deg is not None and c.method in METHODS
+              and tilt > c.rough_ground_deg)
+    if relief:  # rolling ground: its relief constrains x, y and yaw; GICP on the whole maps
+        refine, refined_on = refiner(c.model_copy(update={"method": "gicp"})), "relief"
+    elif h > 0 and dims == 3:
         # rocks from the raw maps, the ground from the thinned ones
         gm = c.obstacles.ground
+        if gm == "auto":
+            gm = "plane" if tilt > LEVEL_TILT_DEG else "quantile"
         s_o = voxel_sample(above_ground(raw_src, h, reference=src, method=gm), c.obstacles.voxel_m,
                            rng)
         t_o = voxel_sample(above_ground(raw_tgt, h, reference=tgt, method=gm), c.obstacles.voxel_m,

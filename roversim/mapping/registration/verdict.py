@@ -66,13 +66,17 @@ class Verdict:
         return f"degenerate({','.join(self.axes)})" if self.status == "degenerate" else self.status
 
 
-# Thresholds of the verdict (chosen on the tuning seeds of docs/registration.md, "The verdict";
-# reported on the matrix's held-out seeds):
-OK_STD_XY_M = 0.01  # ok: every horizontal axis predicted within 1 cm (1 sigma) ...
-OK_STD_YAW_DEG = 0.15  # ... the yaw within 0.15 deg ...
-OK_STD_Z_M = 0.02  # ... the height within 2 cm
-OK_PEAK_RATIO = 1.05  # ... the initialiser's peak at least 5 % above any other pose's ...
-OK_INLIER_FRACTION = 0.3  # ... and this fraction of the refined points with a counterpart
+# Thresholds of the verdict, chosen on the tuning pairs of docs/registration.md ("The verdict":
+# 180 pairs, nine conditions, fields seeded 5000-5019) as the most pairs marked ok with every
+# ok within 10 cm and 1 deg, >= 95 % of them successes and >= 90 % of the failures not ok;
+# reported on the condition matrix's own seeds, never looked at while choosing:
+OK_STD_XY_M = 0.0075  # ok: every horizontal axis predicted within 7.5 mm (1 sigma) ...
+OK_STD_YAW_DEG = 0.2  # ... the yaw within 0.2 deg ...
+OK_STD_Z_M = 0.02  # ... the height within 2 cm ...
+OK_INLIER_FRACTION = 0.5  # ... and half the refined points with a counterpart
+# The initialiser's peak ratio is recorded but decides only a tie: on these maps the best NCC
+# peak stands 0.1-3 % above the runner-up on successes and failures alike (measured).
+OK_PEAK_RATIO = 1.0
 FAILED_INLIER_FRACTION = 0.05  # under this: no support at all
 FAILED_PEAK_RATIO = 1.0  # a tie (or worse) with another pose: no unique answer
 DEGENERATE_FACTOR = 3.0  # an axis this many times over its ok bound is "degenerate"
@@ -91,6 +95,7 @@ class Observability:
     std_yaw_deg: float
     inlier_fraction: float
     pairs: int
+    centroid: tuple[float, float, float] | None = None  # of the inliers, in the target frame
 
 
 def observability(moved: np.ndarray, target: np.ndarray, normals: np.ndarray,
@@ -123,7 +128,7 @@ def observability(moved: np.ndarray, target: np.ndarray, normals: np.ndarray,
     var = (V ** 2 / w) @ np.ones(4) * scale
     std = np.sqrt(var)
     return Observability(float(std[0]), float(std[1]), float(std[2]),
-                         float(np.degrees(std[3])), frac, n_in)
+                         float(np.degrees(std[3])), frac, n_in, tuple(float(x) for x in c))
 
 
 def decide(obs: Observability, peak_ratio: float = float("nan"), finite: bool = True,
@@ -132,7 +137,7 @@ def decide(obs: Observability, peak_ratio: float = float("nan"), finite: bool = 
     over the ``axes`` the problem solves (planar scans: x, y, yaw)."""
     ev = dict(std_x_m=obs.std_x_m, std_y_m=obs.std_y_m, std_yaw_deg=obs.std_yaw_deg,
               peak_ratio=peak_ratio, inlier_fraction=obs.inlier_fraction,
-              extra={"std_z_m": obs.std_z_m, "pairs": obs.pairs})
+              extra={"std_z_m": obs.std_z_m, "pairs": obs.pairs, "centroid": obs.centroid})
     if not finite:
         return Verdict("failed", reason="the pose is not finite", **ev)
     if obs.inlier_fraction < FAILED_INLIER_FRACTION:
