@@ -11,26 +11,59 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from roversim.mapping.ground_filter import above_ground
+from roversim.mapping.ground_filter import above_ground, ground_tilt_deg
 
 ROOT = Path(__file__).resolve().parent.parent
 
 
 @pytest.mark.parametrize("slope,clean", [(0.0, True), (0.02, True), (0.08, False)])
 def test_above_ground_keeps_the_obstacles_of_a_noisy_plane(slope, clean):
-    rng = np.random.default_rng(0)
-    xy = rng.uniform(0, 6, (60000, 2))
-    ground = np.column_stack([xy, slope * xy[:, 0] + rng.normal(0, 0.005, len(xy))])
-    # a 20 cm box standing on the slope at (3, 3): its top and sides
-    top = np.column_stack([rng.uniform(2.8, 3.2, (3000, 2)), np.zeros(3000)])
-    top[:, 2] = slope * 3.0 + 0.2
-    pts = np.vstack([ground, top])
-    kept = above_ground(pts, 0.05)
+    """The level quantile: rocks kept, and on slopes past ~3 deg the ground's upper side too."""
+    pts, top = _box_on_slope(slope)
+    kept = above_ground(pts, 0.05, method="quantile")
     assert len(kept) >= 0.99 * len(top)
     on_box = (np.abs(kept[:, 0] - 3) <= 0.2) & (np.abs(kept[:, 1] - 3) <= 0.2)
     # level within a 1 m cell: up to ~3 deg no ground point survives; at 4.6 deg many do
     assert (on_box.mean() > 0.99) == clean
-    assert len(above_ground(pts, 0.0)) == len(pts)
+    assert len(above_ground(pts, 0.0, method="quantile")) == len(pts)
+
+
+def _box_on_slope(slope: float, n_ground: int = 60000, n_top: int = 3000):
+    rng = np.random.default_rng(0)
+    xy = rng.uniform(0, 6, (n_ground, 2))
+    ground = np.column_stack([xy, slope * xy[:, 0] + rng.normal(0, 0.005, len(xy))])
+    # a 20 cm box standing on the slope at (3, 3): its top
+    top = np.column_stack([rng.uniform(2.8, 3.2, (n_top, 2)), np.zeros(n_top)])
+    top[:, 2] = slope * 3.0 + 0.2
+    return np.vstack([ground, top]), top
+
+
+@pytest.mark.parametrize("slope", [0.0, 0.08, 0.18])
+def test_plane_ground_holds_on_slopes(slope):
+    """The plane fit: on a 0, 4.6 and 10 deg slope the box is kept and no ground point is
+    (an even density, as the 5 cm-thinned reference of a map gives)."""
+    pts, top = _box_on_slope(slope, 60000, 270)
+    kept = above_ground(pts, 0.05, method="plane")
+    on_box = (np.abs(kept[:, 0] - 3) <= 0.2) & (np.abs(kept[:, 1] - 3) <= 0.2)
+    assert len(kept) >= 0.97 * len(top)
+    assert on_box.mean() > 0.99
+
+
+def test_plane_ground_in_a_bowl_and_its_tilt():
+    """A crater-like bowl z = (r / 4)^2 (walls up to 30 deg): its walls are ground, not rock,
+    and the median tilt of its local planes is that of the bowl's surface."""
+    rng = np.random.default_rng(2)
+    xy = rng.uniform(-3, 3, (40000, 2))
+    z = (np.hypot(xy[:, 0], xy[:, 1]) / 4.0) ** 2 * 4.0 + rng.normal(0, 0.003, len(xy))
+    pts = np.column_stack([xy, z])
+    assert len(above_ground(pts, 0.05, method="plane")) < 0.002 * len(pts)
+    assert len(above_ground(pts, 0.05, method="quantile")) > 0.2 * len(pts)
+    # slope of z = r^2 / 4 is r / 2: the median over the square's area, r ~ 2.3 m
+    r = np.hypot(xy[:, 0], xy[:, 1])
+    expected = np.degrees(np.arctan(np.median(r) / 2.0))
+    assert abs(ground_tilt_deg(pts) - expected) < 2.0
+    flat = np.column_stack([xy, rng.normal(0, 0.003, len(xy))])
+    assert ground_tilt_deg(flat) < 0.5
 
 
 def test_above_ground_with_a_thinned_reference_keeps_the_same_box():
@@ -42,11 +75,12 @@ def test_above_ground_with_a_thinned_reference_keeps_the_same_box():
     top = np.column_stack([rng.uniform(2.8, 3.2, (3000, 2)), np.full(3000, 0.2)])
     pts = np.vstack([ground, top])
     ref = pts[rng.permutation(len(pts))[:3000]]
-    kept = above_ground(pts, 0.05, reference=ref)
+    kept = above_ground(pts, 0.05, reference=ref, method="quantile")
     on_box = (np.abs(kept[:, 0] - 3) <= 0.2) & (np.abs(kept[:, 1] - 3) <= 0.2) & (kept[:, 2] > 0.1)
     assert on_box.sum() == len(top) and on_box.all()
     # a cell the reference never saw keeps nothing
-    assert len(above_ground(pts, 0.05, reference=ref[ref[:, 0] < 3.0])) < len(top)
+    assert len(above_ground(pts, 0.05, reference=ref[ref[:, 0] < 3.0],
+                            method="quantile")) < len(top)
 
 
 @pytest.mark.heavy

@@ -167,5 +167,5 @@ def true_overlap_points(pair: MapPair, radius: float = 0.1) -> float:
     return float(np.isfinite(d).mean())
 
 
-__all__ = ["ATTITUDES", "Attitude", "MapPair", "make_pair", "pair_spacing", "perturb", "base_pose", "true_overlap_points",
-           "BASE_HEIGHT_M"]
+__all__ = ["ATTITUDES", "Attitude", "MapPair", "make_pair", "pair_spacing", "perturb", "base_pose",
+           "true_overlap_points", "BASE_HEIGHT_M"]

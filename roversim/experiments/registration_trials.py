@@ -285,7 +285,8 @@ def _row(scen: Scenario, task: Task, spec: TrialSpec, pair: dict[str, Any] | Non
          err: tuple[float, float, float]) -> dict[str, Any]:
     yaw, dx, dy = err
     st = pair["station"] if pair else (math.nan, math.nan, math.nan)
-    return {"trial_id": spec.trial_id, "condition": spec.condition, "shape": spec.shape, "terrain_id": spec.terrain_id,
+    return {"trial_id": spec.trial_id, "condition": spec.condition, "shape": spec.shape,
+            "terrain_id": spec.terrain_id,
             "station_id": spec.station_id, "error_id": spec.error_id, "method": spec.method,
             "seed": task.trial_seed(spec), "station_x_m": st[0], "station_y_m": st[1],
             "heading_rad": st[2], "spacing_m": pair["spacing"] if pair else math.nan,

@@ -117,7 +117,7 @@ def _plane_ground(u: np.ndarray, v: np.ndarray, z: np.ndarray, cell: np.ndarray,
     for it in range(PLANE_ITERATIONS + 1):
         w = keep.astype(float)
 
-        def s(x: np.ndarray) -> np.ndarray:
+        def s(x: np.ndarray, w: np.ndarray = w) -> np.ndarray:
             return np.bincount(cell, weights=x * w, minlength=n_cells)
 
         n, su, sv, sz = s(np.ones_like(z)), s(u), s(v), s(z)
