@@ -1,5 +1,6 @@
 """Register two default local maps (Surveyor VII field, default mast camera, 70 % overlap,
-odometry error within 10 deg and 0.5 m), against one Open3D point-to-point run on the same pair.
+odometry error within 10 deg and 0.5 m), against one Open3D point-to-point run on the same pair;
+then the same on rough ground (fBm 8 deg RMS, the rover tilted by the ground under its wheels).
 
 Metrics (medians over 3 pairs x 3 repeats, all single-threaded where we control it):
 
@@ -14,7 +15,9 @@ Metrics (medians over 3 pairs x 3 repeats, all single-threaded where we control 
 - ``ratio_vs_open3d_icp`` = ``ms / ms_open3d_icp`` (acceptance: 3 or less);
 - ``points``: median points per thinned map;
 - ``ms_thin``, ``ms_init``, ``ms_normals``, ``ms_refine``: where ``ms`` goes (thinning, grid
-  search, k-d tree and normals, overlap-estimation refinement).
+  search, k-d tree and normals, overlap-estimation refinement);
+- ``ms_rough``, ``ms_open3d_icp_rough``, ``ratio_rough_vs_open3d_icp``: the same comparison on
+  the rough-ground pairs (acceptance: 3 or less).
 """
 
 from __future__ import annotations
@@ -24,7 +27,7 @@ import time
 
 import numpy as np
 
-from roversim.config import Scenario
+from roversim.config import GroundConfig, Scenario
 from roversim.experiments.pairs import make_pair
 from roversim.mapping.registration import preset, register
 from roversim.mapping.registration.correspondences import as_points, voxel_sample
@@ -34,6 +37,31 @@ from roversim.sensors import PointSigma
 from roversim.terrain.field import generate_field
 
 PAIRS, REPEATS = 3, 3
+
+
+def _rough(scen: Scenario) -> tuple[float, float]:
+    """Median ms of ours and of one Open3D point-to-point ICP on rough-ground pairs."""
+    terrain = scen.terrain.model_copy(update={
+        "area_m": (30.0, 30.0), "ground": GroundConfig(type="fbm", rms_slope_deg=8.0)})
+    field = generate_field(terrain, 8)
+    cfg, sigma = scen.registration, PointSigma.from_config(scen.camera)
+    ours, o3d_ms = [], []
+    for k in range(PAIRS):
+        pair = make_pair(field, scen.camera, generator(8, "bench_registration_rough", k),
+                         attitude="terrain", margin_m=8.0)
+        src, tgt = pair.source_points, pair.target_points
+        rng = np.random.Generator(np.random.PCG64(0))
+        s_thin = voxel_sample(as_points(src, 3), cfg.voxel_m, rng)
+        t_thin = voxel_sample(as_points(tgt, 3), cfg.voxel_m, rng)
+        for _ in range(REPEATS):
+            t0 = time.perf_counter()
+            register(src, tgt, pair.T_init, cfg, sigma=sigma)
+            ours.append(time.perf_counter() - t0)
+            t0 = time.perf_counter()
+            open3d_point_to_point_once(s_thin, t_thin, pair.T_init, 1.0,
+                                       cfg.stopping.max_iterations)
+            o3d_ms.append(time.perf_counter() - t0)
+    return 1000 * statistics.median(ours), 1000 * statistics.median(o3d_ms)
 
 
 def run() -> dict[str, float]:
@@ -65,6 +93,9 @@ def run() -> dict[str, float]:
             o3d_ms.append(time.perf_counter() - t0)
     ms = 1000 * statistics.median(ours)
     ms_o3d = 1000 * statistics.median(o3d_ms)
+    ms_r, ms_o3d_r = _rough(scen)
     return {"ms": ms, "ms_study": 1000 * statistics.median(study), "ms_open3d_icp": ms_o3d,
             "ratio_vs_open3d_icp": ms / ms_o3d, "points": float(statistics.median(npts)),
-            **{f"ms_{k}": 1000 * statistics.median(v) for k, v in stages.items()}}
+            **{f"ms_{k}": 1000 * statistics.median(v) for k, v in stages.items()},
+            "ms_rough": ms_r, "ms_open3d_icp_rough": ms_o3d_r,
+            "ratio_rough_vs_open3d_icp": ms_r / ms_o3d_r}
