@@ -234,7 +234,10 @@ class StudyConfig(Strict):
     every shape (paired comparison); only the shape changes. The local maps every method sees:
     ``obstacle_min_height_m`` > 0 keeps only the points that far above the local ground (3D;
     ``roversim.mapping.ground_filter``), ``map_voxel_m`` thins them to one random point per voxel
-    (default: each method's own ``registration.voxel_m``). ``attitude``: ``level`` stands the
+    (default: each method's own ``registration.voxel_m``), both done once per pair for every
+    method; ``raw_maps: true`` instead hands each method the maps as captured (3D), so
+    ``register()`` thins and filters them itself as the mapping pipeline does (the rock points
+    then come from the raw maps: slower per trial, what a drive gets). ``attitude``: ``level`` stands the
     rover level at each station, ``terrain`` tilts it with the ground under its wheels
     (``roversim.experiments.pairs``). ``conditions``: a condition matrix, each condition a
     terrain / overlap / attitude (:class:`ConditionConfig`), crossed with everything above
@@ -262,6 +265,7 @@ class StudyConfig(Strict):
     scan_max_range_m: float = Field(10.0, gt=0.0, le=1000.0)
     obstacle_min_height_m: float = Field(0.0, ge=0.0, le=5.0)
     map_voxel_m: Optional[float] = Field(None, ge=0.0, le=5.0)
+    raw_maps: bool = False
     units_note: str = ""
     reference_rates: dict[str, float] = Field(default_factory=dict)
 

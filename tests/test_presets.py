@@ -67,16 +67,18 @@ def test_unknown_study_method_names_the_study_key():
 
 
 def test_every_shipped_scenario_loads():
-    from roversim.experiments import traversal_trials
+    from roversim.experiments import registration_trials, traversal_trials
 
     names = resources.shipped_scenarios()
-    assert len(names) == 9
+    assert len(names) == 10
     for n in names:
         s = load_scenario(n)
         if s.study.kind != "slope":  # slope sweeps capture no maps
             assert s.registration.obstacles.min_height_m == 0.05
         if s.study.kind == "traversal":  # every axis combination builds its drive's scenario
             traversal_trials.validate(s)
+        if s.study.kind == "registration":  # every condition builds its scenario
+            registration_trials.validate(s)
 
 
 @pytest.mark.parametrize("key,allowed", [
@@ -101,7 +103,7 @@ def test_the_config_shrank():
             n += leaves(ann) if isinstance(ann, type) and hasattr(ann, "model_fields") else 1
         return n
 
-    assert len(RegistrationConfig.model_fields) == 12 and leaves(RegistrationConfig) == 17
+    assert len(RegistrationConfig.model_fields) == 13 and leaves(RegistrationConfig) == 19
     assert len(MappingConfig.model_fields) == 5
 
 

@@ -105,8 +105,10 @@ def test_plugin_gets_the_thinned_maps_the_initialisers_start_and_its_options():
     assert (o.seed, o.sigma, o.dof, o.config.method) == (7, sigma, "3d", f"{P}:record")
     assert r.verdict == Verdict("degenerate", ("x",), source="plugin")
     assert r.iterations == 0 and r.verdict.label() == "degenerate(x)"
-    # the bare-array form: no verdict, left for roversim's own assessment
-    assert register(src, tgt, np.eye(4), method=f"{P}:identity", initializer="none").verdict is None
+    # the bare-array form: no verdict of its own, roversim's assessment of the pose it returned
+    # (the identity, far from the truth: almost nothing matches)
+    v = register(src, tgt, np.eye(4), method=f"{P}:identity", initializer="none").verdict
+    assert v is not None and v.source == "roversim" and v.status != "ok"
 
 
 def test_the_documented_open3d_gicp_example_recovers_a_known_transform():

@@ -182,6 +182,12 @@ def validate(scen: Scenario) -> None:
             raise ConfigError("a planar scan has no attitude to take from the terrain",
                               key=f"study.conditions.{c.name}.attitude", value="terrain",
                               allowed="level for dims: 2d")
+    if scen.study.raw_maps and (scen.study.dims == "2d" or scen.study.obstacle_min_height_m > 0
+                                or scen.study.map_voxel_m is not None):
+        raise ConfigError("raw maps go to the registration as captured: no planar scans, no "
+                          "study-side ground filter or thinning", key="study.raw_maps",
+                          value=True, allowed="false, or dims: 3d with obstacle_min_height_m: 0 "
+                          "and map_voxel_m: null")
     if scen.study.dims == "2d" and scen.study.attitude == "terrain":
         raise ConfigError("a planar scan has no attitude to take from the terrain",
                           key="study.attitude", value="terrain", allowed="level for dims: 2d")
@@ -307,13 +313,16 @@ def register_trial(scen: Scenario, task: Task, spec: TrialSpec, pair: dict[str, 
     init = perturbed(pair["T_true"], *err)
     t0 = time.perf_counter()
     cfg = method_config(scen, spec.method)
-    voxel = cfg.voxel_m if scen.study.map_voxel_m is None else scen.study.map_voxel_m
-    source, target = thinned(scen, task, pair, voxel)
-    update: dict[str, Any] = {"voxel_m": 0.0}
-    if scen.study.obstacle_min_height_m > 0:  # already obstacle points: do not filter twice
-        update["obstacles"] = cfg.obstacles.model_copy(update={"min_height_m": 0.0})
-    res = register(source, target, init, cfg.model_copy(update=update),
-                   seed=task.trial_seed(spec) % (2 ** 32))
+    if scen.study.raw_maps:  # as the pipeline registers: register() thins and filters itself
+        source, target = as_points(pair["source"], 3), as_points(pair["target"], 3)
+    else:
+        voxel = cfg.voxel_m if scen.study.map_voxel_m is None else scen.study.map_voxel_m
+        source, target = thinned(scen, task, pair, voxel)
+        update: dict[str, Any] = {"voxel_m": 0.0}
+        if scen.study.obstacle_min_height_m > 0:  # already obstacle points: do not filter twice
+            update["obstacles"] = cfg.obstacles.model_copy(update={"min_height_m": 0.0})
+        cfg = cfg.model_copy(update=update)
+    res = register(source, target, init, cfg, seed=task.trial_seed(spec) % (2 ** 32))
     pe = pose_error(res.transform, pair["T_true"])
     row.update({"final_error_m": pe.error_m, "final_yaw_error_deg": pe.yaw_error_deg,
                 "success": is_success(pe),

@@ -77,7 +77,13 @@ GRID_MIN_OVERLAP = 0.55  # least common fraction of the source's cells for a gri
 GRID_OVERLAP_FACTOR = 0.6  # ... or this fraction of the common area at odometry's pose, if less
 CANDIDATE_RADIUS_M = 0.05  # inlier radius that tells several grid candidates apart
 WEIGHT_FLOOR_M = 0.005  # stereo weighting floor: chosen between 5 and 10 mm, held-out checked
-MIN_OBSTACLE_POINTS = 30  # fewer obstacle points than this: refine on the whole maps
+# rolling ground: GICP's correspondence distances on voxels of RELIEF_VOXEL_M (tuning pairs,
+# fBm 8 deg, three sites: 57/60 as with the 1.0..0.1 m schedule on 5 cm voxels, a third faster)
+RELIEF_SCHEDULE_M = (0.3, 0.1)
+RELIEF_VOXEL_M = 0.1
+MIN_OBSTACLE_POINTS = 30  # fewer obstacle points than this: keep the initialiser's pose ...
+FEW_ROCKS_KEEP_INIT = True  # ... (False: refine on the whole maps, as before)
+MIN_VERDICT_POINTS = 6  # ... and judge it on the rock points if at least this many
 
 
 @dataclass(frozen=True)
@@ -233,7 +239,7 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     relief = (c.rough_ground_deg is not None and c.method in METHODS
               and tilt > c.rough_ground_deg)
     if relief:  # rolling ground: its relief constrains x, y and yaw; GICP on the whole maps
-        refine, refined_on = refiner(c.model_copy(update={"method": "gicp"})), "relief"
+        refine, refined_on = relief_refiner(c), "relief"
     elif h > 0 and dims == 3:
         # rocks from the raw maps, the ground from the thinned ones
         gm = c.obstacles.ground
@@ -245,12 +251,23 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
                            rng)
         if min(len(s_o), len(t_o)) >= MIN_OBSTACLE_POINTS:
             src_r, tgt_r, tree_r, refined_on = s_o, t_o, build_tree(t_o), "obstacles"
+        elif c.initializer != "none" and FEW_ROCKS_KEEP_INIT:
+            # too few rocks on level ground: refining on the whole maps slides to the footprint
+            # coincidence (docs/registration.md), so the initialiser's answer stands; the
+            # verdict is judged on the rocks there are (or the whole maps)
+            refined_on = "init"
+            if min(len(s_o), len(t_o)) >= MIN_VERDICT_POINTS:
+                src_r, tgt_r, tree_r = s_o, t_o, build_tree(t_o)
     weights = None
     if sigma is not None and c.weighting == "stereo" and dims == 3:
         weights = PairWeights(np.asarray(sigma(src_r), float), np.asarray(sigma(tgt_r), float),
                               WEIGHT_FLOOR_M)
     inp = RefineInput(src_r, tgt_r, tree_r, dims, weights)
-    refined = [refine(inp, T_s) for T_s in starts]
+    if refined_on == "init":
+        refined = [Refinement(starts[0], 0, True)]
+        starts = starts[:1]
+    else:
+        refined = [refine(inp, T_s) for T_s in starts]
     k = 0
     if len(refined) > 1:  # tell the candidates apart by their inliers after refinement
         inliers = [int(np.isfinite(nearest(tree_r, src_r @ r.T[:3, :3].T + r.T[:3, 3],
@@ -270,7 +287,11 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     kept_cells = _cells(moved[ok]) if ok.any() else np.zeros(0, np.int64)
     normals_s = refine.normals_s
     # the one place the result's verdict is decided: a plugin's own, else roversim's
-    verdict = best.verdict or assess(src_r, tgt_r, tree_r, T, peak_ratio, dims)
+    judged = (src_r, tgt_r, tree_r)
+    if best.verdict is None and refined_on == "relief":  # whole maps: judged on GICP's voxels
+        t_v = voxel_sample(tgt_r, RELIEF_VOXEL_M, rng)
+        judged = (voxel_sample(src_r, RELIEF_VOXEL_M, rng), t_v, build_tree(t_v))
+    verdict = best.verdict or assess(*judged, T, peak_ratio, dims)
     return RegistrationResult(T, overlap, len(kept_cells) / max(len(all_cells), 1),
                               int(best.iterations), rmse, bool(best.converged), c.method,
                               c.initializer, T_init, time.perf_counter() - t_start,
@@ -337,6 +358,19 @@ class Refiner:
     @property
     def normals_s(self) -> float:
         return 0.0 if self._normals is None else self._normals.seconds
+
+
+def relief_refiner(c: RegistrationConfig) -> Refiner:
+    """GICP on the whole maps for rolling ground, from the initialiser's pose: a short schedule
+    (``RELIEF_SCHEDULE_M``) on ``RELIEF_VOXEL_M`` voxels."""
+    s = c.stopping
+
+    def relief(inp: RefineInput, T0: np.ndarray) -> Refinement:
+        r = gicp_schedule(inp.source, inp.target, T0, RELIEF_SCHEDULE_M,
+                          max_iterations=s.max_iterations, dof=c.dof, voxel_m=RELIEF_VOXEL_M,
+                          tol_m=s.tolerance_m)
+        return Refinement(r.T, r.iterations, r.converged)
+    return Refiner(relief)
 
 
 def refiner(c: RegistrationConfig, *, seed: int = 0,

@@ -66,14 +66,15 @@ class Verdict:
         return f"degenerate({','.join(self.axes)})" if self.status == "degenerate" else self.status
 
 
-# Thresholds of the verdict, chosen on the tuning pairs of docs/registration.md ("The verdict":
-# 180 pairs, nine conditions, fields seeded 5000-5019) as the most pairs marked ok with every
-# ok within 10 cm and 1 deg, >= 95 % of them successes and >= 90 % of the failures not ok;
-# reported on the condition matrix's own seeds, never looked at while choosing:
+# Thresholds of the verdict, chosen on the tuning pairs of docs/registration.md ("Beyond the
+# default terrain": 300 pairs, 15 conditions, fields seeded 5000-5019) as the most pairs marked
+# ok while nearly every ok lies within 10 cm and 1 deg, >= 95 % of them are successes and
+# >= 95 % of the failures are not ok (there: 80 ok, 98.8 % within, 96.2 % successes, 96.4 % of
+# failures not ok); reported on the condition matrix's own seeds, never looked at while choosing:
 OK_STD_XY_M = 0.0075  # ok: every horizontal axis predicted within 7.5 mm (1 sigma) ...
 OK_STD_YAW_DEG = 0.2  # ... the yaw within 0.2 deg ...
 OK_STD_Z_M = 0.02  # ... the height within 2 cm ...
-OK_INLIER_FRACTION = 0.5  # ... and half the refined points with a counterpart
+OK_INLIER_FRACTION = 0.3  # ... and 30 % of the judged points within 5 cm of a counterpart
 # The initialiser's peak ratio is recorded but decides only a tie: on these maps the best NCC
 # peak stands 0.1-3 % above the runner-up on successes and failures alike (measured).
 OK_PEAK_RATIO = 1.0
