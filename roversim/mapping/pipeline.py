@@ -31,7 +31,7 @@ of a degree).
 
 The registration's confidence verdict (``roversim.mapping.registration.verdict``) decides too:
 a pair marked ``ok`` is used; a ``degenerate`` one is used when its predicted x and y errors
-(1 sigma) are under ``USABLE_STD_XY_M``, half of what odometry drifts over one station,
+(1 sigma) are under ``USABLE_STD_XY_M``, about what odometry drifts over one station,
 and its yaw comes from the gyro (the heading fusion below) whenever the yaw is unconstrained
 (e.g. a single rock); ``failed`` or worse keeps odometry's increment (the pair is not accepted).
 
@@ -67,8 +67,8 @@ MIN_POINTS = MIN_OBSTACLE_POINTS  # fewer points in a map (or its rocks): keep o
 SLIP_PRIOR_GAIN = 0.5  # the slip estimate moves half-way to each accepted registration's
 PLAUSIBLE_SLIP = (-0.2, 0.9)  # slip shortens the path: -0.2 (skid) .. 0.9 (nearly stuck)
 # a degenerate registration still beats odometry where its predicted x / y error (1 sigma) is
-# under half of odometry's drift over one station (about slip x spacing, 11 cm at 10 % slip)
-USABLE_STD_XY_M = 0.05
+# under what odometry drifts over one station (about slip x spacing, 11 cm at 10 % slip)
+USABLE_STD_XY_M = 0.10
 
 __all__ = ["MappingPipeline", "PairEstimate", "PairRecord", "level_pose"]
 
