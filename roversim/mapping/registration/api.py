@@ -74,7 +74,8 @@ GRID_YAW_STEP_DEG = 0.25  # ... and 0.25 deg yaw steps
 GRID_COARSE_RESOLUTION_M = 0.1  # coarse level: 10 cm cells ...
 GRID_COARSE_STEP_DEG = 1.0  # ... and 1 deg steps (a 3-level pyramid lost 3/30 pairs, 15 % faster)
 GRID_MIN_OVERLAP = 0.55  # least common fraction of the source's cells for a grid answer ...
-GRID_OVERLAP_FACTOR = 0.6  # ... or this fraction of the common area at odometry's pose, if less
+GRID_OVERLAP_FACTOR = 0.8  # ... or, on a low-overlap pair (the spacing predicts under
+GRID_LOW_OVERLAP = 0.6  # GRID_LOW_OVERLAP), this fraction of the predicted overlap
 CANDIDATE_RADIUS_M = 0.05  # inlier radius that tells several grid candidates apart
 WEIGHT_FLOOR_M = 0.005  # stereo weighting floor: chosen between 5 and 10 mm, held-out checked
 # rolling ground: GICP's correspondence distances on voxels of RELIEF_VOXEL_M (tuning pairs,
@@ -216,9 +217,13 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     T_init, starts, init_score, peak_ratio = T0, [T0], None, float("nan")
     if c.initializer == "grid":
         # the least common area a grid answer needs: GRID_MIN_OVERLAP of the source's cells, or
-        # less when odometry itself predicts less (low-overlap pairs must still score the truth)
-        min_common = min(GRID_MIN_OVERLAP,
-                         GRID_OVERLAP_FACTOR * _common_fraction(src @ T0[:3, :3].T + T0[:3, 3], tgt))
+        # less when the stations' spacing predicts less (low-overlap pairs must still score the
+        # truth): the source's footprint over itself moved by odometry's translation (two maps
+        # of one camera share their footprint; a straight drive keeps the heading), which the
+        # yaw error the search is there to find does not change
+        predicted = _common_fraction(src + T0[:3, 3], src)
+        min_common = (GRID_MIN_OVERLAP if predicted >= GRID_LOW_OVERLAP
+                      else min(GRID_MIN_OVERLAP, GRID_OVERLAP_FACTOR * predicted))
         g = grid_search(src, tgt, T0, resolution=GRID_RESOLUTION_M,
                         yaw_range_deg=c.grid.yaw_range_deg, yaw_step_deg=GRID_YAW_STEP_DEG,
                         max_offset_m=c.grid.max_offset_m, min_overlap=min_common,
