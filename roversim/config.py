@@ -508,10 +508,12 @@ class RegistrationConfig(Strict):
     overlap_icp pairs by ``1 / (sigma_s^2 + sigma_t^2 + floor^2)`` when the caller passes the
     maps' error model (``register(..., sigma=PointSigma)``; the pipeline does). Named presets
     (the study's own method, the baselines): ``roversim.mapping.registration.presets``.
-    ``rough_ground_deg``: when the target map's ground tilts by more than this (median of its
-    local ground planes, ``ground_filter.ground_tilt_deg``) and the ground filter is on, the
-    refinement runs GICP on the whole maps instead (rolling ground's relief constrains x, y and
-    yaw, and removing it as "ground" throws that away); null = always ``method``.
+    ``rough_ground_deg``: when the target map's ground rolls by more than this (the median angle
+    of its local ground planes from their median normal, ``ground_filter.ground_shape``: about
+    0.2-0.3 deg on a plain or a uniform incline, 1.5-3 on fBm 3 deg, 5-10 on fBm 8 deg) and the
+    ground filter is on, the refinement runs GICP on the whole maps instead (rolling ground's
+    relief constrains x, y and yaw, and removing it as "ground" throws that away); null =
+    always ``method``.
 
     ``method`` may also name a user's callable (``docs/registration.md``, "Bring your own
     method"): ``package.module:function`` or the name of an entry point of group
@@ -530,7 +532,7 @@ class RegistrationConfig(Strict):
                                               min_length=1)
     register_full_first: bool = False
     weighting: Literal["none", "stereo"] = "stereo"
-    rough_ground_deg: Optional[float] = Field(4.0, ge=0.0, le=90.0)
+    rough_ground_deg: Optional[float] = Field(1.0, ge=0.0, le=90.0)
     grid: GridInitConfig = Field(default_factory=GridInitConfig)
     obstacles: ObstacleConfig = Field(default_factory=ObstacleConfig)
     stopping: StoppingConfig = Field(default_factory=StoppingConfig)

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from roversim.mapping.ground_filter import above_ground, ground_tilt_deg
+from roversim.mapping.ground_filter import above_ground, ground_shape, ground_tilt_deg
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -64,6 +64,13 @@ def test_plane_ground_in_a_bowl_and_its_tilt():
     assert abs(ground_tilt_deg(pts) - expected) < 2.0
     flat = np.column_stack([xy, rng.normal(0, 0.003, len(xy))])
     assert ground_tilt_deg(flat) < 0.5
+    # the bowl's planes turn all ways (relief); a uniform 10 deg incline tilts but does not roll
+    tilt, relief = ground_shape(pts)
+    assert relief > 10.0
+    incline = np.column_stack([xy, np.tan(np.radians(10.0)) * xy[:, 0]
+                               + rng.normal(0, 0.003, len(xy))])
+    tilt, relief = ground_shape(incline)
+    assert abs(tilt - 10.0) < 0.3 and relief < 0.5
 
 
 def test_above_ground_with_a_thinned_reference_keeps_the_same_box():

@@ -143,14 +143,16 @@ def _plane_ground(u: np.ndarray, v: np.ndarray, z: np.ndarray, cell: np.ndarray,
     return out
 
 
-def ground_tilt_deg(points: np.ndarray, cell_m: float = PLANE_CELL_M) -> float:
-    """Median tilt (deg) of the local ground planes of a map (level frame): about half a degree
-    (the stereo noise) on a flat plain, several degrees on rolling ground; the median, so the
-    cells a rock fills do not count. How much the ground's own relief can tell a registration
+def ground_shape(points: np.ndarray, cell_m: float = PLANE_CELL_M) -> tuple[float, float]:
+    """(tilt, relief) in degrees of a map's ground (level frame), from its local ground planes:
+    the median tilt of the planes (a slope or an incline shows here) and the median angle of
+    each plane from the planes' median normal (rolling ground shows here, a uniform incline not).
+    About 0.2-0.3 deg each on a flat plain (the stereo noise); the medians, so the cells a rock
+    fills do not count. The relief says how much the ground itself can tell a registration
     about x, y and yaw."""
     ref = np.asarray(points, float)
     if len(ref) < MIN_PLANE_POINTS:
-        return 0.0
+        return 0.0, 0.0
     lo = np.floor(col_min(ref[:, :2]) / cell_m)
     ij = (np.floor(ref[:, :2] / cell_m) - lo).astype(np.int64)
     ny = int(col_max(ij)[1]) + 1
@@ -162,9 +164,19 @@ def ground_tilt_deg(points: np.ndarray, cell_m: float = PLANE_CELL_M) -> float:
     v = ref[:, 1] - (lo[1] + ij[:, 1] + 0.5) * cell_m
     start = ref[:, 2] <= _quantile_ground(ref[:, 2], cell, n_cells, START_QUANTILE)[cell]
     planes = _plane_ground(u, v, ref[:, 2], cell, n_cells, planes, start)
-    counts = np.bincount(cell, minlength=n_cells)
-    fitted = counts >= MIN_PLANE_POINTS
+    fitted = np.bincount(cell, minlength=n_cells) >= MIN_PLANE_POINTS
     if not fitted.any():
-        return 0.0
-    slope = np.hypot(planes[fitted, 1], planes[fitted, 2])
-    return float(np.degrees(np.arctan(np.median(slope))))
+        return 0.0, 0.0
+    b, c = planes[fitted, 1], planes[fitted, 2]
+    tilt = float(np.degrees(np.arctan(np.median(np.hypot(b, c)))))
+    normals = np.column_stack([-b, -c, np.ones_like(b)])
+    normals /= np.linalg.norm(normals, axis=1, keepdims=True)
+    mean = np.median(normals, axis=0)
+    mean /= np.linalg.norm(mean)
+    relief = float(np.degrees(np.median(np.arccos(np.clip(normals @ mean, -1.0, 1.0)))))
+    return tilt, relief
+
+
+def ground_tilt_deg(points: np.ndarray, cell_m: float = PLANE_CELL_M) -> float:
+    """The median tilt of a map's local ground planes (deg; :func:`ground_shape`)."""
+    return ground_shape(points, cell_m)[0]

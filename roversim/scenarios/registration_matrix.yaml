@@ -3,10 +3,10 @@
 # ground, craters, lower overlap and single rock shapes, the rover tilted by the ground under its
 # wheels; the pipeline's default registration on each, with its confidence verdict.
 # 16 conditions x 40 stations x 2 initial errors = 1,280 registrations (about 15 min on 2 cores).
-# The seeds (seed: 9090) are held out: the methods and the verdict's thresholds were chosen on
+# The seeds (seed: 31337) are held out: the methods and the verdict's thresholds were chosen on
 # other fields (docs/registration.md, "Beyond the default terrain").
 name: registration_matrix
-seed: 9090
+seed: 31337
 terrain:
   site: surveyor_vii
   area_m: [30.0, 30.0]      # stations lie within the central 10 m x 10 m (10 m margin)

@@ -35,7 +35,7 @@ from pydantic import ValidationError
 from roversim import plugins
 from roversim.config import REGISTRATION_METHODS, RegistrationConfig
 from roversim.errors import ConfigError
-from roversim.mapping.ground_filter import LEVEL_TILT_DEG, above_ground, ground_tilt_deg
+from roversim.mapping.ground_filter import LEVEL_TILT_DEG, above_ground, ground_shape
 from roversim.mapping.registration.correspondences import (
     NNTree,
     as_points,
@@ -82,6 +82,11 @@ WEIGHT_FLOOR_M = 0.005  # stereo weighting floor: chosen between 5 and 10 mm, he
 # fBm 8 deg, three sites: 57/60 as with the 1.0..0.1 m schedule on 5 cm voxels, a third faster)
 RELIEF_SCHEDULE_M = (0.3, 0.1)
 RELIEF_VOXEL_M = 0.1
+# fewer rock points than this (either map): a sparse field, refined from SPARSE_CANDIDATES grid
+# candidates (tuning pairs, Chang'e-3 and Surveyor III flat: 14 -> 17 of 40; at 500 or 800 the
+# denser Surveyor VII pairs started to lose as many as the sparse ones gained)
+SPARSE_ROCK_POINTS = 300
+SPARSE_CANDIDATES = 3
 MIN_OBSTACLE_POINTS = 30  # fewer obstacle points than this: keep the initialiser's pose ...
 FEW_ROCKS_KEEP_INIT = True  # ... (False: refine on the whole maps, as before)
 MIN_VERDICT_POINTS = 6  # ... and judge it on the rock points if at least this many
@@ -229,7 +234,7 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
                         max_offset_m=c.grid.max_offset_m, min_overlap=min_common,
                         coarse_resolution=GRID_COARSE_RESOLUTION_M,
                         coarse_step_deg=GRID_COARSE_STEP_DEG, dof=c.dof,
-                        candidates=c.grid.candidates)
+                        candidates=max(c.grid.candidates, SPARSE_CANDIDATES))
         T_init, starts, init_score, peak_ratio = g.T, [g.T, *g.alternatives], g.score, g.peak_ratio
     elif c.initializer == "fpfh_fgr":
         g = fpfh_fgr(src, tgt, T0, dof=c.dof)
@@ -240,9 +245,9 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     tree = build_tree(tgt)
     src_r, tgt_r, tree_r, refined_on = src, tgt, tree, "all"
     h = c.obstacles.min_height_m
-    tilt = ground_tilt_deg(tgt) if h > 0 and dims == 3 else 0.0
+    tilt, rolling = ground_shape(tgt) if h > 0 and dims == 3 else (0.0, 0.0)
     relief = (c.rough_ground_deg is not None and c.method in METHODS
-              and tilt > c.rough_ground_deg)
+              and rolling > c.rough_ground_deg)
     if relief:  # rolling ground: its relief constrains x, y and yaw; GICP on the whole maps
         refine, refined_on = relief_refiner(c), "relief"
     elif h > 0 and dims == 3:
@@ -268,6 +273,9 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
         weights = PairWeights(np.asarray(sigma(src_r), float), np.asarray(sigma(tgt_r), float),
                               WEIGHT_FLOOR_M)
     inp = RefineInput(src_r, tgt_r, tree_r, dims, weights)
+    # a few rocks: a wrong yaw peak wins the grid often; refine from the runners-up too
+    sparse = refined_on == "obstacles" and min(len(src_r), len(tgt_r)) < SPARSE_ROCK_POINTS
+    starts = starts[:max(c.grid.candidates, SPARSE_CANDIDATES if sparse else 1)]
     if refined_on == "init":
         refined = [Refinement(starts[0], 0, True)]
         starts = starts[:1]
