@@ -5,6 +5,7 @@ x and y but not yaw, several boxes everything (Gelfand et al. 2003)."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from roversim.config import Scenario
 from roversim.experiments.pairs import make_pair
@@ -96,17 +97,22 @@ def test_one_round_rock_fixes_x_and_y_but_not_yaw():
     assert "x" not in v.axes and "y" not in v.axes
 
 
-def test_several_boxes_are_ok_and_the_ok_answer_is_right():
+@pytest.mark.parametrize("incline_deg", [0.0, 10.0])
+def test_several_boxes_are_ok_and_the_ok_answer_is_right(incline_deg):
+    """On level ground and on a uniform 10 deg incline (which tilts but does not roll, so the
+    rocks are refined on, not the ground's relief)."""
     rng = np.random.default_rng(3)
     boxes = [_box(rng, x, y, 0.4, 0.25, 0.3, a) for x, y, a in
              [(1.0, 1.0, 0.3), (-1.2, 0.8, 1.1), (0.5, -1.5, 0.7), (-1.0, -1.0, 0.0),
               (2.0, -0.3, 0.5)]]
     scene = np.vstack([_ground(rng), *boxes])
+    scene[:, 2] += np.tan(np.radians(incline_deg)) * scene[:, 0]
     T_true = pose(0.6, 0.1, 0.0, yaw=np.radians(4.0))
     src, tgt = _pair(scene, T_true)
     init = pose(0.65, 0.05, 0.0, yaw=np.radians(5.0))
-    r = register(src, tgt, init, initializer="none", rough_ground_deg=None)
+    r = register(src, tgt, init, initializer="none")
     e = pose_error(r.transform, T_true)
+    assert r.refined_on == "obstacles"
     assert r.verdict.status == "ok", r.verdict.reason
     assert e.error_m < 0.01 and e.yaw_error_deg < 0.2
 
