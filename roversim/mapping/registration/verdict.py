@@ -69,8 +69,9 @@ class Verdict:
 # Thresholds of the verdict, chosen on the tuning pairs of docs/registration.md ("Beyond the
 # default terrain": 300 pairs, 15 conditions, fields seeded 5000-5019) as the most pairs marked
 # ok while nearly every ok lies within 10 cm and 1 deg, >= 95 % of them are successes and
-# >= 95 % of the failures are not ok (there: 80 ok, 98.8 % within, 96.2 % successes, 96.4 % of
-# failures not ok); reported on the condition matrix's own seeds, never looked at while choosing:
+# >= 95 % of the failures are not ok (with the final registration there: 72 ok, 100 % within,
+# 97.2 % successes, 97.4 % of failures not ok); reported on the condition matrix's own seeds,
+# never looked at while choosing:
 OK_STD_XY_M = 0.0075  # ok: every horizontal axis predicted within 7.5 mm (1 sigma) ...
 OK_STD_YAW_DEG = 0.2  # ... the yaw within 0.2 deg ...
 OK_STD_Z_M = 0.02  # ... the height within 2 cm ...
