@@ -249,9 +249,10 @@ def thinned(scen: Scenario, task: Task, pair: dict[str, Any], voxel_m: float
     """The maps every method of the task registers: the obstacle points only when
     ``study.obstacle_min_height_m`` > 0, thinned to one random point per ``voxel_m`` voxel.
 
-    Done once per task and voxel size (``register`` would thin again on every trial, a sixth of
-    a Table 1 trial's time); the draw depends only on the task's indices, so every trial, method
-    and worker count sees the same points.
+    The study's obstacle maps keep the level-quantile ground of its Table 1 (flat fields), so
+    the study's own method stays as it was. Done once per task and voxel size (``register``
+    would thin again on every trial, a sixth of a Table 1 trial's time); the draw depends only
+    on the task's indices, so every trial, method and worker count sees the same points.
     """
 
     cache = pair.setdefault("thinned", {})
@@ -261,7 +262,7 @@ def thinned(scen: Scenario, task: Task, pair: dict[str, Any], voxel_m: float
         rng = generator(scen.seed, "thin", task.shape, task.terrain_id, task.station_id,
                         int(round(voxel_m * 1e6)))
         cache[voxel_m] = tuple(
-            voxel_sample(above_ground(as_points(pair[k], dims), h) if h > 0 else
+            voxel_sample(above_ground(as_points(pair[k], dims), h, method="quantile") if h > 0 else
                          as_points(pair[k], dims), voxel_m, rng)
             for k in ("source", "target"))
     return cache[voxel_m]
