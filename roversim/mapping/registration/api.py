@@ -107,7 +107,10 @@ class RegistrationResult:
     """What every method returns (see the module docstring).
 
     ``refined_on`` is ``obstacles`` when the refinement used the rock points, ``all`` when it
-    used the whole thinned maps; ``refine_points`` counts the (source, target) points it used.
+    used the whole thinned maps, ``relief`` when rolling ground had GICP refine the whole maps,
+    ``init`` when too few rocks left the initialiser's pose standing; ``refine_points`` counts
+    the (source, target) points it used. ``verdict``: whether the answer is known
+    (``roversim.mapping.registration.verdict``).
     """
 
     transform: np.ndarray  # 4x4 T_target_source
