@@ -725,10 +725,13 @@ def _allowed_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> str | None:
     return None
 
 
-def _first_error(exc: ValidationError, model: type[BaseModel], file: str) -> ConfigError:
+def first_error(exc: ValidationError, model: type[BaseModel], file: str | None = None,
+                prefix: str = "") -> ConfigError:
+    """The first problem of a validation of ``model`` as one ConfigError line: the key path
+    (after ``prefix``, e.g. ``study.conditions.rough.terrain.``), what is wrong, what is allowed."""
     err = exc.errors()[0]
     loc = tuple(err.get("loc", ()))
-    key = ".".join(str(p) for p in loc) or "(top level)"
+    key = prefix + ".".join(str(p) for p in loc) or "(top level)"
     value = err.get("input")
     if err["type"] == "extra_forbidden":
         return ConfigError("unknown key", file=file, key=key, allowed=_allowed_keys(model, loc))
@@ -807,7 +810,7 @@ def load_scenario(path: str | Path | None = None,
     try:
         scen = Scenario.model_validate(data)
     except ValidationError as e:
-        err = _first_error(e, Scenario, str(p))
+        err = first_error(e, Scenario, str(p))
         given = {k for k, v in (overrides or {}).items() if v is not None}
         if err.key in given:  # the bad value came from a flag, not from the file
             err = ConfigError(str(err).split(": ", 2)[-1], file="command line", key=err.key)

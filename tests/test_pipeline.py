@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from roversim.mapping.ground_filter import above_ground, ground_shape, ground_tilt_deg
+from roversim.mapping.ground_filter import above_ground, ground_shape
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -61,9 +61,9 @@ def test_plane_ground_in_a_bowl_and_its_tilt():
     # slope of z = r^2 / 4 is r / 2: the median over the square's area, r ~ 2.3 m
     r = np.hypot(xy[:, 0], xy[:, 1])
     expected = np.degrees(np.arctan(np.median(r) / 2.0))
-    assert abs(ground_tilt_deg(pts) - expected) < 2.0
+    assert abs(ground_shape(pts)[0] - expected) < 2.0
     flat = np.column_stack([xy, rng.normal(0, 0.003, len(xy))])
-    assert ground_tilt_deg(flat) < 0.5
+    assert ground_shape(flat)[0] < 0.5
     # the bowl's planes turn all ways (relief); a uniform 10 deg incline tilts but does not roll
     tilt, relief = ground_shape(pts)
     assert relief > 10.0

@@ -37,7 +37,14 @@ from typing import Any
 import numpy as np
 from pydantic import ValidationError
 
-from roversim.config import CameraConfig, ConditionConfig, RegistrationConfig, Scenario, TerrainConfig
+from roversim.config import (
+    CameraConfig,
+    ConditionConfig,
+    RegistrationConfig,
+    Scenario,
+    TerrainConfig,
+    first_error,
+)
 from roversim.errors import ConfigError
 from roversim.experiments.pairs import make_pair, pair_spacing
 from roversim.experiments.trials import Task, TrialSpec
@@ -134,13 +141,7 @@ def condition_scenario(scen: Scenario, name: str) -> Scenario:
     try:
         terrain = TerrainConfig.model_validate(_merged(scen.terrain.model_dump(), c.terrain))
     except ValidationError as e:
-        err = e.errors()[0]
-        key = f"study.conditions.{name}.terrain." + ".".join(str(p) for p in err.get("loc", ()))
-        if err["type"] == "extra_forbidden":
-            raise ConfigError("unknown key", key=key,
-                              allowed=", ".join(TerrainConfig.model_fields)) from None
-        raise ConfigError(err.get("msg", "invalid value").removeprefix("Value error, "),
-                          key=key) from None
+        raise first_error(e, TerrainConfig, prefix=f"study.conditions.{name}.terrain.") from None
     study = scen.study.model_copy(update={
         "overlap": scen.study.overlap if c.overlap is None else c.overlap,
         "attitude": scen.study.attitude if c.attitude is None else c.attitude})

@@ -64,19 +64,7 @@ def above_ground(points: np.ndarray, min_height_m: float, cell_m: float | None =
     if method not in GROUND_METHODS:
         raise ValueError(f"ground method {method!r}; allowed: {', '.join(GROUND_METHODS)}")
     cell_m = (PLANE_CELL_M if method == "plane" else GROUND_CELL_M) if cell_m is None else cell_m
-    lo = np.floor(col_min(ref[:, :2]) / cell_m)
-    ij_r = (np.floor(ref[:, :2] / cell_m) - lo).astype(np.int64)
-    nx, ny = (int(v) + 1 for v in col_max(ij_r))
-    cell = ij_r[:, 0] * ny + ij_r[:, 1]
-    ground = _quantile_ground(ref[:, 2], cell, nx * ny, quantile)
-    planes = np.zeros((nx * ny, 3))  # per cell: height at the cell centre, slope x, slope y
-    planes[:, 0] = ground
-    if method == "plane":
-        centre = (lo + 0.5) * cell_m
-        u = ref[:, 0] - (centre[0] + ij_r[:, 0] * cell_m)
-        v = ref[:, 1] - (centre[1] + ij_r[:, 1] * cell_m)
-        start = ref[:, 2] <= _quantile_ground(ref[:, 2], cell, nx * ny, START_QUANTILE)[cell]
-        planes = _plane_ground(u, v, ref[:, 2], cell, nx * ny, planes, start)
+    lo, nx, ny, _, planes = _cell_planes(ref, cell_m, quantile, fit=method == "plane")
     # a kept point stands higher than the lowest ground plus the cut (a plane spans at most
     # half a cell times its slope either way): test that first, so the cell look-up runs on
     # the few candidates (most of a map is ground)
@@ -93,6 +81,26 @@ def above_ground(points: np.ndarray, min_height_m: float, cell_m: float | None =
     v = cand[:, 1] - (lo[1] + ij[:, 1] + 0.5) * cell_m
     height = cand[:, 2] - (pl[:, 0] + pl[:, 1] * u + pl[:, 2] * v)
     return cand[np.isfinite(pl[:, 0]) & (height > min_height_m)]
+
+
+def _cell_planes(ref: np.ndarray, cell_m: float, quantile: float, fit: bool
+                 ) -> tuple[np.ndarray, int, int, np.ndarray, np.ndarray]:
+    """The local ground of ``ref`` on the ``cell_m`` lattice from ``lo`` (cell (i, j) is
+    ``i * ny + j``): ``(lo, nx, ny, cell of each point, planes)`` with, per cell, the height at
+    its centre and the slopes along x and y; the level ``quantile`` height (slopes 0), refined
+    by the trimmed plane fit of the module docstring with ``fit``; inf where a cell is empty."""
+    lo = np.floor(col_min(ref[:, :2]) / cell_m)
+    ij = (np.floor(ref[:, :2] / cell_m) - lo).astype(np.int64)
+    nx, ny = (int(v) + 1 for v in col_max(ij))
+    cell = ij[:, 0] * ny + ij[:, 1]
+    planes = np.zeros((nx * ny, 3))
+    planes[:, 0] = _quantile_ground(ref[:, 2], cell, nx * ny, quantile)
+    if fit:
+        u = ref[:, 0] - (lo[0] + ij[:, 0] + 0.5) * cell_m
+        v = ref[:, 1] - (lo[1] + ij[:, 1] + 0.5) * cell_m
+        start = ref[:, 2] <= _quantile_ground(ref[:, 2], cell, nx * ny, START_QUANTILE)[cell]
+        planes = _plane_ground(u, v, ref[:, 2], cell, nx * ny, planes, start)
+    return lo, nx, ny, cell, planes
 
 
 def _quantile_ground(z: np.ndarray, cell: np.ndarray, n_cells: int, quantile: float
@@ -126,8 +134,7 @@ def _plane_ground(u: np.ndarray, v: np.ndarray, z: np.ndarray, cell: np.ndarray,
         A[:, 1] = np.stack([su, s(u * u), s(u * v)], axis=1)
         A[:, 2] = np.stack([sv, s(u * v), s(v * v)], axis=1)
         rhs = np.stack([sz, s(u * z), s(v * z)], axis=1)
-        good = (n >= MIN_PLANE_POINTS) & (np.abs(np.linalg.det(A)) > 1e-12 * np.maximum(n, 1) ** 3
-                                          * 1e-6)
+        good = (n >= MIN_PLANE_POINTS) & (np.abs(np.linalg.det(A)) > 1e-18 * np.maximum(n, 1) ** 3)
         sol = out.copy()
         if good.any():
             sol[good] = np.linalg.solve(A[good], rhs[good][..., None])[..., 0]
@@ -153,18 +160,8 @@ def ground_shape(points: np.ndarray, cell_m: float = PLANE_CELL_M) -> tuple[floa
     ref = np.asarray(points, float)
     if len(ref) < MIN_PLANE_POINTS:
         return 0.0, 0.0
-    lo = np.floor(col_min(ref[:, :2]) / cell_m)
-    ij = (np.floor(ref[:, :2] / cell_m) - lo).astype(np.int64)
-    ny = int(col_max(ij)[1]) + 1
-    n_cells = (int(col_max(ij)[0]) + 1) * ny
-    cell = ij[:, 0] * ny + ij[:, 1]
-    planes = np.zeros((n_cells, 3))
-    planes[:, 0] = _quantile_ground(ref[:, 2], cell, n_cells, GROUND_QUANTILE)
-    u = ref[:, 0] - (lo[0] + ij[:, 0] + 0.5) * cell_m
-    v = ref[:, 1] - (lo[1] + ij[:, 1] + 0.5) * cell_m
-    start = ref[:, 2] <= _quantile_ground(ref[:, 2], cell, n_cells, START_QUANTILE)[cell]
-    planes = _plane_ground(u, v, ref[:, 2], cell, n_cells, planes, start)
-    fitted = np.bincount(cell, minlength=n_cells) >= MIN_PLANE_POINTS
+    _, nx, ny, cell, planes = _cell_planes(ref, cell_m, GROUND_QUANTILE, fit=True)
+    fitted = np.bincount(cell, minlength=nx * ny) >= MIN_PLANE_POINTS
     if not fitted.any():
         return 0.0, 0.0
     b, c = planes[fitted, 1], planes[fitted, 2]
@@ -175,8 +172,3 @@ def ground_shape(points: np.ndarray, cell_m: float = PLANE_CELL_M) -> tuple[floa
     mean /= np.linalg.norm(mean)
     relief = float(np.degrees(np.median(np.arccos(np.clip(normals @ mean, -1.0, 1.0)))))
     return tilt, relief
-
-
-def ground_tilt_deg(points: np.ndarray, cell_m: float = PLANE_CELL_M) -> float:
-    """The median tilt of a map's local ground planes (deg; :func:`ground_shape`)."""
-    return ground_shape(points, cell_m)[0]

@@ -171,7 +171,7 @@ class MappingPipeline:
         if accepted and self.mapping.heading_from_odometry:
             T_used = T.copy()
             T_used[:3, :3] = init[:3, :3]
-            anchor = None if res is None or res.verdict is None else res.verdict.extra.get("centroid")
+            anchor = None if res is None or res.verdict is None else res.verdict.centroid
             if anchor is not None:  # keep the matched points' centroid where registration put it
                 c_t = np.asarray(anchor, float)
                 c_s = T[:3, :3].T @ (c_t - T[:3, 3])

@@ -88,7 +88,6 @@ RELIEF_VOXEL_M = 0.1
 SPARSE_ROCK_POINTS = 300
 SPARSE_CANDIDATES = 3
 MIN_OBSTACLE_POINTS = 30  # fewer obstacle points than this: keep the initialiser's pose ...
-FEW_ROCKS_KEEP_INIT = True  # ... (False: refine on the whole maps, as before)
 MIN_VERDICT_POINTS = 6  # ... and judge it on the rock points if at least this many
 
 
@@ -264,7 +263,7 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
                            rng)
         if min(len(s_o), len(t_o)) >= MIN_OBSTACLE_POINTS:
             src_r, tgt_r, tree_r, refined_on = s_o, t_o, build_tree(t_o), "obstacles"
-        elif c.initializer != "none" and FEW_ROCKS_KEEP_INIT:
+        elif c.initializer != "none":
             # too few rocks on level ground: refining on the whole maps slides to the footprint
             # coincidence (docs/registration.md), so the initialiser's answer stands; the
             # verdict is judged on the rocks there are (or the whole maps)
@@ -281,7 +280,6 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     starts = starts[:max(c.grid.candidates, SPARSE_CANDIDATES if sparse else 1)]
     if refined_on == "init":
         refined = [Refinement(starts[0], 0, True)]
-        starts = starts[:1]
     else:
         refined = [refine(inp, T_s) for T_s in starts]
     k = 0

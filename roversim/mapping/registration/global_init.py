@@ -175,7 +175,7 @@ def _sweep(moved0: np.ndarray, origin: np.ndarray, tgt: HeightGrid, fixed: _Targ
     of ``centre``, with sub-cell / sub-step parabola refinement. With ``runners_up`` (a list),
     also appends the (yaw, sx, sy) of up to ``max_runners_up`` other yaw peaks, best first.
     With ``second`` (a list), appends the best score away from the winning peak (see
-    :attr:`InitResult.runner_up`)."""
+    :attr:`InitResult.peak_ratio`)."""
     res = tgt.res
     # the lattice shifts (cells) within the window: the same for every yaw
     di0 = int(np.ceil((centre[1] - window_m) / res - 1e-9))
@@ -218,11 +218,11 @@ def _sweep(moved0: np.ndarray, origin: np.ndarray, tgt: HeightGrid, fixed: _Targ
             runners_up.append((float(yaws[j]), float(dj[bj] * res), float(di[aj] * res)))
     sc, a, b, frac = per[k]
     if second is not None:
-        far = [scores[j] for j in range(len(yaws)) if abs(j - k) > RUNNER_UP_YAW_STEPS]
+        far = np.abs(np.arange(len(yaws)) - k) > RUNNER_UP_YAW_STEPS
         rr, cc = np.ogrid[:sc.shape[0], :sc.shape[1]]
         away = np.maximum(np.abs(rr - a), np.abs(cc - b)) > RUNNER_UP_CELLS
-        cands = [*far, *(sc[away] if away.any() else [])]
-        second.append(float(np.max(cands)) if cands else float("nan"))
+        best_away = max(scores[far].max(initial=-np.inf), sc[away].max(initial=-np.inf))
+        second.append(float(best_away) if (far.any() or away.any()) else float("nan"))
 
     def nb(i: int, j: int) -> float:
         if 0 <= i < sc.shape[0] and 0 <= j < sc.shape[1]:

@@ -22,7 +22,7 @@ determined except along ``axes`` (the pipeline may use the constrained direction
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
@@ -48,7 +48,9 @@ class Verdict:
     peak_ratio: float = float("nan")
     inlier_fraction: float = float("nan")
     source: str = "roversim"  # who decided: roversim's assessment or a plugin's own
-    extra: dict = field(default_factory=dict, compare=False)
+    std_z_m: float = float("nan")
+    pairs: int = 0  # matched pairs the evidence rests on
+    centroid: tuple[float, float, float] | None = None  # of the matched points, target frame
 
     def __post_init__(self) -> None:
         if self.status not in STATUSES:
@@ -139,7 +141,7 @@ def decide(obs: Observability, peak_ratio: float = float("nan"), finite: bool = 
     over the ``axes`` the problem solves (planar scans: x, y, yaw)."""
     ev = dict(std_x_m=obs.std_x_m, std_y_m=obs.std_y_m, std_yaw_deg=obs.std_yaw_deg,
               peak_ratio=peak_ratio, inlier_fraction=obs.inlier_fraction,
-              extra={"std_z_m": obs.std_z_m, "pairs": obs.pairs, "centroid": obs.centroid})
+              std_z_m=obs.std_z_m, pairs=obs.pairs, centroid=obs.centroid)
     if not finite:
         return Verdict("failed", reason="the pose is not finite", **ev)
     if obs.inlier_fraction < FAILED_INLIER_FRACTION:
