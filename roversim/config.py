@@ -22,6 +22,7 @@ from pydantic import (
     Field,
     PrivateAttr,
     ValidationError,
+    ValidationInfo,
     field_validator,
     model_validator,
 )
@@ -565,6 +566,48 @@ class GridMapConfig(Strict):
     resolution_m: float = Field(0.1, gt=0.0, le=10.0)
 
 
+class MapScoreConfig(Strict):
+    """The map score of NASA's Lunar Autonomy Challenge (``roversim.mapping.map_score``) and
+    the rock detection it scores (``roversim.mapping.rockmap``).
+
+    ``area_m``: ``[xmin, xmax, ymin, ymax]`` in the world frame, the cells scored (unobserved
+    ones count as wrong); unset: the area the local maps cover placed by the true poses.
+    ``resolution_m``: the score's cells (15 cm as the challenge; 10 cm as the study's maps).
+    ``tolerance_m``: a cell's elevation is right within this of the truth (the challenge's
+    5 cm). ``rock_min_height_m``: a cell higher than this above the local ground (the median of
+    its ``ground_block_m`` square) is flagged as rock. The true rock cells are those a rock of
+    at least ``rock_min_diameter_m`` covers where it stands ``rock_min_height_m`` above the
+    bare ground.
+    """
+
+    resolution_m: float = Field(0.15, gt=0.0, le=10.0)
+    area_m: Optional[tuple[float, float, float, float]] = None
+    tolerance_m: float = Field(0.05, gt=0.0, le=10.0)
+    rock_min_height_m: float = Field(0.05, gt=0.0, le=10.0)
+    rock_min_diameter_m: float = Field(0.1, ge=0.0, le=50.0)
+    ground_block_m: float = Field(2.0, gt=0.0, le=100.0)
+
+    @field_validator("area_m")
+    @classmethod
+    def _area(cls, v: Optional[tuple[float, float, float, float]], info: ValidationInfo
+              ) -> Optional[tuple[float, float, float, float]]:
+        if v is None:
+            return v
+        if not (v[0] < v[1] and v[2] < v[3]):
+            raise ValueError("must be [xmin, xmax, ymin, ymax] with xmin < xmax and ymin < ymax")
+        res = info.data.get("resolution_m")
+        if res:
+            cells = (v[1] - v[0]) * (v[3] - v[2]) / res ** 2
+            if cells > MAX_SCORE_CELLS:
+                raise ValueError(f"with resolution_m {res:g} this is {cells:.3g} cells; at most "
+                                 f"{MAX_SCORE_CELLS:.0e} (ten truth rays per cell)")
+        return v
+
+
+#: the most cells a map score may have (its truth casts ten rays per cell)
+MAX_SCORE_CELLS = 4e6
+
+
 class MappingConfig(Strict):
     """The mapping pipeline (``roversim.mapping.pipeline``): when a registration is trusted and
     how it is fused with odometry. (Which points are registered: ``registration.obstacles``.)
@@ -697,6 +740,7 @@ class Scenario(Strict):
     slope_study: SlopeStudyConfig = Field(default_factory=SlopeStudyConfig)
     registration: RegistrationConfig = Field(default_factory=RegistrationConfig)
     gridmap: GridMapConfig = Field(default_factory=GridMapConfig)
+    map_score: MapScoreConfig = Field(default_factory=MapScoreConfig)
     mapping: MappingConfig = Field(default_factory=MappingConfig)
     rover: RoverConfig = Field(default_factory=RoverConfig)
     drive: DriveConfig = Field(default_factory=DriveConfig)

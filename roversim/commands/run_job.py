@@ -11,13 +11,16 @@ from typing import Any
 
 from roversim.commands.drive import write_drive_outputs
 from roversim.config import Scenario
-from roversim.experiments.traversal import drive, final_errors, map_rmse, register_maps
+from roversim.experiments.traversal import drive, final_errors, map_rmse, map_scores, register_maps
 from roversim.io import write_json, write_npz, write_text
 from roversim.mapping.metrics import SUCCESS_ERROR_M, score_pairs
+from roversim.mapping.rockmap import write_rocks_csv
 from roversim.progress import bar
 from roversim.report.provenance import versions_line
-from roversim.report.run_figs import plot_global_map
+from roversim.report.run_figs import plot_global_map, plot_rock_map
 from roversim.versions import versions
+
+SCORE_NAMES = {"corrected": "corrected", "odom": "odometry", "true": "true_poses"}
 
 
 def run_job(scen: Scenario, out: Path, show_progress: bool = False) -> dict[str, Any]:
@@ -32,6 +35,9 @@ def run_job(scen: Scenario, out: Path, show_progress: bool = False) -> dict[str,
     grid, err = map_rmse(trav, pipe, "corrected")
     _, err_odom = map_rmse(trav, pipe, "odom")
     trav.timings_s["global_map"] = time.perf_counter() - t_map
+    t_score = time.perf_counter()
+    scored = map_scores(trav, pipe)
+    trav.timings_s["map_score"] = time.perf_counter() - t_score
     pairs = [p.to_dict() for p in score_pairs(pipe.maps, pipe.estimates)]
     n_ok = sum(p["error_after_m"] < SUCCESS_ERROR_M for p in pairs)
     dsum = trav.summary
@@ -51,6 +57,9 @@ def run_job(scen: Scenario, out: Path, show_progress: bool = False) -> dict[str,
         "median_error_after_m": statistics.median(p["error_after_m"] for p in pairs) if pairs else None,
         "map_rmse_m": err["rmse_m"], "map_rmse_odometry_m": err_odom["rmse_m"],
         "map_error": err, "map_error_odometry": err_odom,
+        # the Lunar Autonomy Challenge's score of the maps fused from each pose source
+        "map_score": {SCORE_NAMES[k]: v.score.to_dict() for k, v in scored.items()},
+        "map_score_settings": scen.map_score.model_dump(),
         # the final errors are those of the last local map's pose (where the last map was taken)
         **final_errors(pipe),
         "drive": {"end_reason": trav.log.end_reason, "completed": trav.log.completed,
@@ -67,11 +76,35 @@ def run_job(scen: Scenario, out: Path, show_progress: bool = False) -> dict[str,
                     out / "global_map.png",
                     f"{scen.name}: map RMSE {100 * err['rmse_m']:.1f} cm (odometry "
                     f"{100 * err_odom['rmse_m']:.1f} cm)")
+    best = scored["corrected"]
+    write_rocks_csv(best.rocks.rocks, out / "rocks_detected.csv")
+    sc = best.score
+    plot_rock_map(best.grid, best.rocks.flag, best.truth.rock, best.area, out / "rock_map.png",
+                  f"{scen.name}: rock cells, precision {sc.rock_precision:.2f}, recall "
+                  f"{sc.rock_recall:.2f}, F1 {sc.rock_f1:.2f} ({100 * sc.resolution_m:g} cm cells)")
     trav.timings_s["total"] = time.perf_counter() - t0
     summary["timings_s"] = {k: round(v, 3) for k, v in trav.timings_s.items()}
     write_json(out / "summary.json", summary)
     write_text(out / "report.md", report_markdown(summary))
     return summary
+
+
+def score_lines(ms: dict) -> list[str]:
+    """The map score table of ``report.md``: one column per pose source."""
+    names = [k for k in ("odometry", "corrected", "true_poses") if k in ms]
+    c = ms[names[0]]
+    rows = [("cells within 5 cm (scored cells)", "cells_within_tolerance", "{:.1%}"),
+            ("cells within 5 cm (observed cells)", "cells_within_tolerance_observed", "{:.1%}"),
+            ("rock precision", "rock_precision", "{:.2f}"), ("rock recall", "rock_recall", "{:.2f}"),
+            ("rock F1", "rock_f1", "{:.2f}"), ("geometric points (of 300)", "geometric_points", "{:.0f}"),
+            ("rock points (of 300)", "rock_points", "{:.0f}")]
+    out = [f"Map score (Lunar Autonomy Challenge style, {100 * c['resolution_m']:g} cm cells, "
+           f"{c['cells']} cells scored):", "",
+           "| | " + " | ".join(n.replace("_", " ") for n in names) + " |",
+           "|---|" + "---|" * len(names)]
+    for label, key, fmt in rows:
+        out.append(f"| {label} | " + " | ".join(fmt.format(ms[n][key]) for n in names) + " |")
+    return [*out, ""]
 
 
 def report_markdown(s: dict) -> str:
@@ -102,8 +135,10 @@ def report_markdown(s: dict) -> str:
         f"| global map RMSE vs truth | {100 * s['map_rmse_odometry_m']:.1f} cm | "
         f"{100 * s['map_rmse_m']:.1f} cm |", "",
         "![global map](global_map.png)", "",
+        *score_lines(s["map_score"]),
+        "![rock map](rock_map.png)", "",
         "Files: `summary.json` (all numbers), `global_map.npz` (elevation, variance, count), "
-        "`trajectory.csv`, `drive.json`, `localmaps/`, `scene.ply`.", "",
+        "`rocks_detected.csv`, `trajectory.csv`, `drive.json`, `localmaps/`, `scene.ply`.", "",
         f"Timings (s): {', '.join(f'{k} {v:.1f}' for k, v in s['timings_s'].items())}.", "",
         versions_line(s["versions"]), "",
     ]

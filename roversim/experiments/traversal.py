@@ -15,8 +15,10 @@ import numpy as np
 
 from roversim.config import Scenario
 from roversim.mapping.capture import StationCapture, plan_stations, scenario_planned_slip
-from roversim.mapping.gridmap import map_error
+from roversim.mapping.gridmap import GridMap, extent_of, map_error
+from roversim.mapping.map_score import MapScore, TrueMap, score_map, true_map
 from roversim.mapping.pipeline import MappingPipeline, level_pose
+from roversim.mapping.rockmap import RockMap, detect_rocks
 from roversim.rover.drive import HEADING_GAIN_PER_S, TIMEOUT_FACTOR, drive_straight, scenario_stations
 from roversim.sim import build_simulation
 from roversim.versions import versions
@@ -139,6 +141,49 @@ def map_rmse(trav: Traversal, pipe: MappingPipeline, which: str = "corrected"): 
 
     grid = pipe.global_map(trav.scen.gridmap, which)
     return grid, map_error(grid, trav.scene)
+
+
+@dataclass(frozen=True)
+class ScoredMap:
+    """One pose source's map on the score's lattice, its rock layer and its score."""
+
+    grid: GridMap
+    rocks: RockMap
+    score: MapScore
+    truth: TrueMap
+    area: np.ndarray  # the scored cells (bool, the grid's shape)
+
+
+def map_scores(trav: Traversal, pipe: MappingPipeline,
+               which: tuple[str, ...] = ("corrected", "odom", "true")) -> dict[str, ScoredMap]:
+    """The Lunar Autonomy Challenge's map score (``roversim.mapping.map_score``) of the maps
+    fused from each of ``which`` poses, on one lattice and against one truth: over the box
+    ``map_score.area_m``, or (unset) over the cells the maps placed by the true poses observe."""
+    cfg = trav.scen.map_score
+    pts = [m.points for m in pipe.maps]
+
+    def fused(poses: list[np.ndarray], area: tuple[float, float, float, float]) -> GridMap:
+        g = GridMap.empty(area, cfg.resolution_m)
+        g.fuse_maps(pts, poses)
+        return g
+
+    box = cfg.area_m
+    mask = None
+    if box is None:
+        box = extent_of(pts, [*pipe.poses("true"), *pipe.poses("odom"),
+                              *pipe.poses("corrected")], margin=0.0)
+        mask = fused(pipe.poses("true"), box).observed
+    lattice = GridMap.empty(box, cfg.resolution_m)
+    truth = true_map(trav.scene, trav.field.diameter, trav.field.ground.height_at, lattice,
+                     cfg.rock_min_diameter_m, cfg.rock_min_height_m)
+    out: dict[str, ScoredMap] = {}
+    for w in which:
+        grid = fused(pipe.poses(w), box)
+        rocks = detect_rocks(grid, cfg.rock_min_height_m, cfg.ground_block_m)
+        area = np.ones(grid.shape, bool) if mask is None else mask
+        out[w] = ScoredMap(grid, rocks, score_map(grid, rocks.flag, truth, cfg.tolerance_m,
+                                                  area), truth, area)
+    return out
 
 
 def final_errors(pipe: MappingPipeline) -> dict[str, float]:

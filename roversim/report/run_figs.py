@@ -74,3 +74,31 @@ def plot_seed_metrics(rows: list[dict], metrics: list[tuple[str, str, str, float
     fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     save_figure(fig, path)
+
+
+def plot_rock_map(grid, flag: np.ndarray, truth_rock: np.ndarray, area: np.ndarray,  # noqa: ANN001
+                  path: Path, title: str = "") -> None:
+    """The detected rock cells against the true ones over the map's hillshade: true positives,
+    false positives and misses (true rock cells not flagged, observed or not) within the scored
+    ``area``."""
+    fig, ax = plt.subplots(figsize=(9, 9))
+    ny, nx = grid.shape
+    ext = (grid.x0, grid.x0 + nx * grid.resolution, grid.y0, grid.y0 + ny * grid.resolution)
+    ax.imshow(hillshade(grid.elevation, grid.resolution), origin="lower", extent=ext, cmap="gray",
+              interpolation="nearest")
+    flag = flag & area
+    truth = truth_rock & area
+    layers = [(flag & truth, (0.1, 0.75, 0.2), "true positive"),
+              (flag & ~truth, (0.9, 0.15, 0.1), "false positive"),
+              (~flag & truth, (0.15, 0.35, 0.95), "missed")]
+    for cells, colour, label in layers:
+        rgba = np.zeros((ny, nx, 4))
+        rgba[cells] = (*colour, 0.9)
+        ax.imshow(rgba, origin="lower", extent=ext, interpolation="nearest")
+        ax.plot([], [], "s", color=colour, label=f"{label} ({int(cells.sum())} cells)")
+    ax.set_xlabel("x [m]")
+    ax.set_ylabel("y [m]")
+    ax.set_aspect("equal")
+    ax.legend(loc="upper right")
+    ax.set_title(title)
+    save_figure(fig, path)
