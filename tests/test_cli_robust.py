@@ -274,9 +274,18 @@ def test_run_over_seeds_gives_each_seeds_run_and_their_median(tmp_path, small):
     per_seed = {s: json.loads((out / f"seed_{s}" / "summary.json").read_text()) for s in (3, 4, 5)}
     assert {s: p["seed"] for s, p in per_seed.items()} == {3: 3, 4: 4, 5: 5}
     for key, m in summary["metrics"].items():
-        vals = [per_seed[s][key] for s in (3, 4, 5)]
-        assert m["median"] == statistics.median(vals)
-        assert (m["min"], m["max"]) == (min(vals), max(vals))
+        vals = []
+        for s in (3, 4, 5):
+            v = per_seed[s]
+            for part in key.split("."):  # the map score's figures are nested
+                v = v[part]
+            if v == v:  # a rock F1 with no rock cell at all is NaN: not a figure
+                vals.append(v)
+        assert m["n"] == len(vals)
+        if vals:
+            assert m["median"] == statistics.median(vals)
+            assert (m["min"], m["max"]) == (min(vals), max(vals))
+            assert m["mean"] == pytest.approx(statistics.fmean(vals))
     assert summary["versions"]["numpy"]
     assert (out / "seeds.png").stat().st_size > 1000 and (out / "seeds.md").is_file()
     alone = tmp_path / "alone"

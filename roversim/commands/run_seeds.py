@@ -42,7 +42,25 @@ METRICS = (
     ("map_rmse_m", "global map RMSE, registered", "cm", 100.0),
     ("map_rmse_odometry_m", "global map RMSE, odometry only", "cm", 100.0),
     ("pairs_success_fraction", "consecutive pairs under 5 cm", "%", 100.0),
+    ("map_score.corrected.geometric_points", "map score: geometric points, registered", "pt", 1.0),
+    ("map_score.odometry.geometric_points", "map score: geometric points, odometry only", "pt",
+     1.0),
+    ("map_score.true_poses.geometric_points", "map score: geometric points, true poses", "pt",
+     1.0),
+    ("map_score.corrected.rock_f1", "map score: rock F1, registered", "", 1.0),
+    ("map_score.odometry.rock_f1", "map score: rock F1, odometry only", "", 1.0),
+    ("map_score.true_poses.rock_f1", "map score: rock F1, true poses", "", 1.0),
 )
+
+
+def _get(s: dict[str, Any], dotted: str) -> Any:
+    """A summary.json value by its dotted key (None when absent)."""
+    cur: Any = s
+    for part in dotted.split("."):
+        if not isinstance(cur, dict) or part not in cur:
+            return None
+        cur = cur[part]
+    return cur
 
 
 def _seed_task(task: tuple[dict[str, Any], str, int, str]) -> dict[str, Any]:
@@ -60,7 +78,8 @@ def _row(seed: int, s: dict[str, Any]) -> dict[str, Any]:
                            "local_maps": s["local_maps"],
                            "seconds": s.get("timings_s", {}).get("total")}
     for key, *_ in METRICS:
-        row[key] = s.get(key)
+        v = _get(s, key)
+        row[key] = None if isinstance(v, float) and v != v else v  # NaN (no rock) -> empty
     return row
 
 
@@ -124,6 +143,8 @@ def write_seed_summary(out: Path, scen: Scenario, rows: list[dict[str, Any]]) ->
         vals = [r[key] for r in rows if r[key] is not None]
         metrics[key] = {"label": label, "median": statistics.median(vals) if vals else None,
                         "min": min(vals) if vals else None, "max": max(vals) if vals else None,
+                        "mean": statistics.fmean(vals) if vals else None,
+                        "std": statistics.stdev(vals) if len(vals) > 1 else None,
                         "n": len(vals)}
     summary = {"scenario": scen.name, "seeds": [r["seed"] for r in rows], "metrics": metrics,
                "runs": rows, "versions": versions()}
@@ -134,13 +155,16 @@ def write_seed_summary(out: Path, scen: Scenario, rows: list[dict[str, Any]]) ->
     w.writerows(rows)
     write_text(out / "seeds.csv", buf.getvalue())
     lines = [f"# roversim run: {scen.name}, seeds {rows[0]['seed']}-{rows[-1]['seed']}", "",
-             f"{len(rows)} runs, one per seed (each in `seed_S/`). Median and range:", "",
-             "| figure | median | min | max |", "|---|---|---|---|"]
+             f"{len(rows)} runs, one per seed (each in `seed_S/`). Median, range, and mean and "
+             "standard deviation (how the Lunar Autonomy Challenge reports its map score):", "",
+             "| figure | median | min | max | mean +/- std |", "|---|---|---|---|---|"]
     for key, label, unit, scale in METRICS:
         m = metrics[key]
         if m["median"] is not None:
+            sd = "" if m["std"] is None else f" +/- {scale * m['std']:.3g}"
             lines.append(f"| {label} | {scale * m['median']:.3g} {unit} | "
-                         f"{scale * m['min']:.3g} {unit} | {scale * m['max']:.3g} {unit} |")
+                         f"{scale * m['min']:.3g} {unit} | {scale * m['max']:.3g} {unit} | "
+                         f"{scale * m['mean']:.3g}{sd} {unit} |")
     lines += ["", "![per seed](seeds.png)", "",
               versions_line(summary["versions"]), ""]
     write_text(out / "seeds.md", "\n".join(lines))

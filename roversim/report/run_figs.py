@@ -60,8 +60,12 @@ def plot_seed_metrics(rows: list[dict], metrics: list[tuple[str, str, str, float
                       title: str = "") -> None:
     """One panel per headline figure: its value per seed (dots), the median (line) and the
     range (band), so a reader sees the spread behind the median."""
-    fig, axes = plt.subplots(1, len(metrics), figsize=(3.0 * len(metrics), 3.2))
-    for ax, (key, label, unit, scale) in zip(np.atleast_1d(axes), metrics):
+    ncols = min(len(metrics), 4)
+    nrows = -(-len(metrics) // ncols)
+    fig, axes = plt.subplots(nrows, ncols, figsize=(3.0 * ncols, 3.0 * nrows), squeeze=False)
+    for ax in axes.ravel()[len(metrics):]:
+        ax.set_visible(False)
+    for ax, (key, label, unit, scale) in zip(axes.ravel(), metrics):
         seeds = [r["seed"] for r in rows if r[key] is not None]
         vals = np.array([scale * r[key] for r in rows if r[key] is not None], float)
         if len(vals):
