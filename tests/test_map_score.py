@@ -149,3 +149,15 @@ def test_bad_score_area_names_the_key(tmp_path, value: str, words: str) -> None:
     with pytest.raises(ConfigError, match="map_score.area_m") as e:
         load_scenario(f)
     assert words in str(e.value) and str(f) in str(e.value)
+
+
+def test_detection_does_not_depend_on_the_box_the_map_is_fused_on() -> None:
+    """The same cells on a box shifted by 7 cells: the same rock cells (the ground's blocks sit
+    on the world lattice, not on the box's corner)."""
+    g = plane_map(math.tan(math.radians(4.0)))
+    big = GridMap.empty((-0.7, 4.0, -0.3, 4.0), RES)
+    big.elevation[3:, 7:] = g.elevation
+    big.count[3:, 7:] = 1
+    a = detect_rocks(g, 0.05, 2.0).flag
+    b = detect_rocks(big, 0.05, 2.0).flag
+    assert a.sum() == 18 and np.array_equal(b[3:, 7:], a) and b.sum() == a.sum()

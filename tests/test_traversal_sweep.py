@@ -136,6 +136,11 @@ def test_rows_obey_the_physics_and_registration_helps_at_slip(reference):
             assert r["final_position_error_m"] == r["final_position_error_odometry_m"]
             assert r["map_rmse_m"] == r["map_rmse_odometry_m"]
             assert r["converged_fraction"] == "nan"
+            for f in ("cells_within_tolerance", "rock_f1"):
+                assert r[f"map_{f}"] == r[f"map_{f}_odometry"]
+        # the maps placed by the true poses: the stereo error (1-4 cm inside 6 m) keeps nearly
+        # every cell of a flat strip within the score's 5 cm
+        assert float(r["map_cells_within_tolerance_true_poses"]) > 0.9
     slipping = [r for r in ref.values() if r["slip.ratio"] == "0.3"]
     for r in slipping:
         # the last station is 2 x 0.8 / 0.9 m of odometry out: odometry is about 0.3 x that ahead
@@ -145,6 +150,14 @@ def test_rows_obey_the_physics_and_registration_helps_at_slip(reference):
             assert float(r["final_position_error_m"]) < 0.1
             assert float(r["accepted_fraction"]) == 1.0
             assert float(r["slip_estimate"]) == pytest.approx(0.3, abs=0.05)
+            # ... and the map's score to the sensor's ceiling (the same maps placed by the true
+            # poses); odometry's 0.5 m along-track error smears the rocks (on flat ground the
+            # elevation score hardly sees it: a misplaced plane is still the plane)
+            f = {k: float(v) for k, v in r.items() if k.startswith("map_")}
+            assert f["map_cells_within_tolerance"] == pytest.approx(
+                f["map_cells_within_tolerance_true_poses"], abs=0.01)
+            assert f["map_rock_f1"] == pytest.approx(f["map_rock_f1_true_poses"], abs=0.1)
+            assert f["map_rock_f1"] > f["map_rock_f1_odometry"] + 0.2
 
 
 def test_report_tables_and_figures(reference):

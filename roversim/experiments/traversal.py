@@ -154,36 +154,57 @@ class ScoredMap:
     area: np.ndarray  # the scored cells (bool, the grid's shape)
 
 
+@dataclass(frozen=True)
+class ScoreFrame:
+    """What every map of one drive is scored on: the lattice's box, the scored cells and the
+    truth there (``roversim.mapping.map_score``)."""
+
+    box: tuple[float, float, float, float]
+    area: np.ndarray
+    truth: TrueMap
+
+
+def score_frame(trav: Traversal, pipe: MappingPipeline) -> ScoreFrame:
+    """The drive's score frame: the box ``map_score.area_m`` (every cell scored) or, unset, the
+    cells the maps placed by the true poses observe (the box around them). It depends on the
+    drive only, so every method's map is scored on the same cells."""
+    cfg = trav.scen.map_score
+    pts = [m.points for m in pipe.maps]
+    if cfg.area_m is not None:
+        box = cfg.area_m
+        area = np.ones(GridMap.empty(box, cfg.resolution_m).shape, bool)
+    else:
+        box = extent_of(pts, pipe.poses("true"), margin=0.0)
+        area = _fused(pts, pipe.poses("true"), box, cfg.resolution_m).observed
+    truth = true_map(trav.scene, trav.field.diameter, trav.field.ground.height_at,
+                     GridMap.empty(box, cfg.resolution_m), cfg.rock_min_diameter_m,
+                     cfg.rock_min_height_m)
+    return ScoreFrame(box, area, truth)
+
+
+def _fused(pts: list[np.ndarray], poses: list[np.ndarray],
+           box: tuple[float, float, float, float], resolution: float) -> GridMap:
+    g = GridMap.empty(box, resolution)
+    g.fuse_maps(pts, poses)
+    return g
+
+
+def scored_map(trav: Traversal, frame: ScoreFrame, pipe: MappingPipeline,
+               which: str = "corrected") -> ScoredMap:
+    """The map fused from ``pipe``'s ``which`` poses on ``frame``, its rocks and its score."""
+    cfg = trav.scen.map_score
+    grid = _fused([m.points for m in pipe.maps], pipe.poses(which), frame.box, cfg.resolution_m)
+    rocks = detect_rocks(grid, cfg.rock_min_height_m, cfg.ground_block_m)
+    return ScoredMap(grid, rocks, score_map(grid, rocks.flag, frame.truth, cfg.tolerance_m,
+                                            frame.area), frame.truth, frame.area)
+
+
 def map_scores(trav: Traversal, pipe: MappingPipeline,
                which: tuple[str, ...] = ("corrected", "odom", "true")) -> dict[str, ScoredMap]:
     """The Lunar Autonomy Challenge's map score (``roversim.mapping.map_score``) of the maps
-    fused from each of ``which`` poses, on one lattice and against one truth: over the box
-    ``map_score.area_m``, or (unset) over the cells the maps placed by the true poses observe."""
-    cfg = trav.scen.map_score
-    pts = [m.points for m in pipe.maps]
-
-    def fused(poses: list[np.ndarray], area: tuple[float, float, float, float]) -> GridMap:
-        g = GridMap.empty(area, cfg.resolution_m)
-        g.fuse_maps(pts, poses)
-        return g
-
-    box = cfg.area_m
-    mask = None
-    if box is None:
-        box = extent_of(pts, [*pipe.poses("true"), *pipe.poses("odom"),
-                              *pipe.poses("corrected")], margin=0.0)
-        mask = fused(pipe.poses("true"), box).observed
-    lattice = GridMap.empty(box, cfg.resolution_m)
-    truth = true_map(trav.scene, trav.field.diameter, trav.field.ground.height_at, lattice,
-                     cfg.rock_min_diameter_m, cfg.rock_min_height_m)
-    out: dict[str, ScoredMap] = {}
-    for w in which:
-        grid = fused(pipe.poses(w), box)
-        rocks = detect_rocks(grid, cfg.rock_min_height_m, cfg.ground_block_m)
-        area = np.ones(grid.shape, bool) if mask is None else mask
-        out[w] = ScoredMap(grid, rocks, score_map(grid, rocks.flag, truth, cfg.tolerance_m,
-                                                  area), truth, area)
-    return out
+    fused from each of ``which`` poses, on one frame (:func:`score_frame`)."""
+    frame = score_frame(trav, pipe)
+    return {w: scored_map(trav, frame, pipe, w) for w in which}
 
 
 def final_errors(pipe: MappingPipeline) -> dict[str, float]:

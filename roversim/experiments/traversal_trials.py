@@ -34,7 +34,15 @@ from pydantic import BaseModel, ValidationError
 from roversim.config import RegistrationConfig, Scenario, set_dotted
 from roversim.errors import ConfigError
 from roversim.experiments.registration_trials import method_config as reg_method
-from roversim.experiments.traversal import drive, final_errors, map_rmse, odometry_only, register_maps
+from roversim.experiments.traversal import (
+    drive,
+    final_errors,
+    map_rmse,
+    odometry_only,
+    register_maps,
+    score_frame,
+    scored_map,
+)
 from roversim.experiments.trials import StudyTask
 from roversim.io import write_json
 from roversim.mapping.metrics import PairRecord, score_pairs
@@ -46,13 +54,17 @@ from roversim.rover.start import ROVER_HALF_LENGTH_M, START_MARGIN_M
 AXIS_SECTIONS = ("slip", "odometry")   # any field, nested ones too (``slip.soil.preset``)
 AXIS_TERRAIN = ("terrain.site", "terrain.shape", "terrain.ground.incline_deg")
 AXIS_ROVER = ("rover.payload_kg",)
+# the map score (roversim.mapping.map_score) of the method's map, odometry's and the true poses'
+MAP_SCORE_FIELDS = ("cells_within_tolerance", "rock_precision", "rock_recall", "rock_f1")
+MAP_SCORE_COLUMNS = [f"map_{f}{suffix}" for suffix in ("", "_odometry", "_true_poses")
+                     for f in MAP_SCORE_FIELDS]
 BASE_COLUMNS = ["trial_id", "combo_id", "seed_id", "method", "seed"]
 METRIC_COLUMNS = [
     "end_reason", "distance_odometry_m", "distance_true_m", "measured_slip", "local_maps",
     "pairs", "converged_fraction", "accepted_fraction", "success_fraction", "slip_estimate",
     "final_position_error_odometry_m", "final_heading_error_odometry_deg",
     "final_position_error_m", "final_heading_error_deg", "map_rmse_m", "map_rmse_odometry_m",
-    "drive_seconds", "registration_seconds", "map_seconds", "seconds", "error"]
+    *MAP_SCORE_COLUMNS, "drive_seconds", "registration_seconds", "map_seconds", "seconds", "error"]
 TIMING_COLUMNS = ("drive_seconds", "registration_seconds", "map_seconds", "seconds")
 COLUMNS = BASE_COLUMNS + METRIC_COLUMNS  # plus one column per axis (``columns``)
 NO_REGISTRATION = "none"
@@ -262,8 +274,14 @@ def task_drive(scen: Scenario, task: TraversalTask):  # noqa: ANN201
     return drive(drive_scenario(scen, values, task.trial_seed()), capture=True)
 
 
-def score(trav, spec: TraversalSpec, scen: Scenario, odom: dict[str, Any]) -> tuple[dict[str, Any], Any]:  # noqa: ANN001
-    """Place the drive's maps with one method and score it; returns (metrics, pipeline)."""
+def _score_columns(sm: Any, suffix: str = "") -> dict[str, float]:
+    return {f"map_{f}{suffix}": getattr(sm.score, f) for f in MAP_SCORE_FIELDS}
+
+
+def score(trav, spec: TraversalSpec, scen: Scenario, odom: dict[str, Any],  # noqa: ANN001
+          frame: Any = None) -> tuple[dict[str, Any], Any]:
+    """Place the drive's maps with one method and score it (the map score on the drive's
+    ``frame``, ``roversim.experiments.traversal.score_frame``); returns (metrics, pipeline)."""
 
     t0 = time.perf_counter()
     cfg = method_config(trav.scen, spec.method)
@@ -271,6 +289,11 @@ def score(trav, spec: TraversalSpec, scen: Scenario, odom: dict[str, Any]) -> tu
     t1 = time.perf_counter()
     fe = final_errors(pipe)
     rmse = odom["map_rmse_odometry_m"] if cfg is None else map_rmse(trav, pipe, "corrected")[1]["rmse_m"]
+    if cfg is None:
+        ms = {k.removesuffix("_odometry"): v for k, v in odom.items()
+              if k.startswith("map_") and k.endswith("_odometry") and k != "map_rmse_odometry_m"}
+    else:
+        ms = _score_columns(scored_map(trav, frame or score_frame(trav, pipe), pipe))
     t2 = time.perf_counter()
     pairs = score_pairs(pipe.maps, pipe.estimates)
     m = {"pairs": len(pairs),
@@ -280,7 +303,7 @@ def score(trav, spec: TraversalSpec, scen: Scenario, odom: dict[str, Any]) -> tu
          "slip_estimate": pipe.slip_estimate if cfg is not None and pipe.slip_prior == "online" else math.nan,
          "final_position_error_m": fe.get("final_position_error_corrected_m", math.nan),
          "final_heading_error_deg": fe.get("final_heading_error_corrected_deg", math.nan),
-         "map_rmse_m": rmse, "registration_seconds": t1 - t0, "map_seconds": t2 - t1}
+         "map_rmse_m": rmse, **ms, "registration_seconds": t1 - t0, "map_seconds": t2 - t1}
     return m, pipe
 
 
@@ -298,6 +321,9 @@ def drive_and_score(scen: Scenario, task: TraversalTask):  # noqa: ANN201
     fe = final_errors(base)
     t1 = time.perf_counter()
     rmse_odom = map_rmse(trav, base, "odom")[1]["rmse_m"]
+    frame = score_frame(trav, base)
+    scores = {**_score_columns(scored_map(trav, frame, base, "odom"), "_odometry"),
+              **_score_columns(scored_map(trav, frame, base, "true"), "_true_poses")}
     map_odom_s = time.perf_counter() - t1
     drive_s = t1 - t0
     d = trav.summary["distance_m"]
@@ -306,13 +332,13 @@ def drive_and_score(scen: Scenario, task: TraversalTask):  # noqa: ANN201
             "local_maps": len(trav.capture.maps),
             "final_position_error_odometry_m": fe.get("final_position_error_odometry_m", math.nan),
             "final_heading_error_odometry_deg": fe.get("final_heading_error_odometry_deg", math.nan),
-            "map_rmse_odometry_m": rmse_odom}
+            "map_rmse_odometry_m": rmse_odom, **scores}
     share = drive_s / len(task.trials)
     rows, pipes = [], {}
     for spec in task.trials:
         row = {**_base_row(task, spec), **odom, "drive_seconds": share}
         try:
-            m, pipes[spec.method] = score(trav, spec, scen, odom)
+            m, pipes[spec.method] = score(trav, spec, scen, odom, frame)
             if spec.method == NO_REGISTRATION:
                 m["map_seconds"] += map_odom_s
             row.update(m)

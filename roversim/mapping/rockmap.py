@@ -53,20 +53,31 @@ class RockMap:
 
 def local_ground(grid: GridMap, block_m: float) -> np.ndarray:
     """The local ground of every cell (module docstring); NaN everywhere when nothing is
-    observed. Blocks with no observed cell take the nearest observed block's median."""
+    observed. Blocks with no observed cell between observed ones take the nearest observed
+    block's median."""
     E = np.where(grid.observed, grid.elevation, np.nan)
     ny, nx = E.shape
     b = max(int(round(block_m / grid.resolution)), 1)
-    by, bx = -(-ny // b), -(-nx // b)
+    # blocks on the world lattice (multiples of b cells from the origin), not on the grid's
+    # corner: the same cells make the same blocks whatever box a map is fused on
+    r0 = int(round(grid.y0 / grid.resolution)) % b
+    c0 = int(round(grid.x0 / grid.resolution)) % b
+    by, bx = -(-(ny + r0) // b), -(-(nx + c0) // b)
     pad = np.full((by * b, bx * b), np.nan)
-    pad[:ny, :nx] = E
+    pad[r0:r0 + ny, c0:c0 + nx] = E
     blocks = pad.reshape(by, b, bx, b).transpose(0, 2, 1, 3).reshape(by, bx, b * b)
     seen = np.isfinite(blocks).any(axis=2)
     if not seen.any():
         return np.full(E.shape, np.nan)
-    med = np.full((by, bx), np.nan)
+    # only the blocks between the outermost observed ones: the ground beyond them is
+    # extrapolated from the observed blocks, whatever empty margin the box has
+    rs, cs = np.flatnonzero(seen.any(axis=1)), np.flatnonzero(seen.any(axis=0))
+    q0, p0 = int(rs[0]), int(cs[0])
+    seen = seen[q0:rs[-1] + 1, p0:cs[-1] + 1]
+    blocks = blocks[q0:rs[-1] + 1, p0:cs[-1] + 1]
+    med = np.full(seen.shape, np.nan)
     med[seen] = np.nanmedian(blocks[seen], axis=1)
-    if not seen.all():  # fill empty blocks from the nearest observed one
+    if not seen.all():  # fill empty blocks inside from the nearest observed one
         _, (ii, jj) = ndimage.distance_transform_edt(~seen, return_indices=True)
         med = med[ii, jj]
     # bilinear between block centres (cell k of block q sits at (k + 0.5) / b - 0.5 block
@@ -77,8 +88,8 @@ def local_ground(grid: GridMap, block_m: float) -> np.ndarray:
         if med.shape[ax] == 1:
             vals = np.repeat(vals, 2, axis=ax)
     f = RegularGridInterpolator(axes, vals, method="linear", bounds_error=False, fill_value=None)
-    rows = (np.arange(ny) + 0.5) / b - 0.5
-    cols = (np.arange(nx) + 0.5) / b - 0.5
+    rows = (np.arange(ny) + r0 + 0.5) / b - 0.5 - q0
+    cols = (np.arange(nx) + c0 + 0.5) / b - 0.5 - p0
     rr, cc = np.meshgrid(rows, cols, indexing="ij")
     return f(np.stack([rr.ravel(), cc.ravel()], axis=1)).reshape(ny, nx)
 

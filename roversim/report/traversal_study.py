@@ -4,14 +4,17 @@ Every drive appears once per method in trials.csv; the odometry-only baseline (m
 is read from the drive columns of each drive, so it is there whichever methods ran. Per axis
 combination and method: the mean across seeds with its 95 % interval (``stats.mean_interval``)
 of the final position and heading error, the global map's RMSE against the true scene and the
-fraction of registrations converged, plus the paired reduction of the final position error
+fraction of registrations converged, the map score of the Lunar Autonomy Challenge (cells
+within 5 cm, rock precision, recall and F1; ``roversim.mapping.map_score``) with its ceiling
+from the true poses, plus the paired reduction of the final position error
 against odometry on the same drives (the interval of the mean difference, narrower than two
 separate intervals because seed k is the same drive for both).
 
 Every trial id counts once (``trial_rows.unique_trials``). Outputs: ``summary.json`` (with the
 software ``versions``), ``summary.md`` (one table row per combination and method) and, per
 swept axis, ``position_error_vs_<axis>.png``, ``heading_error_vs_<axis>.png`` and
-``map_rmse_vs_<axis>.png``: the mean against the axis value with its 95 % band, one line per
+``map_rmse_vs_<axis>.png``, ``map_cells_within_5cm_vs_<axis>.png``,
+``map_rock_f1_vs_<axis>.png``: the mean against the axis value with its 95 % band, one line per
 method (and per value of the other axes); ``measured_slip_vs_<axis>.png``: the drives' slip, one
 line per value of the other axes (every method places the same drive). A string-valued axis
 (a soil preset, a site) is spaced evenly in its declared order.
@@ -44,12 +47,22 @@ METRICS = {  # summary key: (method's column, odometry's column)
     "accepted_fraction": ("accepted_fraction", None),
     "measured_slip": ("measured_slip", "measured_slip"),
     "seconds": ("seconds", None),
+    # the Lunar Autonomy Challenge's map score (roversim.mapping.map_score) ...
+    **{f"map_{f}": (f"map_{f}", f"map_{f}_odometry")
+       for f in ("cells_within_tolerance", "rock_precision", "rock_recall", "rock_f1")},
+    # ... and its ceiling: the same local maps fused from the true poses (a drive metric)
+    **{f"map_{f}_true_poses": (f"map_{f}_true_poses", f"map_{f}_true_poses")
+       for f in ("cells_within_tolerance", "rock_f1")},
 }
 FIGURES = (("final_position_error_m", "final position error [m]", "position_error"),
            ("final_heading_error_deg", "final heading error [deg]", "heading_error"),
            ("map_rmse_m", "global map RMSE vs truth [m]", "map_rmse"),
-           ("measured_slip", "measured slip 1 - true / odometry distance", "measured_slip"))
-DRIVE_METRICS = ("measured_slip",)  # a property of the drive: one line, not one per method
+           ("measured_slip", "measured slip 1 - true / odometry distance", "measured_slip"),
+           ("map_cells_within_tolerance", "map score: fraction of cells within 5 cm",
+            "map_cells_within_5cm"),
+           ("map_rock_f1", "map score: rock-cell F1", "map_rock_f1"))
+DRIVE_METRICS = ("measured_slip", "map_cells_within_tolerance_true_poses",
+                 "map_rock_f1_true_poses")  # a property of the drive: one line, not one per method
 
 
 def _interval(values: list[float]) -> dict[str, float | int]:
@@ -129,8 +142,10 @@ def summary_markdown(s: dict[str, Any]) -> str:
              "drives (paired).", "",
              "| " + " | ".join(keys + ["method", "drives", "final position error [m]",
                                        "reduction vs odometry [m]", "final heading error [deg]",
-                                       "map RMSE [cm]", "converged", "measured slip"]) + " |",
-             "|" + "---|" * (len(keys) + 8)]
+                                       "map RMSE [cm]", "cells within 5 cm",
+                                       "rock F1 (true poses)", "converged",
+                                       "measured slip"]) + " |",
+             "|" + "---|" * (len(keys) + 10)]
     for g in s["groups"]:
         vals = [str(g["values"][k]) for k in keys]
         lines.append("| " + " | ".join(vals + [
@@ -138,6 +153,10 @@ def summary_markdown(s: dict[str, Any]) -> str:
             format_interval(g.get("position_error_reduction_m")),
             format_interval(g.get("final_heading_error_deg")),
             format_interval(g.get("map_rmse_m"), 100.0, 2),
+            format_interval(g.get("map_cells_within_tolerance"), 1.0, 3),
+            format_interval(g.get("map_rock_f1"), 1.0, 2)
+            + (f" ({g['map_rock_f1_true_poses']['mean']:.2f})"
+               if g.get("map_rock_f1_true_poses") and g["map_rock_f1_true_poses"]["n"] else ""),
             format_interval(g.get("converged_fraction"), 1.0, 2),
             format_interval(g.get("measured_slip"), 1.0, 3)]) + " |")
     lines += ["", versions_line(s.get("versions"))]
@@ -178,6 +197,16 @@ def plot_axis(s: dict[str, Any], axis: str, metric: str, label: str, path: Path)
         ax.plot(x, y, ls=styles.get(method, "-"), marker="o", ms=4, color=col,
                 label=name + (f" / {rest}" if rest else ""))
         ax.fill_between(x, lo, hi, color=col, alpha=0.15, lw=0)
+    ceiling = f"{metric}_true_poses"  # the map score's ceiling: the maps placed by the truth
+    tops: dict[str, list[tuple[float, float]]] = defaultdict(list)
+    for g in s["groups"]:
+        if g["method"] == BASELINE and g.get(ceiling) and g[ceiling]["n"]:
+            rest = ", ".join(f"{k}={g['values'][k]}" for k in others)
+            tops[rest].append((xpos[json.dumps(g["values"][axis])], g[ceiling]["mean"]))
+    for rest, pts in tops.items():
+        pts.sort()
+        ax.plot([p[0] for p in pts], [p[1] for p in pts], ls=":", color="0.35", lw=1.2,
+                label="true poses (the sensor's ceiling)" + (f" / {rest}" if rest else ""))
     if not numeric:
         ax.set_xticks(range(len(declared)), [str(v) for v in declared])
     ax.set_xlabel(axis)
