@@ -626,6 +626,8 @@ class MappingConfig(Strict):
     max_correction_deg: float = Field(3.0, gt=0.0, le=180.0)
     heading_from_odometry: bool = True
     slip_prior: Literal["none", "online"] = "none"
+    registration_target: Literal["previous", "window"] = "previous"
+    window_maps: int = Field(3, ge=2, le=20)
 
 
 class TraversalStudyConfig(Strict):
@@ -643,7 +645,9 @@ class TraversalStudyConfig(Strict):
     ``none`` (odometry only), ``default`` (the scenario's ``registration`` section), ``study``,
     or a registration method with an optional initialiser (``gicp``, ``overlap_icp+grid``), or a
     user's plugin (``package.module:function``, optionally ``+grid``, or an entry point's name of
-    group ``roversim.registration``); all register the same drive. ``distance_m`` overrides
+    group ``roversim.registration``); all register the same drive; a ``@window`` suffix
+    (``default@window``) registers each map onto the last ``mapping.window_maps`` maps instead
+    of the previous one (scan-to-map). ``distance_m`` overrides
     ``drive.distance_m``. ``strip_width_m``: draw rocks only on a strip this wide along the
     path (the drive starts heading +x; the strip runs the drive's length plus margins and 1.5
     ``camera.max_range_m`` ahead), so a field takes milliseconds instead of a 100 m x 100 m one;

@@ -70,7 +70,7 @@ def test_every_shipped_scenario_loads():
     from roversim.experiments import registration_trials, traversal_trials
 
     names = resources.shipped_scenarios()
-    assert len(names) == 10
+    assert len(names) == 12
     for n in names:
         s = load_scenario(n)
         if s.study.kind != "slope":  # slope sweeps capture no maps
@@ -104,7 +104,7 @@ def test_the_config_shrank():
         return n
 
     assert len(RegistrationConfig.model_fields) == 13 and leaves(RegistrationConfig) == 19
-    assert len(MappingConfig.model_fields) == 5
+    assert len(MappingConfig.model_fields) == 7  # + the scan-to-map target and window
 
 
 def test_nested_overrides_of_register():

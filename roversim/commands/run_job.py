@@ -11,9 +11,10 @@ from typing import Any
 
 from roversim.commands.drive import write_drive_outputs
 from roversim.config import Scenario
-from roversim.experiments.traversal import drive, final_errors, map_rmse, map_scores, register_maps
+from roversim.experiments.traversal import OnlineMapping, drive, final_errors
 from roversim.io import write_json, write_npz, write_text
-from roversim.mapping.metrics import SUCCESS_ERROR_M, score_pairs
+from roversim.mapping.gridmap import map_error
+from roversim.mapping.metrics import SUCCESS_ERROR_M
 from roversim.mapping.rockmap import write_rocks_csv
 from roversim.progress import bar
 from roversim.report.provenance import versions_line
@@ -26,19 +27,22 @@ SCORE_NAMES = {"corrected": "corrected", "odom": "odometry", "true": "true_poses
 def run_job(scen: Scenario, out: Path, show_progress: bool = False) -> dict[str, Any]:
     """The main job into the folder ``out``; returns ``summary.json``'s content."""
     t0 = time.perf_counter()
+    # registered and fused while the rover drives: only the latest maps keep their points
+    online = OnlineMapping(scen, out_dir=out)
     with bar(scen.drive.distance_m, "drive", "m", show_progress, fractional=True) as b:
-        trav = drive(scen, capture=True, on_progress=lambda d: b.update(min(d, b.total) - b.n))
-    maps = trav.capture.maps
-    with bar(len(maps), "register", "maps", show_progress) as b:
-        pipe = register_maps(trav, on_map=lambda k: b.update(1))
+        trav = drive(scen, capture=True, on_progress=lambda d: b.update(min(d, b.total) - b.n),
+                     online=online)
+    pipe = trav.pipeline = online.pipe
+    trav.timings_s["registration"] = online.registration_s
     t_map = time.perf_counter()
-    grid, err = map_rmse(trav, pipe, "corrected")
-    _, err_odom = map_rmse(trav, pipe, "odom")
-    trav.timings_s["global_map"] = time.perf_counter() - t_map
+    grid = online.global_map("corrected")
+    err = map_error(grid, trav.scene)
+    err_odom = map_error(online.global_map("odom"), trav.scene)
+    trav.timings_s["global_map"] = time.perf_counter() - t_map + online.fusion_s
     t_score = time.perf_counter()
-    scored = map_scores(trav, pipe)
+    scored = online.map_scores(trav)
     trav.timings_s["map_score"] = time.perf_counter() - t_score
-    pairs = [p.to_dict() for p in score_pairs(pipe.maps, pipe.estimates)]
+    pairs = [p.to_dict() for p in online.pairs]
     n_ok = sum(p["error_after_m"] < SUCCESS_ERROR_M for p in pairs)
     dsum = trav.summary
     summary = {

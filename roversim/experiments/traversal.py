@@ -14,9 +14,12 @@ from typing import Any
 import numpy as np
 
 from roversim.config import Scenario
+from roversim.geometry import transform_points
 from roversim.mapping.capture import StationCapture, plan_stations, scenario_planned_slip
-from roversim.mapping.gridmap import GridMap, extent_of, map_error
+from roversim.mapping.gridmap import GridMap, GrowingGridMap, extent_of, map_error
+from roversim.mapping.localmap import LocalMap
 from roversim.mapping.map_score import MapScore, TrueMap, score_map, true_map
+from roversim.mapping.metrics import PairRecord, score_pair
 from roversim.mapping.pipeline import MappingPipeline, level_pose
 from roversim.mapping.rockmap import RockMap, detect_rocks
 from roversim.rover.drive import HEADING_GAIN_PER_S, TIMEOUT_FACTOR, drive_straight, scenario_stations
@@ -47,11 +50,14 @@ class Traversal:
 
 
 def drive(scen: Scenario, *, capture: bool = True,
-          on_progress: Callable[[float], None] | None = None) -> Traversal:
+          on_progress: Callable[[float], None] | None = None,
+          online: "OnlineMapping | None" = None) -> Traversal:
     """Build the scenario's simulation (:func:`roversim.sim.build_simulation`), drive
     straight, capture a local map at every station.
 
     ``on_progress(odometry_m)`` is called after every control step (for a progress bar).
+    ``online`` (an :class:`OnlineMapping`) registers and fuses each map as it is captured and
+    keeps the points of only the latest few (a long drive in bounded memory).
 
     Stations come from ``drive.stations_m``, or with ``capture`` they are spaced for
     ``localmap.target_overlap`` and stretched by 1 / (1 - expected slip), because stations are
@@ -61,6 +67,9 @@ def drive(scen: Scenario, *, capture: bool = True,
     with build_simulation(scen) as s:
         cap = StationCapture.for_world(s.world, scen, ignore_bodies=[s.rover.body_id]) \
             if capture else None
+        if cap is not None and online is not None:
+            online.scene, online.field = s.world.scene, s.field
+            cap.stream(online.add, online.keep_last, online.out_dir)
         stations, spacing = scenario_stations(scen), None
         if capture and not stations:
             spacing, stations = plan_stations(scen.camera, scen.localmap, dc.distance_m,
@@ -75,7 +84,9 @@ def drive(scen: Scenario, *, capture: bool = True,
                              heading_hold=dc.heading_hold, heading_gain_per_s=HEADING_GAIN_PER_S,
                              settle_s=dc.settle_s, timeout_factor=TIMEOUT_FACTOR,
                              station_point_base=mast_point(scen) if cap else None)
-        drive_s = time.perf_counter() - t0
+        drive_s = time.perf_counter() - t0  # the drive's own time: not the online mapping's
+        if online is not None:
+            drive_s -= online.registration_s + online.fusion_s
         rover = s.rover
         summary = log.summary()
         summary.update({
@@ -103,15 +114,18 @@ def drive(scen: Scenario, *, capture: bool = True,
 
 
 def register_maps(trav: Traversal, reg_cfg=None,  # noqa: ANN001
-                  on_map: Callable[[int], None] | None = None) -> MappingPipeline:
-    """Register the traversal's local maps in order (each onto the previous, from odometry);
+                  on_map: Callable[[int], None] | None = None,
+                  mapping: Any = None) -> MappingPipeline:
+    """Register the traversal's local maps in order (each onto the previous, or a window, from
+    odometry) with ``reg_cfg`` and the ``mapping`` section (defaults: the scenario's);
     ``on_map(k)`` is called after the k-th map is placed."""
     if trav.capture is None:
         raise ValueError("the traversal captured no local maps")
     cfg = trav.scen.registration if reg_cfg is None else reg_cfg
     t0 = time.perf_counter()
     planned = scenario_planned_slip(trav.scen)
-    pipe = MappingPipeline.from_config(cfg, trav.scen.mapping, seed=trav.scen.seed,
+    pipe = MappingPipeline.from_config(cfg, trav.scen.mapping if mapping is None else mapping,
+                                       seed=trav.scen.seed,
                                        expected_slip=planned, camera_cfg=trav.scen.camera)
     for k, lm in enumerate(trav.capture.maps):
         pipe.add(lm)
@@ -154,6 +168,74 @@ class ScoredMap:
     area: np.ndarray  # the scored cells (bool, the grid's shape)
 
 
+class OnlineMapping:
+    """The mapping pipeline run while the rover drives: each local map is registered as it is
+    captured (:meth:`MappingPipeline.add`), scored against the truth of its pair, and fused into
+    growing global maps (``roversim.mapping.gridmap.GrowingGridMap``) of the corrected, odometry
+    and true poses, at the global map's and the map score's resolutions; only the latest maps
+    keep their points (the registration's target window and the new one), so memory grows with
+    the area covered, not with the drive. The results equal the batch path's
+    (:func:`register_maps` after :func:`drive`, then :func:`map_rmse` and :func:`map_scores`)
+    cell for cell."""
+
+    def __init__(self, scen: Scenario, out_dir: Any = None) -> None:
+        self.scen = scen
+        self.out_dir = out_dir
+        self.pipe = MappingPipeline.from_config(scen.registration, scen.mapping, seed=scen.seed,
+                                                expected_slip=scenario_planned_slip(scen),
+                                                camera_cfg=scen.camera)
+        m = scen.mapping
+        self.keep_last = (m.window_maps if m.registration_target == "window" else 1) + 1
+        res_g, res_s = scen.gridmap.resolution_m, scen.map_score.resolution_m
+        self.grids = {("corrected", "map"): GrowingGridMap(res_g), ("odom", "map"): GrowingGridMap(res_g),
+                      **{(w, "score"): GrowingGridMap(res_s) for w in ("corrected", "odom", "true")}}
+        self.pairs: list[PairRecord] = []
+        self.registration_s = 0.0
+        self.fusion_s = 0.0
+        self.on_map: Callable[[int], None] | None = None
+        self.scene: Any = None
+        self.field: Any = None
+
+    def add(self, lm: LocalMap) -> None:
+        t0 = time.perf_counter()
+        est = self.pipe.add(lm)
+        if est is not None:
+            self.pairs.append(score_pair(self.pipe.maps[-2], lm, est))
+        t1 = time.perf_counter()
+        k = len(self.pipe.maps) - 1
+        poses = {"corrected": self.pipe.corrected_base_pose(k), "odom": lm.T_world_base("odom"),
+                 "true": lm.T_world_base("true")}
+        world = {w: transform_points(T, lm.points) for w, T in poses.items()}
+        for (w, _), g in self.grids.items():
+            g.fuse(world[w])
+        self.registration_s += t1 - t0
+        self.fusion_s += time.perf_counter() - t1
+        if self.on_map is not None:
+            self.on_map(k)
+
+    def global_map(self, which: str = "corrected") -> GridMap:
+        """The global map of ``which`` poses (``corrected`` or ``odom``), as
+        :meth:`MappingPipeline.global_map` would fuse it."""
+        return self.grids[(which, "map")].result(margin=0.5)
+
+    def map_scores(self, trav: Traversal) -> dict[str, "ScoredMap"]:
+        """:func:`map_scores` from the growing score grids."""
+        cfg = self.scen.map_score
+        true = self.grids[("true", "score")]
+        if cfg.area_m is not None:
+            box = cfg.area_m
+            area = np.ones(GridMap.empty(box, cfg.resolution_m).shape, bool)
+        else:
+            box = (true.lo[0], true.hi[0], true.lo[1], true.hi[1])
+            area = true.grid.cropped(box).observed
+        truth = true_map(trav.scene, trav.field.diameter, trav.field.ground.height_at,
+                         GridMap.empty(box, cfg.resolution_m), cfg.rock_min_diameter_m,
+                         cfg.rock_min_height_m)
+        frame = ScoreFrame(box, area, truth)
+        return {w: _scored(trav, frame, self.grids[(w, "score")].grid.cropped(box))
+                for w in ("corrected", "odom", "true")}
+
+
 @dataclass(frozen=True)
 class ScoreFrame:
     """What every map of one drive is scored on: the lattice's box, the scored cells and the
@@ -193,7 +275,12 @@ def scored_map(trav: Traversal, frame: ScoreFrame, pipe: MappingPipeline,
                which: str = "corrected") -> ScoredMap:
     """The map fused from ``pipe``'s ``which`` poses on ``frame``, its rocks and its score."""
     cfg = trav.scen.map_score
-    grid = _fused([m.points for m in pipe.maps], pipe.poses(which), frame.box, cfg.resolution_m)
+    return _scored(trav, frame, _fused([m.points for m in pipe.maps], pipe.poses(which),
+                                       frame.box, cfg.resolution_m))
+
+
+def _scored(trav: Traversal, frame: ScoreFrame, grid: GridMap) -> ScoredMap:
+    cfg = trav.scen.map_score
     rocks = detect_rocks(grid, cfg.rock_min_height_m, cfg.ground_block_m)
     return ScoredMap(grid, rocks, score_map(grid, rocks.flag, frame.truth, cfg.tolerance_m,
                                             frame.area), frame.truth, frame.area)

@@ -193,11 +193,28 @@ def drive_scenario(scen: Scenario, values: tuple[tuple[str, Any], ...], seed: in
                           value=dict(values).get(axis) if axis else err.get("input")) from None
 
 
+WINDOW_SUFFIX = "@window"  # a method that registers each map onto a window of the map so far
+
+
+def split_target(name: str) -> tuple[str, str]:
+    """(method, registration target) of a method name: ``default@window`` registers with the
+    ``default`` method onto the last ``mapping.window_maps`` maps (scan-to-map), any other name
+    onto the previous map."""
+    if name.endswith(WINDOW_SUFFIX):
+        return name[:-len(WINDOW_SUFFIX)], "window"
+    return name, "previous"
+
+
 def method_config(scen: Scenario, name: str) -> RegistrationConfig | None:
     """The registration configuration of a method name (None for ``none``): the preset
     (``roversim.mapping.registration.presets``) with the scenario's ground filter
-    (``registration.obstacles``), since every method registers the same drive's maps."""
+    (``registration.obstacles``), since every method registers the same drive's maps. A
+    ``@window`` suffix (:func:`split_target`) names the registration target, not the method."""
+    name, target = split_target(name)
     if name == NO_REGISTRATION:
+        if target != "previous":
+            raise ConfigError("odometry alone registers nothing", key="traversal_study.methods",
+                              value=name + WINDOW_SUFFIX, allowed="none, or METHOD@window")
         return None
     try:
         cfg = reg_method(scen, name)
@@ -285,7 +302,9 @@ def score(trav, spec: TraversalSpec, scen: Scenario, odom: dict[str, Any],  # no
 
     t0 = time.perf_counter()
     cfg = method_config(trav.scen, spec.method)
-    pipe = odometry_only(trav) if cfg is None else register_maps(trav, cfg)
+    mapping = trav.scen.mapping.model_copy(
+        update={"registration_target": split_target(spec.method)[1]})
+    pipe = odometry_only(trav) if cfg is None else register_maps(trav, cfg, mapping=mapping)
     t1 = time.perf_counter()
     fe = final_errors(pipe)
     rmse = odom["map_rmse_odometry_m"] if cfg is None else map_rmse(trav, pipe, "corrected")[1]["rmse_m"]

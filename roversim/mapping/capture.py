@@ -19,7 +19,7 @@ import csv
 import io
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING, Iterable
+from typing import TYPE_CHECKING, Callable, Iterable
 
 import matplotlib
 import numpy as np
@@ -144,6 +144,10 @@ class StationCapture:
     def __init__(self, sensor: DepthCamera, rng: np.random.Generator | None, *,
                  grid_resolution_m: float = CELL_M, grid_reducer: str = "max",
                  keep_depth: bool = True) -> None:
+        self.on_map: Callable[[LocalMap], None] | None = None
+        self.keep_last: int | None = None
+        self.out_dir: Path | None = None
+        self._written: set[int] = set()
         self.sensor = sensor
         self.rng = rng
         self.grid_resolution_m = grid_resolution_m
@@ -170,7 +174,32 @@ class StationCapture:
         self.overlaps.append(float("nan") if prev is None else
                              overlap_fraction(lm, prev, self.grid_resolution_m, "true"))
         self.maps.append(lm)
+        if self.out_dir is not None:
+            self._write_map(self.out_dir / "localmaps", lm)
+        if self.on_map is not None:
+            self.on_map(lm)
+        if self.keep_last is not None:
+            for old in self.maps[:-self.keep_last]:
+                old.release()
         return lm
+
+    def stream(self, on_map: Callable[[LocalMap], None] | None, keep_last: int | None = None,
+               out_dir: str | Path | None = None) -> None:
+        """Hand each map to ``on_map`` as it is captured (e.g. register and fuse it now),
+        write its files into ``out_dir/localmaps/`` at once, and keep the points of only the
+        ``keep_last`` latest maps (:meth:`LocalMap.release`): a long drive's memory then grows
+        with its maps' poses, not with their points."""
+        self.on_map, self.keep_last = on_map, keep_last
+        self.out_dir = None if out_dir is None else Path(out_dir)
+
+    def _write_map(self, d: Path, lm: LocalMap) -> None:
+        d.mkdir(parents=True, exist_ok=True)
+        m = self.sensor.model
+        write_ply(d / f"{lm.index:03d}.ply", lm.points)
+        if lm.depth is not None:
+            with atomic_writer(d / f"{lm.index:03d}_depth.png", "wb") as f:
+                f.write(depth_png_bytes(lm.depth, m.min_range_m, m.max_range_m))
+        self._written.add(id(lm))
 
     def summary(self) -> dict:
         ov = [o for o in self.overlaps if not math.isnan(o)]
@@ -187,12 +216,9 @@ class StationCapture:
         """Write ``out_dir/localmaps/`` (see the module docstring); returns that folder."""
         d = Path(out_dir) / "localmaps"
         d.mkdir(parents=True, exist_ok=True)
-        m = self.sensor.model
         for lm in self.maps:
-            write_ply(d / f"{lm.index:03d}.ply", lm.points)
-            if lm.depth is not None:
-                with atomic_writer(d / f"{lm.index:03d}_depth.png", "wb") as f:
-                    f.write(depth_png_bytes(lm.depth, m.min_range_m, m.max_range_m))
+            if id(lm) not in self._written or self.out_dir != Path(out_dir):
+                self._write_map(d, lm)
         with atomic_writer(d / "poses.csv") as f:
             w = csv.writer(f, lineterminator="\n")
             w.writerow(POSE_COLUMNS)

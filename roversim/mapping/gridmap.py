@@ -138,11 +138,67 @@ class GridMap:
         for pts, T in zip(point_sets, poses):
             self.fuse(transform_points(np.asarray(T, float), np.asarray(pts, float)))
 
+    def cropped(self, extent: tuple[float, float, float, float]) -> "GridMap":
+        """The cells of ``GridMap.empty(extent)``'s lattice, copied (unobserved where this map
+        has none): the same map as fusing the same scans onto that extent."""
+        out = GridMap.empty(extent, self.resolution, self.gate_sigma, self.point_sigma_m)
+        r = self.resolution
+        di = int(round((out.y0 - self.y0) / r))
+        dj = int(round((out.x0 - self.x0) / r))
+        ny, nx = out.shape
+        H, W = self.shape
+        rs, re_ = max(di, 0), min(di + ny, H)
+        cs, ce = max(dj, 0), min(dj + nx, W)
+        if rs < re_ and cs < ce:
+            dst = (slice(rs - di, re_ - di), slice(cs - dj, ce - dj))
+            src = (slice(rs, re_), slice(cs, ce))
+            out.elevation[dst] = self.elevation[src]
+            out.variance[dst] = self.variance[src]
+            out.count[dst] = self.count[src]
+        return out
+
     def to_npz_dict(self) -> dict[str, np.ndarray | float]:
         """Arrays and scalars for ``global_map.npz``."""
         return {"elevation": self.elevation, "variance": self.variance, "count": self.count,
                 "resolution_m": float(self.resolution),
                 "origin_xy_m": np.array([self.x0, self.y0])}
+
+
+class GrowingGridMap:
+    """A :class:`GridMap` fused scan by scan that grows with the area the scans cover (in
+    ``GROW_CHUNK_M`` steps), not with their number; :meth:`result` is the map
+    ``GridMap.empty(extent_of(scans, margin))`` + ``fuse_maps`` would give, cell for cell."""
+
+    GROW_CHUNK_M = 8.0
+
+    def __init__(self, resolution: float) -> None:
+        self.resolution = resolution
+        self.grid: GridMap | None = None
+        self.lo = np.array([np.inf, np.inf])  # the scans' xy box
+        self.hi = -self.lo
+
+    def fuse(self, points_world: np.ndarray) -> None:
+        pts = np.asarray(points_world, float)
+        if len(pts) == 0:
+            return
+        lo, hi = pts[:, :2].min(axis=0), pts[:, :2].max(axis=0)
+        self.lo, self.hi = np.minimum(self.lo, lo), np.maximum(self.hi, hi)
+        g = self.grid
+        inside = g is not None and lo[0] >= g.x0 and lo[1] >= g.y0 and \
+            hi[0] < g.x0 + g.shape[1] * g.resolution and hi[1] < g.y0 + g.shape[0] * g.resolution
+        if not inside:
+            c = self.GROW_CHUNK_M
+            box = (np.floor(self.lo / c) * c, (np.floor(self.hi / c) + 1) * c)
+            ext = (float(box[0][0]), float(box[1][0]), float(box[0][1]), float(box[1][1]))
+            self.grid = GridMap.empty(ext, self.resolution) if g is None else g.cropped(ext)
+        self.grid.fuse(pts)
+
+    def result(self, margin: float = 0.5) -> GridMap:
+        """The map over the scans' box plus ``margin`` (``extent_of``'s)."""
+        if self.grid is None:
+            raise ValueError("nothing fused")
+        return self.grid.cropped((self.lo[0] - margin, self.hi[0] + margin,
+                                  self.lo[1] - margin, self.hi[1] + margin))
 
 
 def extent_of(point_sets: list[np.ndarray], poses: list[np.ndarray],
@@ -204,4 +260,4 @@ def map_error(grid: GridMap,
             "p95_abs_m": float(np.percentile(np.abs(e), 95)), "cells": int(ok.sum())}
 
 
-__all__ = ["GridMap", "extent_of", "true_heights", "map_error"]
+__all__ = ["GridMap", "GrowingGridMap", "extent_of", "true_heights", "map_error"]

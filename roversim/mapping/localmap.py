@@ -94,9 +94,19 @@ class LocalMap:
     grid_resolution_m: float = 0.1
     grid_reducer: Reducer = "max"
     _grid: ElevationGrid | None = field(default=None, repr=False, compare=False)
+    _released: int | None = field(default=None, repr=False, compare=False)
 
     def __len__(self) -> int:
-        return len(self.points)
+        return len(self.points) if self._released is None else self._released
+
+    def release(self) -> None:
+        """Drop the points and the depth image (a long drive keeps only the latest maps'):
+        the poses, the point count and the elevation grid (built now) stay."""
+        if self._released is None:
+            _ = self.grid
+            self._released = len(self.points)
+            self.points = self.points[:0]
+            self.depth = None
 
     def T_world_base(self, which: Literal["odom", "true"] = "odom") -> np.ndarray:
         if which not in ("odom", "true"):

@@ -4,8 +4,10 @@ poses, fuse the global elevation map.
 Frames. Every local map is registered in its **level frame** (``LocalMap.points_level``: origin
 at the base, x along the heading, roll and pitch removed with the rover's attitude sensor), so the
 registration solves x, y, z and yaw (``RegistrationConfig.dof``). The level frame of map k in the
-world is ``L_k = T_world_base_k @ inv(T_level_base_k)``. Map k is registered onto map k-1 starting
-from odometry's ``inv(L_{k-1}) @ L_k``; the corrected ``L_k`` is the corrected ``L_{k-1}`` times
+world is ``L_k = T_world_base_k @ inv(T_level_base_k)``. Map k is registered onto map k-1
+(or, with ``mapping.registration_target: window``, onto the last ``window_maps`` maps placed in
+map k-1's level frame by their corrected poses: scan-to-map over a local window) starting from
+odometry's ``inv(L_{k-1}) @ L_k``; the corrected ``L_k`` is the corrected ``L_{k-1}`` times
 the estimate. The first map anchors the map frame at its odometry pose (the start of the drive,
 where odometry is exact).
 
@@ -54,7 +56,7 @@ from typing import Any
 import numpy as np
 
 from roversim.config import GridMapConfig, MappingConfig, RegistrationConfig
-from roversim.geometry import invert
+from roversim.geometry import invert, transform_points
 from roversim.mapping.gridmap import GridMap, extent_of
 from roversim.mapping.localmap import LocalMap
 from roversim.mapping.metrics import PairRecord, level_pose
@@ -89,6 +91,15 @@ class PairEstimate:
     rmse_m: float
     seconds: float
     verdict: str = ""  # the registration's verdict label ("" when none ran)
+
+
+WINDOW_CELL_M = 0.1  # a window's older map adds only its points in cells the newer ones miss
+
+
+def _cell_keys(points: np.ndarray, res: float = WINDOW_CELL_M) -> np.ndarray:
+    """One integer per ``res`` cell of the points' x, y."""
+    ij = np.floor(points[:, :2] / res).astype(np.int64)
+    return (ij[:, 0] << 32) + (ij[:, 1] & 0xFFFFFFFF)
 
 
 def usable(verdict: Any, heading_from_odometry: bool) -> bool:
@@ -144,13 +155,43 @@ class MappingPipeline:
 
     def registration_points(self, lm: LocalMap) -> np.ndarray:
         """The level-frame points a map is registered with (all of them: ``register`` keeps the
-        rocks itself); kept for the previous map, which is the next registration's target."""
+        rocks itself); kept for the maps the next registration's target is made of (the
+        previous one, or the window's)."""
         cached = self._reg_points.get(id(lm))
         if cached is not None:
             return cached
         pts = lm.points_level()
-        self._reg_points = {id(lm): pts}
+        keep = {id(m) for m in self.maps[-self._window():]}
+        self._reg_points = {k: v for k, v in self._reg_points.items() if k in keep}
+        self._reg_points[id(lm)] = pts
         return pts
+
+    def _window(self) -> int:
+        """How many of the latest maps make the registration target."""
+        m = self.mapping
+        return m.window_maps if m.registration_target == "window" else 1
+
+    def target_points(self) -> np.ndarray:
+        """The next registration's target in the previous map's level frame: that map's
+        points, or (``registration_target: window``) with the points of the maps before it
+        (up to ``window_maps`` in all, placed by their corrected level poses) in the cells the
+        newer maps did not observe: the newest view of a cell is the nearest (the stereo error
+        grows with range), and two copies of one surface would blur the target."""
+        prev = self.maps[-1]
+        if self._window() == 1:
+            return self.registration_points(prev)
+        k = len(self.maps) - 1
+        L_prev_inv = invert(self.corrected_level[k])
+        parts = [self.registration_points(prev)]
+        seen = _cell_keys(parts[0])
+        for j in range(k - 1, max(0, k - self._window() + 1) - 1, -1):  # newest first
+            pts = transform_points(L_prev_inv @ self.corrected_level[j],
+                                   self.registration_points(self.maps[j]))
+            keys = _cell_keys(pts)
+            new = ~np.isin(keys, seen)
+            parts.append(pts[new])
+            seen = np.union1d(seen, keys[new])
+        return np.vstack(parts)
 
     def add(self, lm: LocalMap) -> PairEstimate | None:
         """Register ``lm`` to the previous map (none for the first) and store its pose."""
@@ -161,8 +202,7 @@ class MappingPipeline:
         prev = self.maps[-1]
         odom_inc = invert(level_pose(prev, "odom")) @ level_pose(lm, "odom")
         init = self.prior_increment(odom_inc)
-        res = self._register(self.registration_points(lm), self.registration_points(prev),
-                             init)
+        res = self._register(self.registration_points(lm), self.target_points(), init)
         T = init if res is None else res.transform
         accepted, slip_measured = self._gate(res, odom_inc, init, T)
         if accepted and math.isfinite(slip_measured):
