@@ -147,8 +147,13 @@ def estimate(scen: Scenario, command: str, *, capture: bool = False) -> Estimate
         if capture:
             pixels = scen.camera.width_px * scen.camera.height_px
             stations = _station_count(scen)
+            # the main job keeps the points of only the latest maps (it maps while it drives;
+            # roversim.experiments.traversal.OnlineMapping), a drive with capture all of them
+            m = scen.mapping
+            kept = stations if command == "drive" else min(
+                stations, (m.window_maps if m.registration_target == "window" else 1) + 1)
             mem += (SENSOR_BYTES_PER_TRIANGLE * tris + FRAME_BYTES_PER_PIXEL * pixels
-                    + MAP_BYTES_PER_PIXEL * pixels * stations)
+                    + MAP_BYTES_PER_PIXEL * pixels * kept)
             sec += FRAME_S_PER_PIXEL * pixels * stations
             if command == "run":
                 sec += PAIR_S_PER_PIXEL * pixels * stations
