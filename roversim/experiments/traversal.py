@@ -222,17 +222,9 @@ class OnlineMapping:
         """:func:`map_scores` from the growing score grids."""
         cfg = self.scen.map_score
         true = self.grids[("true", "score")]
-        if cfg.area_m is not None:
-            box = cfg.area_m
-            area = np.ones(GridMap.empty(box, cfg.resolution_m).shape, bool)
-        else:
-            box = (true.lo[0], true.hi[0], true.lo[1], true.hi[1])
-            area = true.grid.cropped(box).observed
-        truth = true_map(trav.scene, trav.field.diameter, trav.field.ground.height_at,
-                         GridMap.empty(box, cfg.resolution_m), cfg.rock_min_diameter_m,
-                         cfg.rock_min_height_m)
-        frame = ScoreFrame(box, area, truth)
-        return {w: _scored(trav, frame, self.grids[(w, "score")].grid.cropped(box))
+        box = (true.lo[0], true.hi[0], true.lo[1], true.hi[1]) if cfg.area_m is None else None
+        frame = _frame(trav, box, None if box is None else true.grid.cropped(box).observed)
+        return {w: _scored(trav, frame, self.grids[(w, "score")].grid.cropped(frame.box))
                 for w in ("corrected", "odom", "true")}
 
 
@@ -253,11 +245,19 @@ def score_frame(trav: Traversal, pipe: MappingPipeline) -> ScoreFrame:
     cfg = trav.scen.map_score
     pts = [m.points for m in pipe.maps]
     if cfg.area_m is not None:
+        return _frame(trav, None, None)
+    box = extent_of(pts, pipe.poses("true"), margin=0.0)
+    return _frame(trav, box, _fused(pts, pipe.poses("true"), box, cfg.resolution_m).observed)
+
+
+def _frame(trav: Traversal, box: tuple[float, float, float, float] | None,
+           area: np.ndarray | None) -> ScoreFrame:
+    """The frame over ``box`` and its scored cells ``area``; None: ``map_score.area_m``, every
+    cell of it."""
+    cfg = trav.scen.map_score
+    if box is None:
         box = cfg.area_m
         area = np.ones(GridMap.empty(box, cfg.resolution_m).shape, bool)
-    else:
-        box = extent_of(pts, pipe.poses("true"), margin=0.0)
-        area = _fused(pts, pipe.poses("true"), box, cfg.resolution_m).observed
     truth = true_map(trav.scene, trav.field.diameter, trav.field.ground.height_at,
                      GridMap.empty(box, cfg.resolution_m), cfg.rock_min_diameter_m,
                      cfg.rock_min_height_m)

@@ -33,4 +33,4 @@ traversal_study:
   seeds: 10
   methods: [none, default, default@window]
   distance_m: 200.0
-  strip_width_m: 14.0
+  strip_width_m: 40.0     # a 200 m corridor free of rocks above 0.25 m needs room to find
