@@ -82,13 +82,14 @@ def test_online_keeps_the_points_of_the_latest_maps_only(both) -> None:
     assert all((out / "localmaps" / f"{m.index:03d}.ply").stat().st_size > 10_000 for m in maps)
 
 
+@pytest.mark.heavy
+@pytest.mark.parametrize("both", ["window"], indirect=True)
 def test_window_target_is_the_newest_view_of_each_cell(both) -> None:
     """With a window of 3, the target holds the previous map's points and, of the two maps
     before it, only points in 10 cm cells the newer maps did not observe (placed by their
     corrected poses in the previous map's level frame)."""
     scen, batch, pipe, *_ = both
-    if scen.mapping.registration_target != "window":
-        pytest.skip("the pairwise target is the previous map")
+    assert scen.mapping.registration_target == "window"
     from roversim.mapping.pipeline import MappingPipeline
 
     p = MappingPipeline.from_config(scen.registration, scen.mapping, seed=scen.seed,
