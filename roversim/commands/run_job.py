@@ -66,6 +66,7 @@ def run_job(scen: Scenario, out: Path, show_progress: bool = False) -> dict[str,
         "map_score_settings": scen.map_score.model_dump(),
         # the final errors are those of the last local map's pose (where the last map was taken)
         **final_errors(pipe),
+        **per_100m(final_errors(pipe), dsum["distance_m"]["odometry"]),
         "drive": {"end_reason": trav.log.end_reason, "completed": trav.log.completed,
                   "measured_slip": dsum["slip"]["measured"], "distance_m": dsum["distance_m"],
                   "events": dsum["events"],
@@ -91,6 +92,14 @@ def run_job(scen: Scenario, out: Path, show_progress: bool = False) -> dict[str,
     write_json(out / "summary.json", summary)
     write_text(out / "report.md", report_markdown(summary))
     return summary
+
+
+def per_100m(fe: dict[str, float], distance_m: float) -> dict[str, float]:
+    """The final position errors per 100 m of odometry (how drift over long traverses reads)."""
+    if not distance_m or distance_m <= 0:
+        return {}
+    return {f"final_position_error_per_100m_{w}_m": 100.0 * fe[f"final_position_error_{w}_m"]
+            / distance_m for w in ("odometry", "corrected") if f"final_position_error_{w}_m" in fe}
 
 
 def score_lines(ms: dict) -> list[str]:
@@ -134,6 +143,9 @@ def report_markdown(s: dict) -> str:
         "| at the last local map | odometry | corrected |", "|---|---|---|",
         f"| position error | {s.get('final_position_error_odometry_m', nan):.3f} m | "
         f"{s.get('final_position_error_corrected_m', nan):.3f} m |",
+        f"| position error per 100 m of odometry | "
+        f"{s.get('final_position_error_per_100m_odometry_m', nan):.3f} m | "
+        f"{s.get('final_position_error_per_100m_corrected_m', nan):.3f} m |",
         f"| heading error | {s.get('final_heading_error_odometry_deg', nan):.2f} deg | "
         f"{s.get('final_heading_error_corrected_deg', nan):.2f} deg |",
         f"| global map RMSE vs truth | {100 * s['map_rmse_odometry_m']:.1f} cm | "
