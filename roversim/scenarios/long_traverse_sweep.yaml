@@ -1,6 +1,7 @@
 # Long traverses, pairwise against scan-to-map: the default drive (Surveyor VII, irregular
 # 0.1-2 m rocks, 10 % prescribed slip, local maps at 70 % overlap, the default registration)
-# over 200 m of odometry, 10 seeds; odometry only ("none"), each map registered onto the
+# over 200 m of odometry, 12 seeds (a seed whose field holds no 200 m corridor free of rocks
+# above the clearance is recorded as an error); odometry only ("none"), each map registered onto the
 # previous one ("default") and onto the last three maps placed by their corrected poses
 # ("default@window", mapping.window_maps) on the same drives.
 # Run: roversim sweep long_traverse_sweep --out out/long_sweep   (docs/results.md)
@@ -30,7 +31,7 @@ study:
 traversal_study:
   axes:
     slip.ratio: [0.1]
-  seeds: 10
+  seeds: 12
   methods: [none, default, default@window]
   distance_m: 200.0
-  strip_width_m: 40.0     # a 200 m corridor free of rocks above 0.25 m needs room to find
+  strip_width_m: 100.0    # room to find a 200 m corridor free of rocks above the clearance
