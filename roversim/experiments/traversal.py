@@ -68,7 +68,6 @@ def drive(scen: Scenario, *, capture: bool = True,
         cap = StationCapture.for_world(s.world, scen, ignore_bodies=[s.rover.body_id]) \
             if capture else None
         if cap is not None and online is not None:
-            online.scene, online.field = s.world.scene, s.field
             cap.stream(online.add, online.keep_last, online.out_dir)
         stations, spacing = scenario_stations(scen), None
         if capture and not stations:
@@ -192,9 +191,7 @@ class OnlineMapping:
         self.pairs: list[PairRecord] = []
         self.registration_s = 0.0
         self.fusion_s = 0.0
-        self.on_map: Callable[[int], None] | None = None
-        self.scene: Any = None
-        self.field: Any = None
+        self.on_map: Callable[[int], None] | None = None  # called with each map's index
 
     def add(self, lm: LocalMap) -> None:
         t0 = time.perf_counter()
