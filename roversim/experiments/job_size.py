@@ -147,13 +147,12 @@ def estimate(scen: Scenario, command: str, *, capture: bool = False) -> Estimate
         if capture:
             pixels = scen.camera.width_px * scen.camera.height_px
             stations = _station_count(scen)
-            # the main job keeps the points of only the latest maps (it maps while it drives;
-            # roversim.experiments.traversal.OnlineMapping), a drive with capture all of them
-            m = scen.mapping
-            kept = stations if command == "drive" else min(
-                stations, (m.window_maps if m.registration_target == "window" else 1) + 1)
+            # every map's points: a drive with capture keeps them all; the main job keeps only
+            # the latest few (it maps while it drives) but its registration works on whole
+            # maps, so this stays its bound (an 8192^2 camera passed a latest-maps-only count
+            # and grew past 14 GB)
             mem += (SENSOR_BYTES_PER_TRIANGLE * tris + FRAME_BYTES_PER_PIXEL * pixels
-                    + MAP_BYTES_PER_PIXEL * pixels * kept)
+                    + MAP_BYTES_PER_PIXEL * pixels * stations)
             sec += FRAME_S_PER_PIXEL * pixels * stations
             if command == "run":
                 sec += PAIR_S_PER_PIXEL * pixels * stations
