@@ -215,16 +215,38 @@ class LocalMapConfig(Strict):
     planning_slip: Optional[float] = Field(None, ge=-0.5, le=0.9)
 
 
+#: study keys a condition may not change: they set the enumeration every condition shares
+CONDITION_FIXED_STUDY_KEYS: tuple[str, ...] = (
+    "kind", "terrains", "stations_per_terrain", "errors_per_station", "shapes", "methods",
+    "conditions", "reference_rates", "units_note", "compare_shapes")
+
+
 class ConditionConfig(Strict):
     """One cell of a registration study's condition matrix (``study.conditions``): a ``name``,
-    the scenario's ``terrain`` section changed by the keys given (merged into it, nested
-    sections too, e.g. ``{site: surveyor_iii, ground: {type: fbm, rms_slope_deg: 8}}``), and
-    optionally its own ``overlap`` and ``attitude`` (default: the study's)."""
+    the scenario's ``terrain`` and ``camera`` sections changed by the keys given (merged into
+    them, nested sections too, e.g. ``{site: surveyor_iii, ground: {type: fbm, rms_slope_deg:
+    8}}``), the ``study`` section's per-trial keys likewise (``dims``, ``obstacle_min_height_m``,
+    ``map_voxel_m``, ``yaw_errors_deg``, ``translation_error_m``, ``rocks_in_view``, ``overlap``,
+    ``attitude``, ...; not the enumeration's keys, :data:`CONDITION_FIXED_STUDY_KEYS`), its own
+    registration ``method`` (in a study of one method), and the shortcuts ``overlap`` and
+    ``attitude`` (the same as ``study: {overlap: ...}``)."""
 
     name: str = Field(min_length=1, max_length=80, pattern=r"^[A-Za-z0-9_.+-]+$")
     terrain: dict[str, Any] = Field(default_factory=dict)
+    camera: dict[str, Any] = Field(default_factory=dict)
+    study: dict[str, Any] = Field(default_factory=dict)
+    method: Optional[str] = Field(None, min_length=1)
     overlap: Optional[float] = Field(None, gt=0.0, lt=1.0)
     attitude: Optional[Literal["level", "terrain"]] = None
+
+    @field_validator("study")
+    @classmethod
+    def _study_keys(cls, v: dict[str, Any]) -> dict[str, Any]:
+        fixed = [k for k in v if k in CONDITION_FIXED_STUDY_KEYS]
+        if fixed:
+            raise ValueError(f"a condition cannot change study.{fixed[0]} (it sets the trials "
+                             f"every condition shares); fixed: {', '.join(CONDITION_FIXED_STUDY_KEYS)}")
+        return v
 
 
 class StudyConfig(Strict):
@@ -241,11 +263,15 @@ class StudyConfig(Strict):
     then come from the raw maps: slower per trial, what a drive gets). ``attitude``: ``level`` stands the
     rover level at each station, ``terrain`` tilts it with the ground under its wheels
     (``roversim.experiments.pairs``). ``conditions``: a condition matrix, each condition a
-    terrain / overlap / attitude (:class:`ConditionConfig`), crossed with everything above
-    (condition outermost); empty = the scenario's own terrain only. ``methods``: the presets of
-    ``roversim.mapping.registration.presets`` (``study``, ``default``, a built-in method with an
-    optional ``+grid`` / ``+fpfh_fgr``, or a user's plugin ``package.module:function[+grid]``
-    or entry point name).
+    change of terrain, camera, per-trial study keys or method (:class:`ConditionConfig`),
+    crossed with everything above (condition outermost); empty = the scenario's own terrain
+    only. ``methods``: the presets of ``roversim.mapping.registration.presets`` (``study``,
+    ``default``, a built-in method with an optional ``+grid`` / ``+fpfh_fgr``, or a user's plugin
+    ``package.module:function[+grid]`` or entry point name). ``rocks_in_view``: instead of the
+    site's field, exactly this many rocks (sizes, heights and shapes drawn as the site's) placed
+    uniformly where both stations' flat-ground footprints overlap (3D). ``compare_shapes``: the
+    two shapes whose paired difference (first minus second, stations resampled) the report
+    plots (default: the first two of ``shapes``; every pair is in ``summary.json``).
     """
 
     kind: Literal["registration", "traversal", "slope"] = "registration"
@@ -267,6 +293,8 @@ class StudyConfig(Strict):
     obstacle_min_height_m: float = Field(0.0, ge=0.0, le=5.0)
     map_voxel_m: Optional[float] = Field(None, ge=0.0, le=5.0)
     raw_maps: bool = False
+    rocks_in_view: Optional[int] = Field(None, ge=1, le=1000)
+    compare_shapes: Optional[tuple[str, str]] = None
     units_note: str = ""
     reference_rates: dict[str, float] = Field(default_factory=dict)
 
@@ -274,6 +302,13 @@ class StudyConfig(Strict):
     @classmethod
     def _shapes(cls, v: list[str]) -> list[str]:
         return TerrainConfig._shapes(v)
+
+    @field_validator("compare_shapes")
+    @classmethod
+    def _compare(cls, v: tuple[str, str] | None) -> tuple[str, str] | None:
+        if v is not None:
+            TerrainConfig._shapes(list(v))
+        return v
 
     @field_validator("yaw_errors_deg")
     @classmethod

@@ -88,3 +88,33 @@ def cluster_interval(flags: Sequence[bool], clusters: Sequence[Hashable],
     a = (1.0 - level) / 2.0
     lo, hi = np.quantile(rates, [a, 1.0 - a])
     return float(lo), float(hi)
+
+
+def paired_cluster_difference(flags_a: Sequence[bool], flags_b: Sequence[bool],
+                              clusters: Sequence[Hashable], rng: np.random.Generator,
+                              n_boot: int = 2000, level: float = 0.95
+                              ) -> tuple[float, float, float]:
+    """Difference of two paired rates (a minus b) and its percentile-bootstrap interval,
+    resampling whole clusters.
+
+    ``flags_a[i]`` and ``flags_b[i]`` are the outcomes of the same trial under two treatments
+    (two rock shapes on the same station and initial error), ``clusters[i]`` its cluster (the
+    station). Each replicate draws as many clusters as there are, with replacement, and takes
+    the difference of the pooled rates over the same draw, so what the two treatments share
+    (the station's rocks) cancels: the interval is narrower than one from two independent
+    rates whenever the outcomes are positively correlated (Davison & Hinkley 1997, section 3.8,
+    for the cluster bootstrap)."""
+    a = np.asarray(flags_a, dtype=float)
+    b = np.asarray(flags_b, dtype=float)
+    if len(a) != len(b) or len(a) != len(clusters):
+        raise ValueError("flags_a, flags_b and clusters must have one entry per paired trial")
+    if len(a) == 0:
+        return math.nan, -1.0, 1.0
+    _, inv = np.unique(np.asarray([str(c) for c in clusters]), return_inverse=True)
+    sa, sb = np.bincount(inv, weights=a), np.bincount(inv, weights=b)
+    size = np.bincount(inv).astype(float)
+    pick = rng.integers(0, len(size), size=(n_boot, len(size)))
+    diffs = (sa[pick].sum(axis=1) - sb[pick].sum(axis=1)) / size[pick].sum(axis=1)
+    q = (1.0 - level) / 2.0
+    lo, hi = np.quantile(diffs, [q, 1.0 - q])
+    return float((a.sum() - b.sum()) / len(a)), float(lo), float(hi)

@@ -79,3 +79,64 @@ def test_cluster_interval_against_binomial_limits():
     assert abs((hi - lo) - (whi - wlo)) < 0.03
     tlo, thi = wilson_interval(50 * k, 5000)
     assert (hi - lo) > 4 * (thi - tlo)
+
+
+def _clustered(rng, stations=50, errors=20, shift=0.0, shared=False):
+    """Paired outcomes of two treatments on clustered trials: station s succeeds with p_s
+    (uniform 0.2-0.8) under a and p_s - shift under b; ``shared`` draws both from one uniform
+    (positively correlated pairs), otherwise independently given the station."""
+    import numpy as np
+
+    p = np.repeat(rng.uniform(0.2, 0.8, stations), errors)
+    u = rng.random(p.size)
+    a = u < p
+    b = (u if shared else rng.random(p.size)) < p - shift
+    return a, b, np.repeat(np.arange(stations), errors)
+
+
+def test_paired_difference_covers_zero_at_the_nominal_rate_for_identical_treatments():
+    """Two treatments with the same success law on every station (two identical shapes): the
+    95 % interval of the paired difference contains 0 in about 95 % of repeated studies."""
+    import numpy as np
+
+    from roversim.stats import paired_cluster_difference
+
+    rng = np.random.default_rng(11)
+    hits = 0
+    reps = 300
+    for k in range(reps):
+        a, b, st = _clustered(rng)
+        _, lo, hi = paired_cluster_difference(a, b, st, np.random.default_rng(k), n_boot=1000)
+        hits += lo <= 0.0 <= hi
+    # binomial sd of the coverage over 300 studies is 1.3 points; the percentile bootstrap
+    # with 50 clusters runs about a point under nominal
+    assert 0.90 <= hits / reps <= 0.99
+
+
+def test_paired_difference_covers_a_known_difference_and_pairing_narrows_it():
+    import numpy as np
+
+    from roversim.stats import cluster_interval, paired_cluster_difference
+
+    rng = np.random.default_rng(12)
+    hits, narrower = 0, 0
+    reps = 200
+    for k in range(reps):
+        a, b, st = _clustered(rng, shift=0.1, shared=True)
+        d, lo, hi = paired_cluster_difference(a, b, st, np.random.default_rng(k), n_boot=1000)
+        hits += lo <= 0.1 <= hi
+        alo, ahi = cluster_interval(a, st, np.random.default_rng(k))
+        blo, bhi = cluster_interval(b, st, np.random.default_rng(k + 1000))
+        narrower += (hi - lo) < 0.5 * ((ahi - alo) + (bhi - blo))
+        assert d == (a.sum() - b.sum()) / a.size
+    assert 0.90 <= hits / reps <= 0.99
+    assert narrower == reps  # shared stations cancel in the paired difference
+
+
+def test_paired_difference_of_identical_outcomes_is_exactly_zero():
+    import numpy as np
+
+    from roversim.stats import paired_cluster_difference
+
+    a, _, st = _clustered(np.random.default_rng(13))
+    assert paired_cluster_difference(a, a, st, np.random.default_rng(0)) == (0.0, 0.0, 0.0)

@@ -42,28 +42,32 @@ from roversim.config import (
     ConditionConfig,
     RegistrationConfig,
     Scenario,
+    StudyConfig,
     TerrainConfig,
     first_error,
 )
 from roversim.errors import ConfigError
-from roversim.experiments.pairs import make_pair, pair_spacing
+from roversim.experiments.pairs import BASE_HEIGHT_M, make_pair, pair_spacing
 from roversim.experiments.trials import Task, TrialSpec
 from roversim.geometry import invert, pose
 from roversim.io import write_json
 from roversim.mapping.ground_filter import above_ground
-from roversim.mapping.metrics import is_success, pose_error
+from roversim.mapping.metrics import SUCCESS_ERROR_M, is_success, pose_error
 from roversim.mapping.registration import preset, register
 from roversim.mapping.registration.correspondences import as_points, voxel_sample
+from roversim.mapping.stations import flat_ground_points, observed_cells
 from roversim.report.registration_study import write_registration_report
 from roversim.report.trial_figs import plot_trial
 from roversim.rng import derive_seed, generator
+from roversim.sensors.camera import CameraModel
 from roversim.sensors.embree import EmbreeCaster
 from roversim.sensors.planar_scan import PlanarScanner, disc_overlap, spacing_for_disc_overlap
-from roversim.terrain.field import generate_field
+from roversim.terrain.field import RockField, field_with_rocks_at, generate_field
 
 COLUMNS = ["trial_id", "condition", "shape", "terrain_id", "station_id", "error_id", "method", "seed",
            "station_x_m", "station_y_m", "heading_rad", "spacing_m", "init_dx_m", "init_dy_m",
            "init_dyaw_deg", "init_error_m", "final_error_m", "final_yaw_error_deg", "success",
+           "success_translation",
            "converged", "iterations", "overlap_estimated", "overlap_true", "rmse_m", "n_source",
            "n_target", "seconds", "verdict", "verdict_std_x_m", "verdict_std_y_m",
            "verdict_std_yaw_deg", "verdict_peak_ratio", "verdict_inlier_fraction", "error"]
@@ -96,10 +100,12 @@ def trial_spec(scen: Scenario, trial_id: int) -> TrialSpec:
     rest, te = divmod(rest, s.terrains)
     c, sh = divmod(rest, len(s.shapes))
     cond = _conditions(scen)[c]
-    shape = s.shapes[sh]
-    if cond:  # a condition of one rock shape replaces the study's (single) shape
-        shape = next(x for x in s.conditions if x.name == cond).terrain.get("shapes", [shape])[0]
-    return TrialSpec(trial_id, shape, te, st, e, s.methods[m], cond)
+    shape, method = s.shapes[sh], s.methods[m]
+    if cond:  # a condition's one rock shape / method replaces the study's (single) one
+        cc = next(x for x in s.conditions if x.name == cond)
+        shape = cc.terrain.get("shapes", [shape])[0]
+        method = cc.method or method
+    return TrialSpec(trial_id, shape, te, st, e, method, cond)
 
 
 def run_order(scen: Scenario) -> list[int]:
@@ -132,20 +138,36 @@ def _merged(base: dict[str, Any], change: dict[str, Any]) -> dict[str, Any]:
 
 
 def condition_scenario(scen: Scenario, name: str) -> Scenario:
-    """The scenario a condition's trials run on: its terrain keys merged into the scenario's
-    terrain, its overlap and attitude in place of the study's ("" = the scenario itself).
-    A bad key or value raises ConfigError naming ``study.conditions.<name>.terrain.<key>``."""
+    """The scenario a condition's trials run on: its terrain, camera and study keys merged into
+    the scenario's, its overlap, attitude and method in place of the study's ("" = the scenario
+    itself). A bad key or value raises ConfigError naming e.g.
+    ``study.conditions.<name>.terrain.<key>``."""
     if not name:
         return scen
     c: ConditionConfig = next(c for c in scen.study.conditions if c.name == name)
+    pre = f"study.conditions.{name}."
     try:
         terrain = TerrainConfig.model_validate(_merged(scen.terrain.model_dump(), c.terrain))
     except ValidationError as e:
-        raise first_error(e, TerrainConfig, prefix=f"study.conditions.{name}.terrain.") from None
-    study = scen.study.model_copy(update={
-        "overlap": scen.study.overlap if c.overlap is None else c.overlap,
-        "attitude": scen.study.attitude if c.attitude is None else c.attitude})
-    return scen.model_copy(update={"terrain": terrain, "study": study})
+        raise first_error(e, TerrainConfig, prefix=pre + "terrain.") from None
+    try:
+        camera = CameraConfig.model_validate(_merged(scen.camera.model_dump(), c.camera))
+    except ValidationError as e:
+        raise first_error(e, CameraConfig, prefix=pre + "camera.") from None
+    change = dict(c.study)
+    if c.overlap is not None:
+        change["overlap"] = c.overlap
+    if c.attitude is not None:
+        change["attitude"] = c.attitude
+    if c.method is not None:
+        change["methods"] = [c.method]
+    try:
+        study = StudyConfig.model_validate(_merged(scen.study.model_dump(), change))
+    except ValidationError as e:
+        raise first_error(e, StudyConfig, prefix=pre + "study.") from None
+    return scen.model_copy(update={"terrain": terrain, "camera": camera, "study": study})
+
+
 TIMING_COLUMNS = ("seconds",)
 # measurement stations are drawn at least this far inside the field (at most 45 % of a side),
 # so a 6 m camera footprint or a 10 m scan around them stays on the rock field (formerly the
@@ -169,7 +191,8 @@ def method_config(scen: Scenario, name: str) -> RegistrationConfig:
 
 
 def validate(scen: Scenario) -> None:
-    """Fail early, with one line, on a study the trials cannot run."""
+    """Fail early, with one line, on a study the trials cannot run (each condition's own
+    scenario checked as a whole; keys named under ``study.conditions.<name>``)."""
     for m in scen.study.methods:
         method_config(scen, m)
     for c in scen.study.conditions:
@@ -179,23 +202,40 @@ def validate(scen: Scenario) -> None:
             raise ConfigError("a condition names one rock shape, in a study of one shape",
                               key=f"study.conditions.{c.name}.terrain.shapes", value=shapes,
                               allowed="a list of one shape, with study.shapes of one")
-        if condition_scenario(scen, c.name).study.attitude == "terrain" and scen.study.dims == "2d":
-            raise ConfigError("a planar scan has no attitude to take from the terrain",
-                              key=f"study.conditions.{c.name}.attitude", value="terrain",
-                              allowed="level for dims: 2d")
-    if scen.study.raw_maps and (scen.study.dims == "2d" or scen.study.obstacle_min_height_m > 0
-                                or scen.study.map_voxel_m is not None):
+        if c.method is not None:
+            if len(scen.study.methods) != 1:
+                raise ConfigError("a condition names one method, in a study of one method",
+                                  key=f"study.conditions.{c.name}.method", value=c.method,
+                                  allowed="a method, with study.methods of one")
+            try:
+                method_config(scen, c.method)
+            except ConfigError as e:
+                raise ConfigError(e.message, key=f"study.conditions.{c.name}.method",
+                                  value=c.method, allowed=e.allowed) from None
+    for name in _conditions(scen):
+        _validate_study(condition_scenario(scen, name).study,
+                        f"study.conditions.{name}." if name else "study.")
+
+
+def _validate_study(s: StudyConfig, prefix: str) -> None:
+    """The cross-key rules of one (condition's) study section."""
+    at = "study." if prefix == "study." else prefix + "study."
+    if s.raw_maps and (s.dims == "2d" or s.obstacle_min_height_m > 0 or s.map_voxel_m is not None):
         raise ConfigError("raw maps go to the registration as captured: no planar scans, no "
-                          "study-side ground filter or thinning", key="study.raw_maps",
+                          "study-side ground filter or thinning", key=at + "raw_maps",
                           value=True, allowed="false, or dims: 3d with obstacle_min_height_m: 0 "
                           "and map_voxel_m: null")
-    if scen.study.dims == "2d" and scen.study.attitude == "terrain":
+    if s.dims == "2d" and s.attitude == "terrain":
         raise ConfigError("a planar scan has no attitude to take from the terrain",
-                          key="study.attitude", value="terrain", allowed="level for dims: 2d")
-    if scen.study.dims == "2d" and scen.study.obstacle_min_height_m > 0:
+                          key=at + "attitude", value="terrain", allowed="level for dims: 2d")
+    if s.dims == "2d" and s.obstacle_min_height_m > 0:
         raise ConfigError("the ground filter needs 3D maps; planar scans have no ground",
-                          key="study.obstacle_min_height_m",
-                          value=scen.study.obstacle_min_height_m, allowed="0 for dims: 2d")
+                          key=at + "obstacle_min_height_m", value=s.obstacle_min_height_m,
+                          allowed="0 for dims: 2d")
+    if s.dims == "2d" and s.rocks_in_view is not None:
+        raise ConfigError("rocks in view are placed in the camera footprints' overlap (3D)",
+                          key=at + "rocks_in_view", value=s.rocks_in_view,
+                          allowed="null for dims: 2d")
 
 
 def _terrain_field(scen: Scenario, shape: str, terrain_id: int):  # noqa: ANN202
@@ -216,6 +256,39 @@ def _spacing_3d(camera_json: str, overlap: float) -> float:
     return pair_spacing(CameraConfig.model_validate_json(camera_json), overlap)
 
 
+VIEW_CELL_M = 0.1  # the overlap's cells (the study's 10 cm, as ``roversim.mapping.stations``)
+
+
+@lru_cache(maxsize=16)
+def _common_cells(camera_json: str, spacing_m: float) -> np.ndarray:
+    """Lower-left corners (base frame of the first station, x ahead) of the 10 cm cells both
+    stations' flat-ground footprints cover."""
+    model = CameraModel.from_config(CameraConfig.model_validate_json(camera_json))
+    pts = flat_ground_points(model, BASE_HEIGHT_M)
+    first = observed_cells(pts, VIEW_CELL_M)
+    second = observed_cells(pts + [spacing_m, 0.0, 0.0], VIEW_CELL_M)
+    both = np.intersect1d(first, second, assume_unique=True)
+    i, j = both >> 32, (both & 0xFFFFFFFF).astype(np.int64)
+    j = np.where(j >= 2 ** 31, j - 2 ** 32, j)  # the signed low half
+    return VIEW_CELL_M * np.column_stack([i, j]).astype(float)
+
+
+def _field_in_view(scen: Scenario, task: Task, station: tuple[float, float, float],
+                   spacing_m: float) -> RockField:
+    """``study.rocks_in_view`` rocks placed uniformly over the two footprints' overlap (the same
+    positions and sizes for every shape), on the terrain's ground, and no other rock."""
+    cells = _common_cells(scen.camera.model_dump_json(), spacing_m)
+    rng = generator(scen.seed, "rocks_in_view", task.terrain_id, task.station_id)
+    n = int(scen.study.rocks_in_view)
+    local = cells[rng.integers(0, len(cells), n)] + rng.uniform(0.0, VIEW_CELL_M, (n, 2))
+    x0, y0, heading = station
+    c, s_ = math.cos(heading), math.sin(heading)
+    x = x0 + c * local[:, 0] - s_ * local[:, 1]
+    y = y0 + s_ * local[:, 0] + c * local[:, 1]
+    tc = scen.terrain.model_copy(update={"shapes": [task.shape]})
+    return field_with_rocks_at(tc, derive_seed(scen.seed, "terrain", task.terrain_id), x, y)
+
+
 def capture_pair(scen: Scenario, task: Task) -> dict[str, Any]:
     """The task's two local maps and their true relative pose ``T_target_source``."""
 
@@ -226,6 +299,8 @@ def capture_pair(scen: Scenario, task: Task) -> dict[str, Any]:
     s = scen.study
     if s.dims == "3d":
         spacing = _spacing_3d(scen.camera.model_dump_json(), s.overlap)
+        if s.rocks_in_view is not None:
+            field = _field_in_view(scen, task, (x0, y0, heading), spacing)
         pr = make_pair(field, scen.camera, noise_rng, target_overlap=s.overlap, spacing_m=spacing,
                        yaw_error_deg=0.0, offset_m=0.0, station_xy=(x0, y0), heading_rad=heading,
                        attitude=s.attitude)
@@ -328,6 +403,7 @@ def register_trial(scen: Scenario, task: Task, spec: TrialSpec, pair: dict[str, 
     pe = pose_error(res.transform, pair["T_true"])
     row.update({"final_error_m": pe.error_m, "final_yaw_error_deg": pe.yaw_error_deg,
                 "success": is_success(pe),
+                "success_translation": pe.error_m < SUCCESS_ERROR_M,
                 "converged": bool(res.converged), "iterations": int(res.iterations),
                 "overlap_estimated": float(res.overlap_ratio), "rmse_m": float(res.rmse_m),
                 "n_source": len(source), "n_target": len(target),
@@ -363,6 +439,7 @@ def failed_row(scen: Scenario, task: Task, spec: TrialSpec, message: str, second
     """A trial that raised: recorded with its error, counted as a failure."""
     row = _row(scen, task, spec, pair, initial_error(scen, spec))
     row.update({"final_error_m": math.nan, "final_yaw_error_deg": math.nan, "success": False,
+                "success_translation": False,
                 "converged": False, "iterations": 0, "overlap_estimated": math.nan,
                 "rmse_m": math.nan, "seconds": seconds, "error": message.replace("\n", " ")[:800]})
     return row

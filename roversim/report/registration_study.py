@@ -7,9 +7,14 @@ the verdict's quality pooled over all groups (``verdict_quality``: of the ``ok``
 fraction within ``GROSS_ERROR_M`` / ``GROSS_YAW_DEG`` and the fraction of successes; of the
 failures, the fraction not ``ok``), the convergence basin (rate against initial yaw and initial
 translation), and the software ``versions``; one row per trial id (``trial_rows.unique_trials``).
-``summary.md``: a table like the study's Table 1. Figures: ``convergence_rate.png`` (rate per
-shape with interval bars, like the study's Figs. 4 and 6), ``basin_yaw.png`` and
-``basin_translation.png`` (success against the initial error).
+Each group also has ``rate_translation`` (success by the translation alone, the study's own
+criterion) with its station-resampled interval, and with two or more shapes
+``paired_differences`` gives, per condition, method, pair of shapes and criterion, the paired
+difference of the rates with its station-resampled interval.
+``summary.md``: a table like the study's Table 1 and the compared shapes' differences. Figures:
+``convergence_rate.png`` (rate per shape with interval bars, like the study's Figs. 4 and 6),
+``shape_difference.png`` (the compared shapes' difference per condition, sorted),
+``basin_yaw.png`` and ``basin_translation.png`` (success against the initial error).
 """
 
 from __future__ import annotations
@@ -29,7 +34,7 @@ from roversim.mapping.metrics import SUCCESS_ERROR_M, SUCCESS_YAW_DEG
 from roversim.report.provenance import versions_line
 from roversim.report.trial_rows import cell_float, unique_trials
 from roversim.rng import generator
-from roversim.stats import cluster_interval, rate_summary
+from roversim.stats import cluster_interval, paired_cluster_difference, rate_summary
 from roversim.versions import versions
 
 
@@ -104,6 +109,13 @@ def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, 
                                             *([cond] if cond else [])))
         summ.update({"stations": len(set(stations)), "ci95_station_low": lo,
                      "ci95_station_high": hi})
+        tflags = [r.get("success_translation", r["success"]) == "1" for r in rs]
+        tlo, thi = cluster_interval(tflags, stations,
+                                    generator(scen.seed, "bootstrap_translation", shape, method,
+                                              *([cond] if cond else [])))
+        summ.update({"rate_translation": sum(tflags) / len(tflags) if tflags else math.nan,
+                     "ci95_station_translation_low": tlo,
+                     "ci95_station_translation_high": thi})
         succ_err = [cell_float(r, "final_error_m") for r in rs if r["success"] == "1"]
         secs = [cell_float(r, "seconds") for r in rs]
         summ.update({
@@ -140,9 +152,65 @@ def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, 
                           "translation_uniform_m": [-s.translation_error_m, s.translation_error_m]},
         "overlap_target": s.overlap, "units_note": s.units_note,
         "groups": groups, "verdict_quality": verdict_quality(ok_rows),
+        "compare_shapes": list(compare_pair(s)) if compare_pair(s) else None,
+        "paired_differences": paired_differences(scen, rows),
         "by_yaw": by_yaw, "by_translation": by_t,
         "versions": versions(),
     }
+
+
+#: the success criteria a paired difference is computed under: (name, the row's column)
+CRITERIA: tuple[tuple[str, str], ...] = (
+    (f"{100 * SUCCESS_ERROR_M:g} cm and {SUCCESS_YAW_DEG:g} deg", "success"),
+    (f"{100 * SUCCESS_ERROR_M:g} cm", "success_translation"))
+
+
+def compare_pair(s) -> tuple[str, str] | None:  # noqa: ANN001
+    """The two shapes whose difference the report plots (``study.compare_shapes``, else the
+    study's first two), or None for a study of one shape."""
+    if s.compare_shapes is not None:
+        return tuple(s.compare_shapes)
+    return (s.shapes[0], s.shapes[1]) if len(s.shapes) >= 2 else None
+
+
+def paired_differences(scen, rows: list[dict[str, str]]) -> list[dict[str, Any]]:  # noqa: ANN001
+    """Per condition, method, pair of shapes and success criterion: the paired difference of
+    the rates (first shape minus second) over the trials both shapes ran (same station and
+    initial error), with its 95 % interval from resampling stations
+    (:func:`roversim.stats.paired_cluster_difference`). A trial that raised (for example a map
+    with too few points to register) counts as a failure, as in the rates."""
+    s = scen.study
+    shapes = list(dict.fromkeys(s.shapes))
+    if len(shapes) < 2:
+        return []
+    by: dict[tuple, dict[str, dict[str, str]]] = defaultdict(dict)
+    for r in rows:
+        by[(r["condition"], r["method"], r["terrain_id"], r["station_id"], r["error_id"])][r["shape"]] = r
+    conds = [c.name for c in s.conditions] or [""]
+    out = []
+    for cond in conds:
+        methods = list(dict.fromkeys(k[1] for k in by if k[0] == cond))
+        for method in methods:
+            keys = [k for k in by if k[0] == cond and k[1] == method]
+            for i, a in enumerate(shapes):
+                for b in shapes[i + 1:]:
+                    both = [by[k] for k in keys if a in by[k] and b in by[k]]
+                    if not both:
+                        continue
+                    stations = [(t[a]["terrain_id"], t[a]["station_id"]) for t in both]
+                    for crit, col in CRITERIA:
+                        fa = [t[a].get(col, t[a]["success"]) == "1" for t in both]
+                        fb = [t[b].get(col, t[b]["success"]) == "1" for t in both]
+                        d, lo, hi = paired_cluster_difference(
+                            fa, fb, stations,
+                            generator(scen.seed, "paired", cond, method, a, b, col))
+                        out.append({"condition": cond, "method": method, "shape_a": a,
+                                    "shape_b": b, "criterion": crit, "pairs": len(both),
+                                    "stations": len(set(stations)),
+                                    "rate_a": sum(fa) / len(fa), "rate_b": sum(fb) / len(fb),
+                                    "difference": d, "ci95_low": lo, "ci95_high": hi,
+                                    "excludes_zero": bool(lo > 0.0 or hi < 0.0)})
+    return out
 
 
 def _pct(x: float | None) -> str:
@@ -170,6 +238,19 @@ def summary_markdown(summary: dict[str, Any]) -> str:
                      f"{_pct(g.get('ci95_station_low'))} - {_pct(g.get('ci95_station_high'))} | "
                      f"{v.get('ok', 0)} / {v.get('degenerate', 0)} / {v.get('failed', 0)} | "
                      f"{'-' if med is None else f'{med:.2f}'} | {_pct(g['reference_rate'])} |")
+    pair = summary.get("compare_shapes")
+    diffs = [d for d in summary.get("paired_differences", [])
+             if pair and (d["shape_a"], d["shape_b"]) == tuple(pair)]
+    if diffs:
+        lines += ["", f"Paired difference {pair[0]} minus {pair[1]} (same stations and initial "
+                  "errors; 95 % interval from resampling stations):", "",
+                  "| condition | method | success | " + f"{pair[0]} | {pair[1]} | difference | "
+                  "95 % interval | excludes 0 |", "|---|---|---|---|---|---|---|---|"]
+        for d in diffs:
+            lines.append(f"| {d['condition'] or '-'} | {d['method']} | {d['criterion']} | "
+                         f"{_pct(d['rate_a'])} | {_pct(d['rate_b'])} | "
+                         f"{100 * d['difference']:+.1f} pts | {100 * d['ci95_low']:+.1f} .. "
+                         f"{100 * d['ci95_high']:+.1f} | {'yes' if d['excludes_zero'] else 'no'} |")
     q = summary.get("verdict_quality")
     if q and q["pairs"]:
         lines += ["", f"Verdict, all groups pooled ({q['pairs']} pairs): {q['ok']} marked ok, "
@@ -217,6 +298,41 @@ def plot_convergence(summary: dict[str, Any], path: Path) -> None:
     save_figure(fig, path)
 
 
+def plot_differences(summary: dict[str, Any], path: Path) -> None:
+    """The compared shapes' paired difference per condition (and method), with intervals,
+    sorted, under both success criteria."""
+    a, b = summary["compare_shapes"]
+    diffs = [d for d in summary["paired_differences"] if (d["shape_a"], d["shape_b"]) == (a, b)]
+    main, trans = CRITERIA[0][0], CRITERIA[1][0]
+    label = {(d["condition"], d["method"]) for d in diffs}
+    methods = {m for _, m in label}
+    keys = sorted(label, key=lambda k: next(d["difference"] for d in diffs
+                                            if (d["condition"], d["method"]) == k
+                                            and d["criterion"] == main))
+    fig, ax = plt.subplots(figsize=(7.5, max(3.0, 0.32 * len(keys) + 1.2)))
+    for off, crit, style in ((-0.15, main, "o"), (0.15, trans, "s")):
+        ys, xs, lo, hi = [], [], [], []
+        for i, k in enumerate(keys):
+            d = next((d for d in diffs if (d["condition"], d["method"]) == k
+                      and d["criterion"] == crit), None)
+            if d is None:
+                continue
+            ys.append(i + off)
+            xs.append(100 * d["difference"])
+            lo.append(100 * (d["difference"] - d["ci95_low"]))
+            hi.append(100 * (d["ci95_high"] - d["difference"]))
+        ax.errorbar(xs, ys, xerr=[lo, hi], fmt=style, capsize=2, ms=4,
+                    mfc="none" if crit == trans else None, label=f"success: {crit}")
+    ax.axvline(0.0, color="k", lw=0.8)
+    ax.set_yticks(range(len(keys)), [(k[0] or "-") + (f" / {k[1]}" if len(methods) > 1 else "")
+                                     for k in keys], fontsize=8)
+    ax.set_xlabel(f"{a} minus {b}: success rate difference [points] (95 %, stations resampled)")
+    ax.set_title(f"{summary['study']}: where does rock shape matter?")
+    ax.grid(axis="x", alpha=0.3)
+    ax.legend(fontsize=8, loc="best")
+    save_figure(fig, path)
+
+
 def plot_basin(summary: dict[str, Any], key: str, path: Path) -> None:
     rows = summary["by_yaw" if key == "yaw" else "by_translation"]
     fig, ax = plt.subplots(figsize=(7, 4.5))
@@ -246,6 +362,10 @@ def write_registration_report(scen, out: Path, rows: list[dict[str, str]],  # no
     write_text(out / "summary.md", summary_markdown(summary))
     if summary["groups"]:
         plot_convergence(summary, out / "convergence_rate.png")
+    if summary.get("compare_shapes") and any(
+            (d["shape_a"], d["shape_b"]) == tuple(summary["compare_shapes"])
+            for d in summary["paired_differences"]):
+        plot_differences(summary, out / "shape_difference.png")
     if summary["by_yaw"]:
         plot_basin(summary, "yaw", out / "basin_yaw.png")
     if summary["by_translation"]:

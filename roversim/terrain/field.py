@@ -168,6 +168,27 @@ def _base_z(ground: Ground, x: np.ndarray, y: np.ndarray, diam: np.ndarray) -> n
     return z
 
 
+def _draw_rocks(cfg: TerrainConfig, d: np.ndarray, rng: np.random.Generator
+                ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Shape, height, burial fraction and yaw of rocks of diameters ``d`` (in that draw order)."""
+    n = len(d)
+    shapes = np.array(cfg.shapes, dtype=object)[rng.integers(0, len(cfg.shapes), n)]
+    ratio = np.clip(rng.normal(cfg.height_ratio_mean, cfg.height_ratio_std, n),
+                    cfg.height_ratio_min, cfg.height_ratio_max)
+    h = ratio * d
+    burial = rng.uniform(0.0, cfg.burial_max_fraction, n)
+    yaw = rng.uniform(-np.pi, np.pi, n)
+    return shapes, h, burial, yaw
+
+
+def _base_heights(ground: Ground, x: np.ndarray, y: np.ndarray, d: np.ndarray, h: np.ndarray,
+                  burial: np.ndarray) -> np.ndarray:
+    """Rock bases: sunk by their burial below the lowest ground under the footprint."""
+    z = _base_z(ground, x, y, d) - burial * h
+    # on steep ground (crater walls) keep at least 10 % of the rock above the ground at its centre
+    return np.maximum(z, ground.height_at(x, y) - 0.9 * h)
+
+
 def generate_field(terrain_cfg: TerrainConfig, seed: int) -> RockField:
     """Draw a rock field for a ``TerrainConfig`` (or load ``rocks_csv``) from one seed."""
     cfg = terrain_cfg
@@ -179,17 +200,28 @@ def generate_field(terrain_cfg: TerrainConfig, seed: int) -> RockField:
                   gamma=cfg.power_law_gamma)
     rng = generator(seed, "rocks")
     d = sample_diameters(law, area[0] * area[1], cfg.min_diameter_m, cfg.max_diameter_m, rng)
-    n = len(d)
-    shapes = np.array(cfg.shapes, dtype=object)[rng.integers(0, len(cfg.shapes), n)]
-    ratio = np.clip(rng.normal(cfg.height_ratio_mean, cfg.height_ratio_std, n),
-                    cfg.height_ratio_min, cfg.height_ratio_max)
-    h = ratio * d
-    burial = rng.uniform(0.0, cfg.burial_max_fraction, n)
-    yaw = rng.uniform(-np.pi, np.pi, n)
-    x, y = _place(n, area, d, cfg.min_spacing_m, rng)
-    z = _base_z(ground, x, y, d) - burial * h
-    # on steep ground (crater walls) keep at least 10 % of the rock above the ground at its centre
-    z = np.maximum(z, ground.height_at(x, y) - 0.9 * h)
+    shapes, h, burial, yaw = _draw_rocks(cfg, d, rng)
+    x, y = _place(len(d), area, d, cfg.min_spacing_m, rng)
+    z = _base_heights(ground, x, y, d, h, burial)
+    return RockField(x, y, z, yaw, d, h, shapes, ground, area, law, seed, IRREGULAR_ROUGHNESS)
+
+
+def field_with_rocks_at(terrain_cfg: TerrainConfig, seed: int, x: np.ndarray, y: np.ndarray
+                        ) -> RockField:
+    """A field of exactly ``len(x)`` rocks at the given positions, on the ground
+    :func:`generate_field` draws for ``seed``: diameters from the site's law within
+    [``min_diameter_m``, ``max_diameter_m``), heights, burial, yaw and shape drawn as it does.
+    For studies that fix how many rocks a sensor sees."""
+    cfg = terrain_cfg
+    area = (float(cfg.area_m[0]), float(cfg.area_m[1]))
+    ground = make_ground(cfg, area, generator(seed, "ground"))
+    law = law_for(cfg.site, golombek_k=cfg.golombek_k, K=cfg.power_law_K_per_m2,
+                  gamma=cfg.power_law_gamma)
+    x, y = np.asarray(x, float), np.asarray(y, float)
+    rng = generator(seed, "rocks_at")
+    d = law.inverse_cdf(rng.random(len(x)), cfg.min_diameter_m, cfg.max_diameter_m)
+    shapes, h, burial, yaw = _draw_rocks(cfg, d, rng)
+    z = _base_heights(ground, x, y, d, h, burial)
     return RockField(x, y, z, yaw, d, h, shapes, ground, area, law, seed, IRREGULAR_ROUGHNESS)
 
 
