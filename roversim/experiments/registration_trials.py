@@ -19,11 +19,16 @@ registration raises (a plugin's :class:`roversim.errors.PluginError` too) is rec
 row and the study goes on.
 
 A condition matrix (``study.conditions``) crosses all of this with named conditions, each the
-scenario's terrain changed by a few keys (site, ground, craters, shapes ...) and optionally its
-own overlap and rover attitude: the condition is the outermost index, and condition c's terrain
-k is drawn from the same seed as every other condition's (only the condition's keys change it),
-so conditions are compared on paired draws. Every row carries the registration's confidence
-verdict and its evidence (``roversim.mapping.registration.verdict``).
+scenario's terrain and camera changed by a few keys (site, ground, craters, rock sizes and
+heights, resolution, range, noise ...), the study's per-trial keys (map kind, initial error,
+overlap, attitude, rocks in view) and optionally its own method: the condition is the outermost
+index, and condition c's terrain k is drawn from the same seed as every other condition's (only
+the condition's keys change it), so conditions are compared on paired draws. With
+``study.rocks_in_view: N`` the field is N rocks placed uniformly over the cells both stations'
+flat-ground footprints cover (the same for every shape), on the terrain's ground. Every row
+carries the registration's confidence verdict and its evidence
+(``roversim.mapping.registration.verdict``), and two outcomes: ``success`` (under 5 cm and
+0.5 deg) and ``success_translation`` (under 5 cm, the study's own criterion).
 """
 
 from __future__ import annotations
