@@ -11,7 +11,7 @@
 # from resampling stations. 19 conditions x 4 shapes x 50 stations x 20 initial errors =
 # 76,000 registrations.
 name: shape_sensitivity
-seed: 18
+seed: 1818                # held out: the conditions were set up looking only at seed 18 (one station)
 terrain:
   site: surveyor_vii
   area_m: [30.0, 30.0]      # stations lie within the central 10 m x 10 m (10 m margin)
