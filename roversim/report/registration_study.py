@@ -153,6 +153,7 @@ def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, 
         "overlap_target": s.overlap, "units_note": s.units_note,
         "groups": groups, "verdict_quality": verdict_quality(ok_rows),
         "compare_shapes": list(compare_pair(s)) if compare_pair(s) else None,
+        "reference_rates": dict(s.reference_rates),
         "paired_differences": paired_differences(scen, rows),
         "by_yaw": by_yaw, "by_translation": by_t,
         "versions": versions(),
@@ -324,6 +325,10 @@ def plot_differences(summary: dict[str, Any], path: Path) -> None:
         ax.errorbar(xs, ys, xerr=[lo, hi], fmt=style, capsize=2, ms=4,
                     mfc="none" if crit == trans else None, label=f"success: {crit}")
     ax.axvline(0.0, color="k", lw=0.8)
+    ref = summary.get("reference_rates") or {}
+    if a in ref and b in ref:  # the study's own figures for the two shapes
+        ax.axvline(100 * (ref[a] - ref[b]), color="k", ls="--", lw=1.0,
+                   label=f"the study's Table 1 ({100 * (ref[a] - ref[b]):+.1f})")
     ax.set_yticks(range(len(keys)), [(k[0] or "-") + (f" / {k[1]}" if len(methods) > 1 else "")
                                      for k in keys], fontsize=8)
     ax.set_xlabel(f"{a} minus {b}: success rate difference [points] (95 %, stations resampled)")
