@@ -85,8 +85,7 @@ def test_rocks_in_view_places_exactly_n_rocks_where_both_footprints_overlap():
     fields = {}
     for shape in ("cylinder", "prism3"):
         task = Task(scen.model_dump(mode="json"), shape, 1, 0, condition="v")
-        field = rt._terrain_field(scen, shape, 1)
-        station = rt._station(scen, field, 1, 0)
+        station = rt._station(scen, 1, 0)
         fields[shape] = f = rt._field_in_view(scen, task, station, spacing)
         assert len(f) == 5 and set(f.shape) == {shape}
         assert (f.diameter >= 0.3).all() and (f.diameter < scen.terrain.max_diameter_m).all()

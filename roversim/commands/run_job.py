@@ -45,6 +45,7 @@ def run_job(scen: Scenario, out: Path, show_progress: bool = False) -> dict[str,
     pairs = [p.to_dict() for p in online.pairs]
     n_ok = sum(p["error_after_m"] < SUCCESS_ERROR_M for p in pairs)
     dsum = trav.summary
+    fe = final_errors(pipe)
     summary = {
         "scenario": scen.name, "seed": scen.seed,
         "registration": {"method": scen.registration.method,
@@ -65,8 +66,8 @@ def run_job(scen: Scenario, out: Path, show_progress: bool = False) -> dict[str,
         "map_score": {SCORE_NAMES[k]: v.score.to_dict() for k, v in scored.items()},
         "map_score_settings": scen.map_score.model_dump(),
         # the final errors are those of the last local map's pose (where the last map was taken)
-        **final_errors(pipe),
-        **per_100m(final_errors(pipe), dsum["distance_m"]["odometry"]),
+        **fe,
+        **per_100m(fe, dsum["distance_m"]["odometry"]),
         "drive": {"end_reason": trav.log.end_reason, "completed": trav.log.completed,
                   "measured_slip": dsum["slip"]["measured"], "distance_m": dsum["distance_m"],
                   "events": dsum["events"],

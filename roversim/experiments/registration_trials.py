@@ -60,7 +60,7 @@ from roversim.mapping.ground_filter import above_ground
 from roversim.mapping.metrics import SUCCESS_ERROR_M, is_success, pose_error
 from roversim.mapping.registration import preset, register
 from roversim.mapping.registration.correspondences import as_points, voxel_sample
-from roversim.mapping.stations import flat_ground_points, observed_cells
+from roversim.mapping.stations import cell_corners, flat_ground_points, observed_cells
 from roversim.report.registration_study import write_registration_report
 from roversim.report.trial_figs import plot_trial
 from roversim.rng import derive_seed, generator
@@ -249,9 +249,10 @@ def _terrain_field(scen: Scenario, shape: str, terrain_id: int):  # noqa: ANN202
     return generate_field(tc, derive_seed(scen.seed, "terrain", terrain_id))
 
 
-def _station(scen: Scenario, field, terrain_id: int, station_id: int) -> tuple[float, float, float]:  # noqa: ANN001
+def _station(scen: Scenario, terrain_id: int, station_id: int) -> tuple[float, float, float]:
+    """The first station (uniform in the field less the margin) and its heading."""
     rng = generator(scen.seed, "station", terrain_id, station_id)
-    ax, ay = field.area_m
+    ax, ay = (float(v) for v in scen.terrain.area_m)
     m = min(STATION_MARGIN_M, 0.45 * ax, 0.45 * ay)
     return float(rng.uniform(m, ax - m)), float(rng.uniform(m, ay - m)), float(rng.uniform(-math.pi, math.pi))
 
@@ -272,10 +273,7 @@ def _common_cells(camera_json: str, spacing_m: float) -> np.ndarray:
     pts = flat_ground_points(model, BASE_HEIGHT_M)
     first = observed_cells(pts, VIEW_CELL_M)
     second = observed_cells(pts + [spacing_m, 0.0, 0.0], VIEW_CELL_M)
-    both = np.intersect1d(first, second, assume_unique=True)
-    i, j = both >> 32, (both & 0xFFFFFFFF).astype(np.int64)
-    j = np.where(j >= 2 ** 31, j - 2 ** 32, j)  # the signed low half
-    return VIEW_CELL_M * np.column_stack([i, j]).astype(float)
+    return cell_corners(np.intersect1d(first, second, assume_unique=True), VIEW_CELL_M)
 
 
 def _field_in_view(scen: Scenario, task: Task, station: tuple[float, float, float],
@@ -297,15 +295,14 @@ def _field_in_view(scen: Scenario, task: Task, station: tuple[float, float, floa
 def capture_pair(scen: Scenario, task: Task) -> dict[str, Any]:
     """The task's two local maps and their true relative pose ``T_target_source``."""
 
-    field = _terrain_field(scen, task.shape, task.terrain_id)
-    x0, y0, heading = _station(scen, field, task.terrain_id, task.station_id)
+    x0, y0, heading = _station(scen, task.terrain_id, task.station_id)
     noise_rng = generator(scen.seed, "noise", task.shape, task.terrain_id, task.station_id,
                           *([task.condition] if task.condition else []))
     s = scen.study
     if s.dims == "3d":
         spacing = _spacing_3d(scen.camera.model_dump_json(), s.overlap)
-        if s.rocks_in_view is not None:
-            field = _field_in_view(scen, task, (x0, y0, heading), spacing)
+        field = (_terrain_field(scen, task.shape, task.terrain_id) if s.rocks_in_view is None
+                 else _field_in_view(scen, task, (x0, y0, heading), spacing))
         pr = make_pair(field, scen.camera, noise_rng, target_overlap=s.overlap, spacing_m=spacing,
                        yaw_error_deg=0.0, offset_m=0.0, station_xy=(x0, y0), heading_rad=heading,
                        attitude=s.attitude)
@@ -313,6 +310,7 @@ def capture_pair(scen: Scenario, task: Task) -> dict[str, Any]:
                 "overlap_true": pr.overlap_true, "spacing": spacing, "station": (x0, y0, heading)}
 
     spacing = spacing_for_disc_overlap(s.overlap, s.scan_max_range_m)
+    field = _terrain_field(scen, task.shape, task.terrain_id)
     x1, y1 = x0 + spacing * math.cos(heading), y0 + spacing * math.sin(heading)
     local = field.around(0.5 * (x0 + x1), 0.5 * (y0 + y1), s.scan_max_range_m + spacing)
     V, F, _ = local.scene_mesh()

@@ -191,7 +191,6 @@ class OnlineMapping:
         self.pairs: list[PairRecord] = []
         self.registration_s = 0.0
         self.fusion_s = 0.0
-        self.on_map: Callable[[int], None] | None = None  # called with each map's index
 
     def add(self, lm: LocalMap) -> None:
         t0 = time.perf_counter()
@@ -207,8 +206,6 @@ class OnlineMapping:
             g.fuse(world[w])
         self.registration_s += t1 - t0
         self.fusion_s += time.perf_counter() - t1
-        if self.on_map is not None:
-            self.on_map(k)
 
     def global_map(self, which: str = "corrected") -> GridMap:
         """The global map of ``which`` poses (``corrected`` or ``odom``), as

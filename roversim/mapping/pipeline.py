@@ -62,6 +62,7 @@ from roversim.mapping.localmap import LocalMap
 from roversim.mapping.metrics import PairRecord, level_pose
 from roversim.mapping.registration import RegistrationResult, register
 from roversim.mapping.registration.api import MIN_OBSTACLE_POINTS
+from roversim.mapping.stations import cell_keys
 from roversim.sensors.stereo import PointSigma
 
 # Former ``mapping`` keys that no scenario or test set (docs/traversal_sweeps.md):
@@ -94,12 +95,6 @@ class PairEstimate:
 
 
 WINDOW_CELL_M = 0.1  # a window's older map adds only its points in cells the newer ones miss
-
-
-def _cell_keys(points: np.ndarray, res: float = WINDOW_CELL_M) -> np.ndarray:
-    """One integer per ``res`` cell of the points' x, y."""
-    ij = np.floor(points[:, :2] / res).astype(np.int64)
-    return (ij[:, 0] << 32) + (ij[:, 1] & 0xFFFFFFFF)
 
 
 def usable(verdict: Any, heading_from_odometry: bool) -> bool:
@@ -183,11 +178,11 @@ class MappingPipeline:
         k = len(self.maps) - 1
         L_prev_inv = invert(self.corrected_level[k])
         parts = [self.registration_points(prev)]
-        seen = _cell_keys(parts[0])
+        seen = cell_keys(parts[0], WINDOW_CELL_M)
         for j in range(k - 1, max(0, k - self._window() + 1) - 1, -1):  # newest first
             pts = transform_points(L_prev_inv @ self.corrected_level[j],
                                    self.registration_points(self.maps[j]))
-            keys = _cell_keys(pts)
+            keys = cell_keys(pts, WINDOW_CELL_M)
             new = ~np.isin(keys, seen)
             parts.append(pts[new])
             seen = np.union1d(seen, keys[new])

@@ -27,13 +27,27 @@ if TYPE_CHECKING:
 _PHASES = ((0.0, 0.0), (0.5, 0.5), (0.25, 0.75), (0.75, 0.25))
 
 
+def cell_keys(points: np.ndarray, resolution: float = 0.1) -> np.ndarray:
+    """One int64 key per point: its world-aligned ``resolution`` cell (i, j) of x, y, packed
+    as ``i << 32`` plus ``j``'s low 32 bits (:func:`cell_corners` unpacks it)."""
+    ij = np.floor(np.asarray(points, float)[:, :2] / resolution).astype(np.int64)
+    return (ij[:, 0] << 32) + (ij[:, 1] & 0xFFFFFFFF)
+
+
+def cell_corners(keys: np.ndarray, resolution: float = 0.1) -> np.ndarray:
+    """The (x, y) lower-left corners of the cells of :func:`cell_keys`' keys."""
+    keys = np.asarray(keys, np.int64)
+    i, j = keys >> 32, keys & 0xFFFFFFFF
+    j = np.where(j >= 2 ** 31, j - 2 ** 32, j)  # the signed low half
+    return resolution * np.column_stack([i, j]).astype(float)
+
+
 def observed_cells(points_world: np.ndarray, resolution: float = 0.1) -> np.ndarray:
-    """Sorted unique int64 keys of the world-aligned cells holding at least one point."""
+    """Sorted unique int64 keys (:func:`cell_keys`) of the cells holding at least one point."""
     pts = np.asarray(points_world, float)
     if len(pts) == 0:
         return np.zeros(0, np.int64)
-    ij = np.floor(pts[:, :2] / resolution).astype(np.int64)
-    return np.unique((ij[:, 0] << 32) + (ij[:, 1] & 0xFFFFFFFF))
+    return np.unique(cell_keys(pts, resolution))
 
 
 def cell_overlap(cells_k: np.ndarray, cells_prev: np.ndarray) -> float:
@@ -117,5 +131,6 @@ def footprint_extent(model: CameraModel, base_height_m: float) -> tuple[float, f
             float(pts[:, 1].max()))
 
 
-__all__ = ["observed_cells", "cell_overlap", "overlap_fraction", "flat_ground_points",
-           "predicted_overlap", "station_spacing", "station_distances", "footprint_extent"]
+__all__ = ["cell_keys", "cell_corners", "observed_cells", "cell_overlap", "overlap_fraction",
+           "flat_ground_points", "predicted_overlap", "station_spacing", "station_distances",
+           "footprint_extent"]
