@@ -28,7 +28,7 @@ POLL_S = 0.5
 DONE = b"done\n"
 
 
-def _stat(pid: int) -> tuple[int, int] | None:
+def process_stat(pid: int) -> tuple[int, int] | None:
     """(ppid, start time in clock ticks) of a live, non-zombie process; None otherwise."""
     try:
         text = Path(f"/proc/{pid}/stat").read_text()
@@ -42,7 +42,7 @@ def descendants(pid: int) -> dict[int, int]:
     """{pid: start time} of the live processes below ``pid``."""
     table = {}
     for d in os.listdir("/proc"):
-        if d.isdigit() and (st := _stat(int(d))) is not None:
+        if d.isdigit() and (st := process_stat(int(d))) is not None:
             table[int(d)] = st
     out: dict[int, int] = {}
     frontier = [pid]
@@ -57,7 +57,7 @@ def descendants(pid: int) -> dict[int, int]:
 
 def _kill(recorded: dict[int, int]) -> None:
     for pid, start in recorded.items():
-        st = _stat(pid)
+        st = process_stat(pid)
         if st is not None and st[1] == start:
             try:
                 os.kill(pid, signal.SIGKILL)
