@@ -8,9 +8,13 @@ quantization, and conversion to base-frame points.
 
 Metrics: ``ms`` (median time of one frame with the Embree backend, the Open3D scene already
 built), ``speedup_vs_bullet`` (median time of the same frames with the PyBullet
-``rayTestBatch`` backend, in the same run, divided by ours), ``scene_build_s`` (building the
-Open3D scene once: Embree builds its BVH at the first query), and ``points`` (median number of
-points per frame).
+``rayTestBatch`` backend, in the same run, divided by ours), ``raw_cast_ms`` (median time of
+one bare Open3D ``cast_rays`` of the same frames' 307,200 left-camera rays, already built as
+one tensor: the floor of a frame is about two such casts, the left rays and the right
+camera's line-of-sight test), ``ratio_vs_raw_cast`` = ``ms / raw_cast_ms`` (target: 2.2 or
+less), ``occlusion_ms`` (the frames' own line-of-sight tests alone, as timed inside the
+frames), ``scene_build_s`` (building the Open3D scene once: Embree builds its BVH at the first
+query), and ``points`` (median number of points per frame).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import time
 
 import numpy as np
 
+from roversim._open3d import o3d
 from roversim.config import load_scenario
 from roversim.geometry import pose
 from roversim.rng import generator
@@ -42,6 +47,36 @@ def _frame_times(cam: DepthCamera, poses: list[np.ndarray], rng: np.random.Gener
     return times, counts
 
 
+def _raw_cast_times(cam: DepthCamera, poses: list[np.ndarray]) -> list[float]:
+    """One bare ``cast_rays`` per pose of the frame's left rays (built beforehand, untimed)."""
+    m, caster, times = cam.model, cam.caster, []
+    for T in poses:
+        T_wc = T @ m.mount(T[:3, :3])
+        rays = np.empty((m.width * m.height, 6), np.float32)
+        rays[:, :3] = T_wc[:3, 3] - caster.offset
+        rays[:, 3:] = m.dirs_in32(T_wc[:3, :3])
+        t = o3d.core.Tensor(rays)
+        caster.scene.cast_rays(t, nthreads=caster.nthreads)  # warm
+        t0 = time.perf_counter()
+        caster.scene.cast_rays(t, nthreads=caster.nthreads)
+        times.append(time.perf_counter() - t0)
+    return times
+
+
+class _TimedOcclusion:
+    """Wraps a caster's line-of-sight test to time it inside the frames."""
+
+    def __init__(self, caster: EmbreeCaster) -> None:
+        self.caster, self.times = caster, []
+        self._inner = caster.occluded_dirs
+
+    def __call__(self, *args: object, **kwargs: object) -> np.ndarray:
+        t0 = time.perf_counter()
+        out = self._inner(*args, **kwargs)
+        self.times.append(time.perf_counter() - t0)
+        return out
+
+
 def run() -> dict[str, float]:
     scen = load_scenario(None)
     field, meshes = build_field(scen)
@@ -61,6 +96,13 @@ def run() -> dict[str, float]:
         t_ours, n_pts = _frame_times(ours, poses, generator(0, "bench", "embree"))
         t_ref, _ = _frame_times(ref, poses, generator(0, "bench", "bullet"))
         t_ours2, _ = _frame_times(ours, poses, generator(0, "bench", "embree"))
-    ms = statistics.median(t_ours + t_ours2)
+        t_raw = _raw_cast_times(ours, poses) + _raw_cast_times(ours, poses)
+        occl = _TimedOcclusion(caster)
+        caster.occluded_dirs = occl
+        _frame_times(ours, poses, generator(0, "bench", "embree"))
+        del caster.occluded_dirs
+    ms, raw = statistics.median(t_ours + t_ours2), statistics.median(t_raw)
     return {"ms": 1e3 * ms, "speedup_vs_bullet": statistics.median(t_ref) / ms,
+            "raw_cast_ms": 1e3 * raw, "ratio_vs_raw_cast": ms / raw,
+            "occlusion_ms": 1e3 * statistics.median(occl.times),
             "scene_build_s": build_s, "points": float(statistics.median(n_pts))}

@@ -1,8 +1,11 @@
-"""Column-wise reductions of skinny ``(N, k)`` arrays.
+"""Column-wise reductions and row updates of skinny ``(N, k)`` arrays.
 
 NumPy reduces ``a.min(axis=0)`` on an ``(N, 3)`` array with a slow strided inner loop: measured
 here 5.4 ms for 276k x 3 int64 against 0.8 ms for three 1-D column reductions (and 0.24 ms
 against 0.02 ms on 12k x 2). These run on every raw local map and every grid-search yaw.
+Broadcasting has the same inner loop of length 3: ``a *= s[:, None]`` on 307k x 3 float32 rays
+took 4-5 times as long as three column passes, which do the same float operations on the same
+elements (bit-identical results).
 """
 
 from __future__ import annotations
@@ -26,3 +29,38 @@ def finite_rows(a: np.ndarray) -> np.ndarray:
     for j in range(1, a.shape[1]):
         ok &= np.isfinite(a[:, j])
     return ok
+
+
+def scale_rows(a: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """``a *= s[:, None]`` in place (row i scaled by s[i]), one column at a time."""
+    for j in range(a.shape[1]):
+        a[:, j] *= s
+    return a
+
+
+def add_to_rows(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``a += v`` in place (the same vector added to every row), one column at a time."""
+    for j in range(a.shape[1]):
+        a[:, j] += v[j]
+    return a
+
+
+def subtract_from_rows(a: np.ndarray, v: np.ndarray) -> np.ndarray:
+    """``a -= v`` in place (the same vector subtracted from every row), one column at a time."""
+    for j in range(a.shape[1]):
+        a[:, j] -= v[j]
+    return a
+
+
+def grid_rays(col: np.ndarray, row: np.ndarray, R: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Rotated pixel rays ``x_n R[:, 0] + y_n R[:, 1] + R[:, 2]`` of an image, into ``out``
+    ((H*W, 3), row-major): ``x_n`` per column ``col`` (W,), ``y_n`` per row ``row`` (H,), in
+    ``out``'s dtype. The two products are taken per column and per row and summed over the
+    image in one pass per axis: the same operations, in the same order, as per pixel."""
+    H, W = len(row), len(col)
+    grid = out.reshape(H, W, out.shape[1])
+    for j in range(3):
+        g = grid[:, :, j]
+        np.add((col * R[j, 0])[None, :], (row * R[j, 1])[:, None], out=g)
+        g += R[j, 2]
+    return out

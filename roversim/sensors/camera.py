@@ -30,6 +30,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from roversim.arrays import grid_rays
 from roversim.geometry import rot_rpy
 
 if TYPE_CHECKING:
@@ -150,18 +151,17 @@ class CameraModel:
             object.__setattr__(self, "_dirs32", d)
         return d
 
-    def dirs_in32(self, R: np.ndarray) -> np.ndarray:
-        """(H*W, 3) float32 ``pixel_dirs()`` rotated by R (3x3): ``x_n R[:, 0] + y_n R[:, 1] + R[:, 2]``.
+    def dirs_in32(self, R: np.ndarray, out: np.ndarray | None = None) -> np.ndarray:
+        """(H*W, 3) float32 ``pixel_dirs()`` rotated by R (3x3): ``x_n R[:, 0] + y_n R[:, 1] + R[:, 2]``,
+        into ``out`` when given (e.g. a caster's ray buffer).
 
         Written out instead of a matrix product: a BLAS call with an inner size of 3 is slower
-        and spins threads that compete with the ray caster's.
+        and spins threads that compete with the ray caster's; ``x_n`` depends only on the
+        column and ``y_n`` only on the row (``roversim.arrays.grid_rays``).
         """
         d = self.pixel_dirs32()
-        R32 = np.asarray(R, np.float32)
-        out = d[:, 0:1] * R32[:, 0]
-        out += d[:, 1:2] * R32[:, 1]
-        out += R32[:, 2]
-        return out
+        out = np.empty((self.height * self.width, 3), np.float32) if out is None else out
+        return grid_rays(d[:self.width, 0], d[::self.width, 1], np.asarray(R, np.float32), out)
 
     def u_left32(self) -> np.ndarray:
         """(H*W,) float32 column coordinate u of every pixel centre, row-major, cached."""
@@ -178,9 +178,8 @@ class CameraModel:
         if cache is None or not np.array_equal(cache[0], R):
             R = np.array(R, float)
             d = self.pixel_dirs()
-            out = d[:, 0:1] * R[:, 0]
-            out += d[:, 1:2] * R[:, 1]
-            out += R[:, 2]
+            out = grid_rays(d[:self.width, 0], d[::self.width, 1], R,
+                            np.empty((self.height * self.width, 3)))
             cache = (R, out)
             object.__setattr__(self, "_rot_cache", cache)
         return cache[1]

@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
 
+from roversim.arrays import add_to_rows, scale_rows, subtract_from_rows
 from roversim.errors import ConfigError
 from roversim.sensors.camera import CameraModel, depth_to_points
 from roversim.sensors.stereo import StereoNoise, in_window, measure_depth
@@ -91,9 +92,8 @@ class DepthFrame:
         idx = np.flatnonzero(np.isfinite(flat))
         T = self.T_base_cam
         pts = np.take(self.model.pixel_dirs_in(T[:3, :3]), idx, axis=0)
-        pts *= np.take(flat, idx)[:, None]
-        pts += T[:3, 3]
-        return pts
+        scale_rows(pts, np.take(flat, idx))
+        return add_to_rows(pts, T[:3, 3])
 
 
 class DepthCamera:
@@ -157,8 +157,9 @@ class DepthCamera:
                         np.asarray(T_world_base_believed, float))[:3, :3])
         T_wc = T_wb @ T_bc
         R, C = T_wc[:3, :3], T_wc[:3, 3]
-        dirs = m.dirs_in32(R)
-        n = len(dirs)
+        n = m.width * m.height
+        buffer = getattr(self.caster, "direction_buffer", None)  # Embree: rays built in place
+        dirs = m.dirs_in32(R, None if buffer is None else buffer(n, 0))
         z_true, face = self.caster.cast(C, dirs, CAST_MARGIN * m.max_range_m)
         hit = np.isfinite(z_true)
         # left-right check on the true surface point: inside the right image, u - f B / z >= 0
@@ -167,8 +168,8 @@ class DepthCamera:
         # ... and a clear line of sight from the right camera, stopping just short of the point
         idx = np.flatnonzero(seen)
         los = np.take(dirs, idx, axis=0)  # np.take: much faster than fancy indexing here
-        los *= np.take(z_true, idx)[:, None]
-        los -= (R[:, 0] * m.baseline_m).astype(np.float32)  # P - C_right
+        scale_rows(los, np.take(z_true, idx))
+        subtract_from_rows(los, (R[:, 0] * m.baseline_m).astype(np.float32))  # P - C_right
         blocked = self.caster.occluded_dirs(C + R[:, 0] * m.baseline_m, los, 1.0 - OCCLUSION_REL_EPS)
         seen[idx[blocked]] = False
         # measurement and the matcher's window

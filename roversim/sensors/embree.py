@@ -47,17 +47,35 @@ class EmbreeCaster:
         self.offset = 0.5 * (V.min(axis=0) + V.max(axis=0)) if len(V) else np.zeros(3)
         self.n_faces = len(F)
         self.nthreads = int(nthreads)
+        self._buffers: dict[int, np.ndarray] = {}
         self.scene = o3d.t.geometry.RaycastingScene()
         if len(F):
             self.scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(V - self.offset, np.float32)),
                                      o3d.core.Tensor(np.ascontiguousarray(F, np.uint32)))
 
+    def direction_buffer(self, n: int, slot: int = 0) -> np.ndarray:
+        """An (n, 3) float32 view of this caster's ray buffer ``slot``: directions written here
+        and passed to :meth:`cast` / :meth:`occluded_dirs` are not copied again. The buffer
+        is reused: its content lasts until the next call that uses the same slot."""
+        buf = self._buffers.get(slot)
+        if buf is None or len(buf) < n:
+            buf = self._buffers[slot] = np.empty((n, 6), np.float32)
+        return buf[:n, 3:]
+
     def _rays(self, origins: np.ndarray, dirs: np.ndarray) -> "o3d.core.Tensor":
-        """(N, 6) float32 rays in the shifted frame; ``origins`` is (3,) or (N, 3)."""
-        rays = np.empty((len(dirs), 6), np.float32)
+        """(N, 6) float32 rays in the shifted frame; ``origins`` is (3,) or (N, 3). Built in a
+        reused buffer (fresh 7 MB arrays per frame cost page faults) and handed to Embree
+        without a copy; directions already in a :meth:`direction_buffer` stay where they are."""
+        n = len(dirs)
+        buf = next((b for b in self._buffers.values()
+                    if len(b) >= n and dirs.base is b and dirs.strides == (24, 4)
+                    and dirs.ctypes.data == b.ctypes.data + 12), None)
+        if buf is None:
+            buf = self.direction_buffer(n, slot=-1).base
+            buf[:n, 3:] = dirs
+        rays = buf[:n]
         rays[:, :3] = np.asarray(origins, float) - self.offset
-        rays[:, 3:] = dirs
-        return o3d.core.Tensor(rays)
+        return o3d.core.Tensor.from_numpy(rays)
 
     def cast(self, origin: np.ndarray, dirs: np.ndarray, t_max: float
              ) -> tuple[np.ndarray, np.ndarray]:

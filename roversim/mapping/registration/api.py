@@ -25,7 +25,9 @@ and RMSE as above), ``iterations`` is what it reported (else 0), ``converged`` i
 
 from __future__ import annotations
 
+import hashlib
 import time
+from collections import OrderedDict
 from dataclasses import dataclass
 from typing import Any, Callable
 
@@ -316,6 +318,28 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
                               verdict=verdict)
 
 
+_NORMALS_MEMO: OrderedDict[tuple, np.ndarray] = OrderedDict()
+NORMALS_MEMO_SIZE = 8
+
+
+def _verdict_normals(target: np.ndarray, tree: NNTree, dims: int) -> np.ndarray:
+    """The target's normals for the verdict (planar scans: in-plane normals), remembered by
+    the points' content for the last few targets: a study registers every initial error of a
+    station against the same target map, and the normals were a sixth of such a trial."""
+    t = np.ascontiguousarray(target)
+    key = (hashlib.blake2b(t.tobytes(), digest_size=16).digest(), t.shape, t.dtype.str, dims)
+    hit = _NORMALS_MEMO.get(key)
+    if hit is None:
+        hit = estimate_normals(target, tree, NORMALS_K, dims)
+        hit.setflags(write=False)
+        _NORMALS_MEMO[key] = hit
+        while len(_NORMALS_MEMO) > NORMALS_MEMO_SIZE:
+            _NORMALS_MEMO.popitem(last=False)
+    else:
+        _NORMALS_MEMO.move_to_end(key)
+    return hit
+
+
 def assess(source: np.ndarray, target: np.ndarray, tree: NNTree, T: np.ndarray,
            peak_ratio: float = float("nan"), dims: int = 3) -> Verdict:
     """The confidence verdict of pose ``T`` on the (N, 3) points it was refined on
@@ -328,7 +352,7 @@ def assess(source: np.ndarray, target: np.ndarray, tree: NNTree, T: np.ndarray,
                       finite=False)
     moved = source @ T[:3, :3].T + T[:3, 3]
     d, idx = nearest(tree, moved, CANDIDATE_RADIUS_M)
-    normals = estimate_normals(target, tree, NORMALS_K, dims)  # planar scans: in-plane normals
+    normals = _verdict_normals(target, tree, dims)
     return decide(observability(moved, target, normals, d, idx, CANDIDATE_RADIUS_M), peak_ratio,
                   axes=("x", "y", "yaw") if dims == 2 else AXES)
 

@@ -63,10 +63,13 @@ class NNTree:
             return self.scipy.query(points, k=1, distance_upper_bound=max_distance,
                                     workers=WORKERS)
         q = np.ascontiguousarray(points, dtype=np.float64)
-        idx, sq = self._sg.batch_nearest_neighbor_search(q, num_threads=1)
-        idx = np.asarray(idx, dtype=np.int64).reshape(-1)
-        d = np.sqrt(np.asarray(sq, dtype=np.float64).reshape(-1))
-        far = ~(d <= max_distance) | (idx < 0)
+        # the k = 1 search returns numpy arrays (the nearest-neighbour call builds Python lists,
+        # about a fifth of its time here); same tree, same neighbours; -1 (unsigned) = none
+        idx, sq = self._sg.batch_knn_search(q, 1, num_threads=1)
+        idx = idx.reshape(-1).view(np.int64)
+        d = np.sqrt(sq.reshape(-1), out=sq.reshape(-1))
+        far = ~(d <= max_distance)  # beyond the bound, or NaN (a NaN query)
+        far |= idx < 0
         if far.any():
             d[far] = np.inf
             idx[far] = self.n

@@ -118,10 +118,12 @@ def iterate(source: np.ndarray, target: np.ndarray, tree: NNTree, T0: np.ndarray
     d_last = np.zeros(0)
     corners = bbox_corners(source)  # the increment bound holds for every source point
     every = select is None and not np.isfinite(max_distance)  # all points pair: skip masking
+    query = tree.nearest if isinstance(tree, NNTree) else (
+        lambda q, r: nearest(tree, q, r))
     for it in range(1, max_iterations + 1):  # noqa: B007 -- `it` is read after the loop (iterations run)
         moved = np.dot(source, T[:3, :3].T)
         moved += T[:3, 3]
-        d, idx = nearest(tree, moved, max_distance)
+        d, idx = query(moved, max_distance)
         if every:
             p, ti, dk = moved, idx, d
         else:

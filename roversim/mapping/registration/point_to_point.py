@@ -45,6 +45,20 @@ def besl_mckay_rotation(sigma_px: np.ndarray) -> np.ndarray:
     return quaternion_to_matrix(vecs[:, np.argmax(vals)])
 
 
+_ONES: dict[int, np.ndarray] = {}
+
+
+def _ones(n: int) -> np.ndarray:
+    """A read-only vector of ``n`` ones (the uniform weights' BLAS sums), kept per length."""
+    v = _ONES.get(n)
+    if v is None:
+        if len(_ONES) > 64:
+            _ONES.clear()
+        v = _ONES[n] = np.ones(n)
+        v.setflags(write=False)
+    return v
+
+
 def best_fit_transform(p: np.ndarray, x: np.ndarray, weights: np.ndarray | None = None,
                        dof: str = "3d") -> np.ndarray:
     """The 4x4 transform ``T`` minimising ``sum w ||x - T p||^2`` for paired ``(N, 3)`` points."""
@@ -55,8 +69,9 @@ def best_fit_transform(p: np.ndarray, x: np.ndarray, weights: np.ndarray | None 
         return T
     if weights is None:  # uniform weights: BLAS sums, no weight arrays
         ws = float(len(p))
-        mp = np.ones(len(p)) @ p / ws
-        mx = np.ones(len(x)) @ x / ws
+        one = _ones(len(p))
+        mp = one @ p / ws
+        mx = one @ x / ws
         w = None
     else:
         w = np.asarray(weights, float)
@@ -65,14 +80,16 @@ def best_fit_transform(p: np.ndarray, x: np.ndarray, weights: np.ndarray | None 
             return T
         mp = (w @ p) / ws
         mx = (w @ x) / ws
-    pc = p - mp
-    xc = x - mx
     if dof == "6dof":
+        pc = p - mp
+        xc = x - mx
         wpc = pc if w is None else pc * w[:, None]
         sigma = wpc.T @ xc / ws  # Sigma_px = E[(p - mp)(x - mx)^T]
         R = besl_mckay_rotation(sigma)
-    else:
-        cov = (pc[:, :2].T @ xc[:, :2]) if w is None else ((pc[:, :2] * w[:, None]).T @ xc[:, :2])
+    else:  # only x and y enter the yaw: centre those two columns alone
+        pc = p[:, :2] - mp[:2]
+        xc = x[:, :2] - mx[:2]
+        cov = (pc.T @ xc) if w is None else ((pc * w[:, None]).T @ xc)
         s = cov[0, 1] - cov[1, 0]  # sum w (p_x x_y - p_y x_x)
         c = cov[0, 0] + cov[1, 1]  # sum w (p_x x_x + p_y x_y)
         yaw = np.arctan2(s, c)
