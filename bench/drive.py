@@ -8,6 +8,16 @@ Metrics (world building excluded from the real-time factors and reported on its 
 - ``realtime_factor_terramechanics``: the same drive, same run, with ``slip.model:
   terramechanics`` (lunar regolith: the wheels sink and get soil forces every physics step)
   instead of the prescribed constant slip;
+- ``bare_step_realtime_factor``: the floor: the drive's own ``p.stepSimulation`` calls alone
+  (each timed in the same drive: the same world, rover and contacts, step by step),
+  simulated / wall seconds;
+- ``fraction_of_bare_step`` = ``realtime_factor / bare_step_realtime_factor``, the share of
+  the drive's wall time spent in PyBullet's step (target: at least 0.8, i.e. the controller,
+  odometry, slip and hazard checks around the physics cost under a quarter of it);
+- ``bare_loop_realtime_factor``: for reference, a separate loop of nothing but
+  ``p.stepSimulation`` from the same start (wheels driven at the drive's speed, no
+  controller), as many steps as the drive took: its contacts differ from the drive's, and so
+  does its speed by some per cent either way;
 - ``world_build_s``: drawing the field, making the meshes and building the PyBullet world;
 - ``speedup_vs_pybullet_defaults``: the same drive, same run, with PyBullet's own solver
   settings (50 iterations, friction cone) instead of the rover's (20, two-direction friction):
@@ -28,15 +38,50 @@ from roversim.sim import build_field, build_simulation
 DISTANCE_M = 20.0
 
 
-def _drive(scen, field, meshes) -> tuple[float, float, float, float]:
+def _drive(scen, field, meshes, physics: list[float] | None = None
+           ) -> tuple[float, float, float, float]:
+    """(simulated s, wall s, CPU s, world build s) of the drive; with ``physics`` (a list)
+    every ``stepSimulation`` call is timed and the sum appended to it."""
     with build_simulation(scen, field=field, meshes=meshes, distance_m=DISTANCE_M) as s:
-        c0, w0 = time.process_time(), time.perf_counter()
-        log = drive_straight(s.world, s.rover, DISTANCE_M, scen.drive.speed_mps,
-                             heading_hold=scen.drive.heading_hold, settle_s=scen.drive.settle_s)
-        cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+        step, spent = s.world.step, [0.0]
+        if physics is not None:
+            import pybullet as p
+
+            cid = s.world.client
+
+            def timed(n: int = 1) -> None:
+                for _ in range(n):
+                    t0 = time.perf_counter()
+                    p.stepSimulation(physicsClientId=cid)
+                    spent[0] += time.perf_counter() - t0
+            s.world.step = timed
+        try:
+            c0, w0 = time.process_time(), time.perf_counter()
+            log = drive_straight(s.world, s.rover, DISTANCE_M, scen.drive.speed_mps,
+                                 heading_hold=scen.drive.heading_hold, settle_s=scen.drive.settle_s)
+            cpu, wall = time.process_time() - c0, time.perf_counter() - w0
+        finally:
+            s.world.step = step
         if not log.completed:
             raise RuntimeError(f"bench drive ended early: {log.end_reason}")
+        if physics is not None:
+            physics.append(spent[0])
         return log.duration_s, wall, cpu, s.timings_s["world"]
+
+
+def _bare_steps(scen, field, meshes, n: int) -> float:
+    """Wall seconds of ``n`` bare ``stepSimulation`` calls with the rover driving."""
+    import pybullet as p
+
+    with build_simulation(scen, field=field, meshes=meshes, distance_m=DISTANCE_M) as s:
+        s.rover.command(scen.drive.speed_mps, 0.0)
+        for _ in range(20):  # the motors ramp to speed and hold it
+            s.rover.step()
+        cid = s.world.client
+        w0 = time.perf_counter()
+        for _ in range(n):
+            p.stepSimulation(physicsClientId=cid)
+        return time.perf_counter() - w0
 
 
 def run() -> dict[str, float]:
@@ -45,6 +90,8 @@ def run() -> dict[str, float]:
     field, meshes = build_field(scen)
     t_field = time.perf_counter() - t0
     sim, wall, cpu, t_world = _drive(scen, field, meshes)
+    physics: list[float] = []
+    sim_p, wall_p, _, _ = _drive(scen, field, meshes, physics)
     # PyBullet's own defaults (50 iterations, friction cone) against roversim's constants
     with mock.patch.multiple("roversim.rover.rover", PHYSICS_SOLVER_ITERATIONS=50,
                              PHYSICS_CONE_FRICTION=True):
@@ -52,6 +99,9 @@ def run() -> dict[str, float]:
     soil = scen.model_copy(deep=True)
     soil.slip.model = "terramechanics"
     sim_t, wall_t, _, _ = _drive(soil, field, meshes)
+    steps = int(round(sim / scen.world.timestep_s))
+    sim_bare = steps * scen.world.timestep_s
+    bare_loop = sim_bare / _bare_steps(scen, field, meshes, steps)
     fine = scen.model_copy(deep=True)
     fine.world.timestep_s = 1.0 / 240.0
     _, wall_f, _, _ = _drive(fine, field, meshes)
@@ -59,6 +109,9 @@ def run() -> dict[str, float]:
         "realtime_factor": sim / wall,
         "realtime_factor_cpu": sim / cpu,
         "realtime_factor_terramechanics": sim_t / wall_t,
+        "bare_step_realtime_factor": sim_p / physics[0],
+        "fraction_of_bare_step": physics[0] / wall_p,
+        "bare_loop_realtime_factor": bare_loop,
         "world_build_s": t_field + t_world,
         "speedup_vs_pybullet_defaults": wall_base / wall,
         "speedup_vs_dt_1_240": wall_f / wall,
