@@ -12,7 +12,16 @@ Metrics:
   settling, 8-frame panorama);
 - ``reset_s``: mean wall time of the following resets (the world is kept: the rover is reset
   in place, settles 1 s and pans its mast once around), over 10 resets;
-- ``mapped_steps_per_s``: ``steps_per_s`` of ``roversim/LunarNavMapped-v0`` (when it exists).
+- ``mapped_steps_per_s``: ``steps_per_s`` of ``roversim/LunarNavMapped-v0`` (when it exists);
+- ``vector_steps_per_s``: environment steps per second of Gymnasium's ``AsyncVectorEnv`` of 2
+  environments made with ``threads=1`` (one core each), seeded random actions, over
+  ``VECTOR_STEPS`` vector steps;
+- ``single_thread_steps_per_s``: one such environment alone in this process, the same
+  actions (what the vector's workers each run);
+- ``vector_scaling_2`` = ``vector_steps_per_s / single_thread_steps_per_s`` (target: at least
+  1.8 on 2 cores);
+- ``vector_vs_default_env``: ``vector_steps_per_s`` over one default environment (all cores
+  to itself) on the same actions.
 """
 
 from __future__ import annotations
@@ -20,11 +29,14 @@ from __future__ import annotations
 import time
 
 import gymnasium as gym
+import numpy as np
 
 import roversim  # noqa: F401  (registers the ids)
 from roversim.envs.agents import HeuristicAgent
 
 STEPS = 600
+VECTOR_STEPS = 300
+ENV_ID = "roversim/LunarNav-v0"
 
 
 def _stepping(env_id: str, **kwargs) -> tuple[float, float, float]:
@@ -52,7 +64,7 @@ def _stepping(env_id: str, **kwargs) -> tuple[float, float, float]:
 
 
 def _resets() -> tuple[float, float]:
-    env = gym.make("roversim/LunarNav-v0")
+    env = gym.make(ENV_ID)
     try:
         t = time.perf_counter()
         env.reset(seed=1)
@@ -65,6 +77,48 @@ def _resets() -> tuple[float, float]:
         env.close()
 
 
+def _actions(space: gym.spaces.Box, n: int, envs: int) -> np.ndarray:
+    """Seeded uniform actions, (n, envs, dim): the same stream for every measurement."""
+    rng = np.random.default_rng(20)
+    return rng.uniform(space.low, space.high, (n, envs, *space.shape)).astype(space.dtype)
+
+
+def _single(actions: np.ndarray, threads: int) -> float:
+    """Steps per second of one environment in this process on ``actions[:, 0]``."""
+    env = gym.make(ENV_ID, threads=threads)
+    try:
+        env.reset(seed=0)
+        for a in actions[:10, 0]:  # warm caches
+            env.step(a)
+        wall = 0.0
+        for a in actions[:, 0]:
+            t0 = time.perf_counter()
+            _, _, term, trunc, _ = env.step(a)
+            wall += time.perf_counter() - t0
+            if term or trunc:
+                env.reset()
+        return len(actions) / wall
+    finally:
+        env.close()
+
+
+def _vector(actions: np.ndarray) -> float:
+    """Environment steps per second of an ``AsyncVectorEnv`` of ``actions.shape[1]``
+    single-thread environments (start-up and the first resets excluded)."""
+    n = actions.shape[1]
+    envs = gym.vector.AsyncVectorEnv([lambda: gym.make(ENV_ID, threads=1)] * n)
+    try:
+        envs.reset(seed=0)
+        for a in actions[:10]:
+            envs.step(a)
+        t0 = time.perf_counter()
+        for a in actions:
+            envs.step(a)
+        return n * len(actions) / (time.perf_counter() - t0)
+    finally:
+        envs.close()
+
+
 def run() -> dict[str, float]:
     sps, sps_cpu, rtf = _stepping("roversim/LunarNav-v0")
     out = {
@@ -73,6 +127,12 @@ def run() -> dict[str, float]:
         "realtime_factor": rtf,
     }
     out["reset_first_s"], out["reset_s"] = _resets()
+    space = gym.make(ENV_ID).action_space
+    acts = _actions(space, VECTOR_STEPS, 2)
+    out["vector_steps_per_s"] = _vector(acts)
+    out["single_thread_steps_per_s"] = _single(acts, threads=1)
+    out["vector_scaling_2"] = out["vector_steps_per_s"] / out["single_thread_steps_per_s"]
+    out["vector_vs_default_env"] = out["vector_steps_per_s"] / _single(acts, threads=0)
     try:
         gym.spec("roversim/LunarNavMapped-v0")
         import importlib

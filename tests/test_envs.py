@@ -259,6 +259,40 @@ def test_same_seed_and_actions_give_identical_observations():
     _identical_rollouts(a, b, rollout)
 
 
+THREADS_CHECK = r'''
+import json, sys, numpy as np, gymnasium as gym, roversim
+from threadpoolctl import threadpool_info
+from gymnasium.utils.env_checker import data_equivalence
+small = json.loads(sys.argv[1])
+acts = np.random.default_rng(0).uniform(-1, 1, (12, 2)).astype(np.float32)
+def rollout(threads):
+    env = gym.make("roversim/LunarNav-v0", threads=threads, **small)
+    try:
+        out = [env.reset(seed=5)[0]] + [env.step(a)[0] for a in acts]
+        return out, env.unwrapped.physics.camera.caster.nthreads
+    finally:
+        env.close()
+blas = lambda: sorted({i["num_threads"] for i in threadpool_info() if i["user_api"] == "blas"})
+many, n0 = rollout(0)
+before = blas()
+one, n1 = rollout(1)
+same = all(data_equivalence(a, b, exact=True) for a, b in zip(many, one))
+print(json.dumps([same, n0, n1, before, blas()]))
+'''
+
+
+def test_threads_1_casts_on_one_thread_limits_blas_and_changes_no_result():
+    import json
+
+    r = subprocess.run([sys.executable, "-c", THREADS_CHECK, json.dumps(SMALL)],
+                       capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr
+    same, n0, n1, blas_before, blas_after = json.loads(r.stdout.strip().splitlines()[-1])
+    assert same, "observations differ between threads=0 and threads=1"
+    assert (n0, n1) == (0, 1)  # Embree: every core, then one thread
+    assert blas_after == [1], (blas_before, blas_after)
+
+
 def _identical_rollouts(a, b, rollout) -> None:
     try:
         first = rollout(a, 11)
@@ -320,6 +354,8 @@ def test_bad_keywords_are_config_errors(tmp_path):
         gym.make(V0, slip=3.0)
     with pytest.raises(ConfigError, match="goal_distance_m"):
         gym.make(V0, goal_distance_m=(30, 20))
+    with pytest.raises(ConfigError, match="threads"):
+        gym.make(V0, threads=-1)
     with pytest.raises(ConfigError, match="terrain.area_m"):
         gym.make(V0, terrain={"area_m": [10, 10]})
     with pytest.raises(ConfigError, match="terrain.site"):

@@ -102,6 +102,8 @@ class NavConfig(Strict):
     camera_decimation: int = Field(4, ge=1, le=64)
     panorama_views: int = Field(8, ge=0, le=64)
     patch_cells: int = Field(64, ge=8, le=1024)
+    # compute
+    threads: int = Field(0, ge=0, le=1024)
 
     @field_validator("slip", mode="before")
     @classmethod

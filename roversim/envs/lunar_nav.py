@@ -95,7 +95,12 @@ class LunarNavEnv(gym.Env):
       the map use), ``rover`` (``RoverConfig`` keys);
     - ``camera`` (``CameraConfig`` keys), ``camera_decimation`` (4: the sensor resolution is
       ``camera.width_px / 4`` x ``camera.height_px / 4``), ``patch_cells`` (64),
-      ``panorama_views`` (8). The 1 s settling at the start, the rates (5 Hz control, 60 Hz physics), the
+      ``panorama_views`` (8);
+    - ``threads`` (0): 0 leaves the libraries their defaults (Embree casts on every core, BLAS
+      its own threads); ``n`` > 0 casts on ``n`` threads and limits this process's BLAS to
+      ``n`` (``threadpoolctl``; a process-wide setting). ``threads=1`` makes one environment
+      use one core: the setting for vectorised environments, one per core. Results do not
+      depend on it. The 1 s settling at the start, the rates (5 Hz control, 60 Hz physics), the
       patch's cell size and the reward weights are constants (``roversim.envs.config``,
       ``roversim.envs.task``).
 

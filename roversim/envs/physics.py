@@ -163,6 +163,10 @@ class NavPhysics:
     def __init__(self, cfg: NavConfig, localizer_factory=None) -> None:  # noqa: ANN001
 
         self.cfg = cfg
+        if cfg.threads > 0:  # one environment per core: BLAS on as many threads as asked
+            from threadpoolctl import threadpool_limits
+
+            threadpool_limits(limits=cfg.threads)
         self._localizer_factory = localizer_factory or make_localizer
         self._pool: dict[int, LoadedField] = {}
         self.active: LoadedField | None = None
@@ -229,7 +233,8 @@ class NavPhysics:
                                        control_rate_hz=CONTROL_HZ, x=0.5 * side,
                                        y=0.5 * side, yaw=0.0, spawn_height_m=0.45)
         try:
-            camera = DepthCamera.from_config(self.camera_cfg, sim.world, backend="embree")
+            camera = DepthCamera.from_config(self.camera_cfg, sim.world, backend="embree",
+                                             threads=cfg.threads)
             tall = exposed_height(field) > HIT_ROCK_HEIGHT_M if len(field) else \
                 np.zeros(0, bool)
             tall_xyr = np.column_stack([field.x[tall], field.y[tall], 0.5 * field.diameter[tall]])

@@ -109,11 +109,12 @@ class DepthCamera:
     @classmethod
     def from_config(cls, cfg: CameraConfig, world: World | None = None, *, scene: tuple | None = None,
                     backend: str | None = None, ignore_bodies: Iterable[int] = (),
-                    noise: bool | None = None) -> "DepthCamera":
+                    noise: bool | None = None, threads: int = 0) -> "DepthCamera":
         """A camera for a ``CameraConfig`` over ``world`` (or a bare ``scene=(V, F, owner)``).
 
         ``backend`` and ``noise`` override the config. The Embree backend reuses the world's
-        caster (built once per world); ``ignore_bodies`` is for the PyBullet backend (the rover).
+        caster (built once per world); ``threads`` > 0 sets how many threads it casts on (0:
+        every core); ``ignore_bodies`` is for the PyBullet backend (the rover).
         """
 
         model = CameraModel.from_config(cfg)
@@ -130,6 +131,8 @@ class DepthCamera:
                 caster, owner = caster_for_world(world), world.scene[2]
             else:
                 raise ValueError("the embree backend needs a world or a scene")
+            if threads > 0:
+                caster.nthreads = int(threads)
             return cls(model, caster, nz, owner)
         if backend == "bullet":
             from roversim.sensors.bullet import BulletCaster
