@@ -11,12 +11,18 @@ included). Metrics:
 - ``scaling_2_vs_1`` = ``trials_per_s / trials_per_s_1`` (acceptance: at least 1.6);
 - ``table1_minutes``: the full study's trial count over ``trials_per_s`` (a projection; the
   README gives the measured time of a full run);
-- ``identical``: 1 if both runs wrote the same results (timing columns aside), else 0.
+- ``identical``: 1 if both runs wrote the same results (timing columns aside), else 0;
+- ``trials_per_s_ray_cluster``: the same study through ``--executor ray`` on a Ray cluster of
+  two 1-CPU nodes on this machine (``ray start --head`` plus one ``ray start --address``:
+  ``roversim.experiments.ray_cluster``; cluster start-up excluded, the driver's connection
+  included), when Ray is installed; ``identical_ray_cluster``: 1 if its rows equal the local
+  runs'.
 """
 
 from __future__ import annotations
 
 import csv
+import os
 import tempfile
 import time
 from pathlib import Path
@@ -46,7 +52,31 @@ def run() -> dict[str, float]:
             run_study(scen, out, workers=workers, progress=False)
             times[workers] = time.perf_counter() - t0
             results[workers] = _rows(out / "trials.csv")
+        ray = _ray_cluster(scen, Path(tmp) / "ray")
     tps1, tps2 = n / times[1], n / times[2]
-    return {"trials": float(n), "trials_per_s": tps2, "trials_per_s_1": tps1,
-            "scaling_2_vs_1": tps2 / tps1, "table1_minutes": trial_count(full) / tps2 / 60.0,
-            "identical": float(results[1] == results[2])}
+    out = {"trials": float(n), "trials_per_s": tps2, "trials_per_s_1": tps1,
+           "scaling_2_vs_1": tps2 / tps1, "table1_minutes": trial_count(full) / tps2 / 60.0,
+           "identical": float(results[1] == results[2])}
+    if ray is not None:
+        out["trials_per_s_ray_cluster"] = n / ray[0]
+        out["identical_ray_cluster"] = float(ray[1] == results[1])
+    return out
+
+
+def _ray_cluster(scen, out: Path) -> tuple[float, list[tuple]] | None:
+    """(seconds, rows) of the study on a local two-node Ray cluster; None without Ray."""
+    os.environ.setdefault("RAY_AUTH_MODE", "disabled")  # the local test cluster (read at import)
+    try:
+        import ray
+    except ImportError:
+        return None
+    from roversim.experiments.ray_cluster import LocalRayCluster
+
+    with LocalRayCluster(nodes=2, cpus_per_node=1) as cluster:
+        t0 = time.perf_counter()
+        run_study(scen, out, workers=None, progress=False, executor="ray",
+                  address=cluster.address)
+        seconds = time.perf_counter() - t0
+        if ray.is_initialized():
+            ray.shutdown()
+    return seconds, _rows(out / "trials.csv")

@@ -20,7 +20,8 @@ from roversim.errors import ConfigError
 from roversim.experiments.parent_watch import die_with_parent
 from roversim.progress import bar
 
-THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+# one thread per worker for BLAS, OpenMP and roversim's ray casts (roversim.sensors.embree)
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "ROVERSIM_THREADS")
 
 
 def _single_threaded_env() -> None:

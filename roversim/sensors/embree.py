@@ -9,12 +9,18 @@ Surveyor VII field on 2 cores); a caster is built once and reused for every fram
 bounding box meets a box: exact for any ray that stays inside that box (a camera anywhere in
 the box's interior shrunk by the maximum ray length).
 
+Threads: a caster casts on ``nthreads`` threads; the default, ``THREADS_ENV`` from the
+environment or else 0, means every core. Sweep workers set ``ROVERSIM_THREADS=1`` (one core
+per worker: the pool provides the parallelism, and two workers each casting on every core only
+contend). Ray casts are exact: the thread count changes no result.
+
 Embree works in float32. To keep sub-millimetre accuracy far from the origin, vertices and ray
 origins are shifted by the centre of the mesh (in float64) before the cast.
 """
 
 from __future__ import annotations
 
+import os
 import weakref
 from typing import TYPE_CHECKING
 
@@ -26,6 +32,15 @@ if TYPE_CHECKING:
     from roversim.world import World
 
 
+THREADS_ENV = "ROVERSIM_THREADS"
+
+
+def default_threads() -> int:
+    """Threads a new caster casts on: ``$ROVERSIM_THREADS`` when set (0 = every core)."""
+    v = os.environ.get(THREADS_ENV, "")
+    return int(v) if v.isdigit() else 0
+
+
 class EmbreeCaster:
     """First-hit ray caster over a triangle mesh (vertices (M, 3), faces (K, 3))."""
 
@@ -33,7 +48,7 @@ class EmbreeCaster:
 
     def __init__(self, V: np.ndarray, F: np.ndarray,
                  bounds: tuple[float, float, float, float, float, float] | None = None,
-                 nthreads: int = 0) -> None:
+                 nthreads: int | None = None) -> None:
         V = np.asarray(V, float)
         F = np.asarray(F, np.int64)
         self.face_index = None  # original face index of each kept face (None = all kept)
@@ -46,7 +61,7 @@ class EmbreeCaster:
             F = F[keep]
         self.offset = 0.5 * (V.min(axis=0) + V.max(axis=0)) if len(V) else np.zeros(3)
         self.n_faces = len(F)
-        self.nthreads = int(nthreads)
+        self.nthreads = default_threads() if nthreads is None else int(nthreads)
         self._buffers: dict[int, np.ndarray] = {}
         self.scene = o3d.t.geometry.RaycastingScene()
         if len(F):
