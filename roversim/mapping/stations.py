@@ -20,6 +20,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from roversim.arrays import col_max, col_min
+
 if TYPE_CHECKING:
     from roversim.mapping.localmap import LocalMap
     from roversim.sensors.camera import CameraModel
@@ -85,12 +87,38 @@ def predicted_overlap(model: CameraModel, base_height_m: float, spacing_m: float
                       _pts: np.ndarray | None = None) -> float:
     """Overlap of two flat-ground captures ``spacing_m`` apart along the heading."""
     pts = flat_ground_points(model, base_height_m) if _pts is None else _pts
+    return _overlap_at(pts, spacing_m, resolution, _phase_cells(pts, resolution))
+
+
+def _phase_cells(pts: np.ndarray, resolution: float) -> list[np.ndarray]:
+    """The first capture's cells (i, j) at each grid phase (they do not depend on the spacing)."""
+    return [_cell_ij(pts + [fx * resolution, fy * resolution, 0.0], resolution)
+            for fx, fy in _PHASES]
+
+
+def _cell_ij(points: np.ndarray, resolution: float) -> np.ndarray:
+    """(N, 2) int64 cell indices, as :func:`cell_keys` computes them before packing."""
+    return np.floor(points[:, :2] / resolution).astype(np.int64)
+
+
+def _overlap_at(pts: np.ndarray, spacing_m: float, resolution: float,
+                prev: list[np.ndarray]) -> float:
+    """:func:`cell_overlap` of the shifted capture with the first one, per phase, averaged:
+    the cells counted on a dense grid over both (the same counts as the sorted unique keys,
+    a fraction of the time: the bisection of :func:`station_spacing` calls this ~11 times)."""
     vals = []
-    for fx, fy in _PHASES:
+    for (fx, fy), before in zip(_PHASES, prev):
         shift = np.array([fx * resolution, fy * resolution, 0.0])
-        prev = observed_cells(pts + shift, resolution)
-        cur = observed_cells(pts + shift + [spacing_m, 0.0, 0.0], resolution)
-        vals.append(cell_overlap(cur, prev))
+        cur = _cell_ij(pts + shift + [spacing_m, 0.0, 0.0], resolution)
+        lo = np.minimum(col_min(before), col_min(cur))
+        span = np.maximum(col_max(before), col_max(cur)) - lo + 1
+        grid = np.zeros(int(span[0] * span[1]), np.uint8)
+        grid[(before[:, 0] - lo[0]) * span[1] + (before[:, 1] - lo[1])] = 1
+        mine = np.zeros_like(grid)
+        mine[(cur[:, 0] - lo[0]) * span[1] + (cur[:, 1] - lo[1])] = 1
+        n_cur = int(np.count_nonzero(mine))
+        vals.append(float("nan") if n_cur == 0 else
+                    float(np.count_nonzero(mine & grid)) / n_cur)
     return float(np.mean(vals))
 
 
@@ -107,9 +135,10 @@ def station_spacing(model: CameraModel, target_overlap: float = 0.7, base_height
     if len(pts) == 0:
         raise ValueError("the camera sees no ground within its range window")
     lo, hi = 0.0, float(np.ptp(pts[:, 0])) + 2 * resolution  # overlap(hi) = 0
+    prev = _phase_cells(pts, resolution)
     while hi - lo > tol_m:
         mid = 0.5 * (lo + hi)
-        if predicted_overlap(model, base_height_m, mid, resolution, pts) > target_overlap:
+        if _overlap_at(pts, mid, resolution, prev) > target_overlap:
             lo = mid
         else:
             hi = mid
