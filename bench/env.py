@@ -14,7 +14,7 @@ Metrics:
   in place, settles 1 s and pans its mast once around), over 10 resets;
 - ``mapped_steps_per_s``: ``steps_per_s`` of ``roversim/LunarNavMapped-v0`` (when it exists);
 - ``vector_steps_per_s``: environment steps per second of Gymnasium's ``AsyncVectorEnv`` of 2
-  environments made with ``threads=1`` (one core each), seeded random actions, over
+  environments made with ``threads=1`` (one core each, spawn-started workers), seeded random actions, over
   ``VECTOR_STEPS`` vector steps;
 - ``single_thread_steps_per_s``: one such environment alone in this process, the same
   actions (what the vector's workers each run);
@@ -26,6 +26,7 @@ Metrics:
 
 from __future__ import annotations
 
+import functools
 import time
 
 import gymnasium as gym
@@ -106,7 +107,8 @@ def _vector(actions: np.ndarray) -> float:
     """Environment steps per second of an ``AsyncVectorEnv`` of ``actions.shape[1]``
     single-thread environments (start-up and the first resets excluded)."""
     n = actions.shape[1]
-    envs = gym.vector.AsyncVectorEnv([lambda: gym.make(ENV_ID, threads=1)] * n)
+    make = functools.partial(gym.make, "roversim:" + ENV_ID, threads=1)  # imports roversim
+    envs = gym.vector.AsyncVectorEnv([make] * n, context="spawn")  # fresh processes
     try:
         envs.reset(seed=0)
         for a in actions[:10]:
