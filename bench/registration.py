@@ -17,19 +17,24 @@ Metrics (medians over 3 pairs x 3 repeats, all single-threaded where we control 
 - ``ms_thin``, ``ms_init``, ``ms_normals``, ``ms_refine``: where ``ms`` goes (thinning, grid
   search, k-d tree and normals, overlap-estimation refinement);
 - ``ms_rough``, ``ms_open3d_icp_rough``, ``ratio_rough_vs_open3d_icp``: the same comparison on
-  the rough-ground pairs (acceptance: 3 or less).
+  the rough-ground pairs (acceptance: 3 or less);
+- ``study_tree_passes``: k-d tree passes (``NNTree.nearest`` calls, each over one map's points)
+  the study's method makes on a default pair, and ``ms_study_floor``: those passes times one
+  pass of the source through the target's tree, the part of ``ms_study`` no implementation of
+  the same iterations can avoid.
 """
 
 from __future__ import annotations
 
 import statistics
 import time
+from unittest import mock
 
 import numpy as np
 
 from roversim.config import GroundConfig, Scenario
 from roversim.experiments.pairs import make_pair
-from roversim.mapping.registration import preset, register
+from roversim.mapping.registration import correspondences, preset, register
 from roversim.mapping.registration.correspondences import as_points, voxel_sample
 from roversim.mapping.registration.open3d_icp import open3d_point_to_point_once
 from roversim.rng import generator
@@ -64,12 +69,35 @@ def _rough(scen: Scenario) -> tuple[float, float]:
     return 1000 * statistics.median(ours), 1000 * statistics.median(o3d_ms)
 
 
+def _study_floor(src: np.ndarray, tgt: np.ndarray, T_init: np.ndarray, s_thin: np.ndarray,
+                 t_thin: np.ndarray) -> tuple[int, float]:
+    """(k-d tree passes of the study's method, their time at one pass's cost in ms): one pass
+    is the thinned source (as ``register`` thins it) through the thinned target's tree."""
+    cfg, calls = preset("study"), {"points": 0, "n": 0}
+    inner = correspondences.NNTree.nearest
+
+    def counting(self, points, max_distance=np.inf):
+        calls["n"] += 1
+        calls["points"] += len(points)
+        return inner(self, points, max_distance)
+    with mock.patch.object(correspondences.NNTree, "nearest", counting):
+        register(src, tgt, T_init, cfg)
+    s = s_thin
+    tree = correspondences.build_tree(t_thin)
+    one = []
+    for _ in range(10):
+        t0 = time.perf_counter()
+        tree.nearest(s)
+        one.append(time.perf_counter() - t0)
+    return calls["n"], 1000 * statistics.median(one) * calls["points"] / len(s)
+
+
 def run() -> dict[str, float]:
     scen = Scenario()
     field = generate_field(scen.terrain, 7)
     cfg = scen.registration
     sigma = PointSigma.from_config(scen.camera)
-    ours, study, o3d_ms, npts = [], [], [], []
+    ours, study, o3d_ms, npts, floors = [], [], [], [], []
     stages: dict[str, list[float]] = {"thin": [], "init": [], "normals": [], "refine": []}
     for k in range(PAIRS):
         pair = make_pair(field, scen.camera, generator(7, "bench_registration", k))
@@ -78,6 +106,7 @@ def run() -> dict[str, float]:
         s_thin = voxel_sample(as_points(src, 3), cfg.voxel_m, rng)
         t_thin = voxel_sample(as_points(tgt, 3), cfg.voxel_m, rng)
         npts.append(len(s_thin))
+        floors.append(_study_floor(src, tgt, pair.T_init, s_thin, t_thin))
         for _ in range(REPEATS):
             t0 = time.perf_counter()
             r = register(src, tgt, pair.T_init, cfg, sigma=sigma)
@@ -98,4 +127,6 @@ def run() -> dict[str, float]:
             "ratio_vs_open3d_icp": ms / ms_o3d, "points": float(statistics.median(npts)),
             **{f"ms_{k}": 1000 * statistics.median(v) for k, v in stages.items()},
             "ms_rough": ms_r, "ms_open3d_icp_rough": ms_o3d_r,
-            "ratio_rough_vs_open3d_icp": ms_r / ms_o3d_r}
+            "ratio_rough_vs_open3d_icp": ms_r / ms_o3d_r,
+            "study_tree_passes": float(statistics.median(f[0] for f in floors)),
+            "ms_study_floor": statistics.median(f[1] for f in floors)}
