@@ -45,14 +45,10 @@ def _drive(scen, field, meshes, physics: list[float] | None = None
     with build_simulation(scen, field=field, meshes=meshes, distance_m=DISTANCE_M) as s:
         step, spent = s.world.step, [0.0]
         if physics is not None:
-            import pybullet as p
-
-            cid = s.world.client
-
             def timed(n: int = 1) -> None:
                 for _ in range(n):
                     t0 = time.perf_counter()
-                    p.stepSimulation(physicsClientId=cid)
+                    step()  # World.step: one p.stepSimulation
                     spent[0] += time.perf_counter() - t0
             s.world.step = timed
         try:
@@ -70,17 +66,14 @@ def _drive(scen, field, meshes, physics: list[float] | None = None
 
 
 def _bare_steps(scen, field, meshes, n: int) -> float:
-    """Wall seconds of ``n`` bare ``stepSimulation`` calls with the rover driving."""
-    import pybullet as p
-
+    """Wall seconds of ``n`` bare physics steps (``World.step``: ``p.stepSimulation`` in a
+    loop) with the rover driving."""
     with build_simulation(scen, field=field, meshes=meshes, distance_m=DISTANCE_M) as s:
         s.rover.command(scen.drive.speed_mps, 0.0)
         for _ in range(20):  # the motors ramp to speed and hold it
             s.rover.step()
-        cid = s.world.client
         w0 = time.perf_counter()
-        for _ in range(n):
-            p.stepSimulation(physicsClientId=cid)
+        s.world.step(n)
         return time.perf_counter() - w0
 
 
