@@ -42,7 +42,8 @@ def default_threads() -> int:
 
 
 class EmbreeCaster:
-    """First-hit ray caster over a triangle mesh (vertices (M, 3), faces (K, 3))."""
+    """First-hit ray caster over a triangle mesh (vertices (M, 3), faces (K, 3)). Its ray
+    buffers are reused from call to call: one caller (thread) at a time."""
 
     name = "embree"
 
