@@ -1,14 +1,36 @@
-"""Shared by the sweep tests: run a sweep in its own process group, kill -9 it mid-way (the
-whole group, or the coordinator alone), and read the process table from ``/proc``."""
+"""Shared by the sweep tests: run a sweep (to its end, or in its own process group and kill -9
+it mid-way: the whole group, or the coordinator alone), read its rows, and read the process
+table from ``/proc``."""
 
 from __future__ import annotations
 
+import csv
 import os
 import signal
 import subprocess
 import sys
 import time
 from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+def run_sweep(scenario: Path, out: Path, *args: str, env: dict | None = None
+              ) -> subprocess.CompletedProcess:
+    """``roversim sweep SCENARIO --out OUT --no-progress ARGS`` from the repository, to its end."""
+    return subprocess.run([sys.executable, "-m", "roversim", "sweep", str(scenario), "--out",
+                           str(out), "--no-progress", *args], capture_output=True, text=True,
+                          cwd=ROOT, env=env)
+
+
+def trial_rows(out: Path, drop: tuple[str, ...] | frozenset = ("seconds",)
+               ) -> dict[int, dict[str, str]]:
+    """``OUT/trials.csv`` by trial id, without the ``drop`` (timing) columns; each id once."""
+    with open(out / "trials.csv", newline="") as f:
+        rows = list(csv.DictReader(f))
+    ids = [int(r["trial_id"]) for r in rows]
+    assert len(ids) == len(set(ids)), "a trial was recorded twice"
+    return {int(r["trial_id"]): {k: v for k, v in r.items() if k not in drop} for r in rows}
 
 
 def start_sweep(scenario: Path, out: Path, *, workers: int, cwd: Path,

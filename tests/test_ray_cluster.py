@@ -3,17 +3,14 @@ node on this machine, 1 CPU each) writes the same rows as the local process pool
 
 from __future__ import annotations
 
-import csv
 import os
 import subprocess
 import sys
-from pathlib import Path
 
 import pytest
+from sweep_helpers import run_sweep, trial_rows
 
 from roversim.experiments.ray_reaper import process_stat
-
-ROOT = Path(__file__).resolve().parent.parent
 
 STUDY = """
 name: ray-cluster-test
@@ -37,19 +34,6 @@ study:
 """
 
 
-def _sweep(scen: Path, out: Path, *args: str, env: dict | None = None
-           ) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "roversim", "sweep", str(scen), "--out", str(out),
-                           "--no-progress", *args], capture_output=True, text=True, cwd=ROOT,
-                          env=env)
-
-
-def _rows(out: Path) -> dict[int, dict[str, str]]:
-    with open(out / "trials.csv", newline="") as f:
-        return {int(r["trial_id"]): {k: v for k, v in r.items() if k != "seconds"}
-                for r in csv.DictReader(f)}
-
-
 @pytest.mark.heavy
 def test_60_trials_on_a_two_node_ray_cluster_match_the_local_pool(tmp_path):
     pytest.importorskip("ray")
@@ -58,9 +42,9 @@ def test_60_trials_on_a_two_node_ray_cluster_match_the_local_pool(tmp_path):
 
     scen = tmp_path / "study.yaml"
     scen.write_text(STUDY)
-    local = _sweep(scen, tmp_path / "local", "--workers", "2")
+    local = run_sweep(scen, tmp_path / "local", "--workers", "2")
     assert local.returncode == 0, local.stderr
-    ref = _rows(tmp_path / "local")
+    ref = trial_rows(tmp_path / "local")
     assert len(ref) == 60
     succ = sum(r["success"] == "1" for r in ref.values())
     assert 0 < succ < 60, succ  # the comparison covers successes and failures alike
@@ -73,10 +57,10 @@ def test_60_trials_on_a_two_node_ray_cluster_match_the_local_pool(tmp_path):
              "print(sum(n['Alive'] for n in ray.nodes()), int(ray.cluster_resources()['CPU']))"
              % cluster.address], capture_output=True, text=True, env=env)
         assert probe.stdout.split() == ["2", "2"], probe.stderr  # two live nodes, 1 CPU each
-        r = _sweep(scen, tmp_path / "ray", "--executor", "ray", "--address", cluster.address,
-                   env=env)
+        r = run_sweep(scen, tmp_path / "ray", "--executor", "ray", "--address", cluster.address,
+                      env=env)
         assert r.returncode == 0, r.stderr
-        assert _rows(tmp_path / "ray") == ref
+        assert trial_rows(tmp_path / "ray") == ref
         started = {pid: st for p in cluster.procs for pid, st in descendants(p.pid).items()}
         assert len(started) >= 6, started  # GCS, two raylets, agents, workers, ...
     finally:

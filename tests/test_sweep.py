@@ -15,7 +15,9 @@ from sweep_helpers import (
     kill_coordinator_mid_sweep,
     kill_group,
     kill_mid_sweep,
+    run_sweep,
     start_sweep,
+    trial_rows,
     wait_rows,
 )
 
@@ -52,19 +54,6 @@ def _scenario(tmp_path: Path, terrains: int = 5, range_m: float = 8.0) -> Path:
     return f
 
 
-def _sweep(scen: Path, out: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "roversim", "sweep", str(scen), "--out", str(out),
-                           "--no-progress", *args], capture_output=True, text=True, cwd=ROOT)
-
-
-def _rows(out: Path) -> dict[int, dict[str, str]]:
-    with open(out / "trials.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    ids = [int(r["trial_id"]) for r in rows]
-    assert len(ids) == len(set(ids)), "a trial was recorded twice"
-    return {int(r["trial_id"]): {k: v for k, v in r.items() if k != "seconds"} for r in rows}
-
-
 def test_trial_ids_decode_the_enumeration(tmp_path):
     scen = load_scenario(_scenario(tmp_path))
     assert trial_count(scen) == 2 * 5 * 1 * 10 * 2 == 200
@@ -89,17 +78,17 @@ def test_trial_ids_decode_the_enumeration(tmp_path):
 def reference(tmp_path_factory):
     d = tmp_path_factory.mktemp("ref")
     scen = _scenario(d)
-    r = _sweep(scen, d / "w1", "--workers", "1")
+    r = run_sweep(scen, d / "w1", "--workers", "1")
     assert r.returncode == 0, r.stderr
-    return scen, _rows(d / "w1"), d / "w1"
+    return scen, trial_rows(d / "w1"), d / "w1"
 
 
 def test_200_trials_same_results_with_one_and_two_workers(reference, tmp_path):
     scen, ref, out1 = reference
     assert len(ref) == 200
-    r = _sweep(scen, tmp_path / "w2", "--workers", "2")
+    r = run_sweep(scen, tmp_path / "w2", "--workers", "2")
     assert r.returncode == 0, r.stderr
-    assert _rows(tmp_path / "w2") == ref
+    assert trial_rows(tmp_path / "w2") == ref
     for f in ("summary.json", "summary.md", "convergence_rate.png", "basin_yaw.png",
               "basin_translation.png"):
         assert (out1 / f).is_file(), f
@@ -113,9 +102,9 @@ def test_200_trials_same_results_with_one_and_two_workers(reference, tmp_path):
 def test_ray_executor_gives_the_same_results(reference, tmp_path):
     pytest.importorskip("ray")
     scen, ref, _ = reference
-    r = _sweep(scen, tmp_path / "ray", "--executor", "ray", "--workers", "2")
+    r = run_sweep(scen, tmp_path / "ray", "--executor", "ray", "--workers", "2")
     assert r.returncode == 0, r.stderr
-    assert _rows(tmp_path / "ray") == ref
+    assert trial_rows(tmp_path / "ray") == ref
 
 
 def test_kill_9_then_resume_runs_every_trial_exactly_once(reference, tmp_path):
@@ -123,9 +112,9 @@ def test_kill_9_then_resume_runs_every_trial_exactly_once(reference, tmp_path):
     out = tmp_path / "killed"
     n_before = kill_mid_sweep(scen, out, workers=2, after_rows=30, cwd=ROOT)
     assert 0 < n_before < 200, n_before
-    r = _sweep(scen, out, "--workers", "2")
+    r = run_sweep(scen, out, "--workers", "2")
     assert r.returncode == 0, r.stderr
-    assert _rows(out) == ref
+    assert trial_rows(out) == ref
 
 
 def test_run_order_spans_every_shape_and_method_and_keeps_tasks_together(tmp_path):
@@ -155,17 +144,17 @@ def test_run_order_spans_every_shape_and_method_and_keeps_tasks_together(tmp_pat
 def test_trials_flag_spans_the_study_then_a_larger_n_continues(reference, tmp_path):
     scen, ref, _ = reference
     out = tmp_path / "part"
-    r = _sweep(scen, out, "--workers", "2", "--trials", "6")
+    r = run_sweep(scen, out, "--workers", "2", "--trials", "6")
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith(f"roversim sweep: 6/6 trials in {out}"), r.stdout
-    part = _rows(out)
+    part = trial_rows(out)
     assert len(part) == 6 and all(part[i] == ref[i] for i in part)  # same ids, same results
     assert {(row["shape"], row["method"]) for row in part.values()} == {
         (sh, m) for sh in ("prism3", "cylinder") for m in ("icp", "trimmed_icp")}
-    r = _sweep(scen, out, "--workers", "1", "--trials", "50")
+    r = run_sweep(scen, out, "--workers", "1", "--trials", "50")
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith(f"roversim sweep: 50/50 trials in {out} (44 run now"), r.stdout
-    more = _rows(out)  # _rows asserts that no trial id is there twice
+    more = trial_rows(out)  # _rows asserts that no trial id is there twice
     assert len(more) == 50 and set(part) < set(more) and all(more[i] == ref[i] for i in more)
     assert json.loads((out / "summary.json").read_text())["trials_done"] == 50
 
@@ -209,9 +198,9 @@ def test_summary_records_the_versions(reference):
 
 def test_a_trial_that_raises_is_recorded_and_the_sweep_goes_on(tmp_path):
     scen = _scenario(tmp_path, terrains=1, range_m=0.06)  # scans see (almost) nothing
-    r = _sweep(scen, tmp_path / "fail", "--workers", "1")
+    r = run_sweep(scen, tmp_path / "fail", "--workers", "1")
     assert r.returncode == 0, r.stderr
-    rows = _rows(tmp_path / "fail")
+    rows = trial_rows(tmp_path / "fail")
     assert len(rows) == 40
     failed = [row for row in rows.values() if row["error"]]
     assert failed and all(row["success"] == "0" for row in failed)
@@ -223,9 +212,9 @@ def big(tmp_path_factory):
     """A 1000-trial study (about 10 s on one core): long enough to act on a running sweep."""
     d = tmp_path_factory.mktemp("big")
     scen = _scenario(d, terrains=25)
-    r = _sweep(scen, d / "ref", "--workers", "1")
+    r = run_sweep(scen, d / "ref", "--workers", "1")
     assert r.returncode == 0, r.stderr
-    return scen, _rows(d / "ref")
+    return scen, trial_rows(d / "ref")
 
 
 def test_a_second_sweep_into_a_folder_in_use_is_refused(big, tmp_path):
@@ -235,7 +224,7 @@ def test_a_second_sweep_into_a_folder_in_use_is_refused(big, tmp_path):
     try:
         assert wait_rows(out, 0, proc=first) > 0 and first.poll() is None
         before = {f: (out / f).read_bytes() for f in ("scenario.yaml", "sweep.lock")}
-        second = _sweep(scen, out, "--workers", "1")
+        second = run_sweep(scen, out, "--workers", "1")
         assert first.poll() is None, "the first sweep ended before the second was tried"
         assert second.returncode == 2, second.stderr
         assert len(second.stderr.strip().splitlines()) == 1 and "Traceback" not in second.stderr
@@ -248,7 +237,7 @@ def test_a_second_sweep_into_a_folder_in_use_is_refused(big, tmp_path):
         kill_group(first)
     assert first.returncode == 0, stderr
     assert stdout.startswith(f"roversim sweep: 1000/1000 trials in {out}"), stdout
-    rows = _rows(out)  # asserts every trial id is there once
+    rows = trial_rows(out)  # asserts every trial id is there once
     assert rows == ref
     summary = json.loads((out / "summary.json").read_text())
     assert summary["trials_done"] == summary["trials_total"] == 1000
@@ -264,9 +253,9 @@ def test_kill_9_of_the_coordinator_alone_leaves_no_workers_then_resumes(big, tmp
     assert len(kids) >= 3, kids  # two pool workers and the resource tracker
     still = [k for k, start in kids.items() if alive(k, start)]
     assert gone_after is not None and not still, f"alive 5 s after kill -9: {still}"
-    r = _sweep(scen, out, "--workers", "2")  # the lock went with the killed coordinator
+    r = run_sweep(scen, out, "--workers", "2")  # the lock went with the killed coordinator
     assert r.returncode == 0, r.stderr
-    assert _rows(out) == ref
+    assert trial_rows(out) == ref
 
 
 @pytest.mark.heavy
@@ -282,9 +271,9 @@ def test_kill_9_of_a_ray_sweep_leaves_no_ray_processes_then_resumes(big, tmp_pat
     assert len(kids) >= 6, kids  # GCS, raylet, agents, workers, ...
     still = [k for k, start in kids.items() if alive(k, start)]
     assert gone_after is not None and not still, f"alive 5 s after kill -9: {still}"
-    r = _sweep(scen, out, "--workers", "2")
+    r = run_sweep(scen, out, "--workers", "2")
     assert r.returncode == 0, r.stderr
-    assert _rows(out) == ref
+    assert trial_rows(out) == ref
 
 
 def test_ray_reaper_kills_what_a_killed_driver_started(tmp_path):
@@ -391,7 +380,7 @@ def test_the_watchdog_alone_ends_an_orphan(tmp_path):
 def test_bad_study_gives_one_line_and_exit_2(tmp_path, text, needle):
     f = tmp_path / "bad.yaml"
     f.write_text(text)
-    r = _sweep(f, tmp_path / "o")
+    r = run_sweep(f, tmp_path / "o")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert needle in r.stderr and "Traceback" not in r.stderr
     assert str(f) in r.stderr  # the file is named, also for checks across keys
@@ -400,7 +389,7 @@ def test_bad_study_gives_one_line_and_exit_2(tmp_path, text, needle):
 
 def test_bad_flags(tmp_path):
     f = _scenario(tmp_path)
-    r = _sweep(f, tmp_path / "o", "--workers", "0")
+    r = run_sweep(f, tmp_path / "o", "--workers", "0")
     assert r.returncode == 2 and "--workers" in r.stderr
     r = subprocess.run([sys.executable, "-m", "roversim", "trial", str(tmp_path / "nowhere"),
                         "--id", "1"], capture_output=True, text=True, cwd=ROOT)

@@ -4,14 +4,13 @@ resume, one-line errors."""
 
 from __future__ import annotations
 
-import csv
 import subprocess
 import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
-from sweep_helpers import kill_mid_sweep
+from sweep_helpers import kill_mid_sweep, run_sweep, trial_rows
 
 from roversim.config import load_scenario
 from roversim.experiments.study import build_tasks, trial_count, trial_spec
@@ -57,18 +56,8 @@ def _scenario(tmp_path: Path, text: str = SWEEP) -> Path:
     return f
 
 
-def _sweep(scen: Path, out: Path, *args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "roversim", "sweep", str(scen), "--out", str(out),
-                           "--no-progress", *args], capture_output=True, text=True, cwd=ROOT)
-
-
 def _rows(out: Path) -> dict[int, dict[str, str]]:
-    with open(out / "trials.csv", newline="") as f:
-        rows = list(csv.DictReader(f))
-    ids = [int(r["trial_id"]) for r in rows]
-    assert len(ids) == len(set(ids)), "a trial was recorded twice"
-    return {int(r["trial_id"]): {k: v for k, v in r.items() if k not in TIMING_COLUMNS}
-            for r in rows}
+    return trial_rows(out, drop=TIMING_COLUMNS)
 
 
 def test_enumeration_one_drive_per_combination_and_seed(tmp_path):
@@ -117,7 +106,7 @@ def test_drive_scenario_applies_axes_and_pairs_seeds(tmp_path):
 def reference(tmp_path_factory):
     d = tmp_path_factory.mktemp("trav")
     scen = _scenario(d)
-    r = _sweep(scen, d / "w1", "--workers", "1")
+    r = run_sweep(scen, d / "w1", "--workers", "1")
     assert r.returncode == 0, r.stderr
     return scen, _rows(d / "w1"), d / "w1"
 
@@ -229,7 +218,7 @@ def test_trial_rerun_alone_reproduces_its_row(reference, tmp_path):
 
 def test_same_results_with_two_workers(reference, tmp_path):
     scen, ref, _ = reference
-    r = _sweep(scen, tmp_path / "w2", "--workers", "2")
+    r = run_sweep(scen, tmp_path / "w2", "--workers", "2")
     assert r.returncode == 0, r.stderr
     assert _rows(tmp_path / "w2") == ref
 
@@ -238,7 +227,7 @@ def test_same_results_with_two_workers(reference, tmp_path):
 def test_ray_executor_gives_the_same_results(reference, tmp_path):
     pytest.importorskip("ray")
     scen, ref, _ = reference
-    r = _sweep(scen, tmp_path / "ray", "--executor", "ray", "--workers", "2")
+    r = run_sweep(scen, tmp_path / "ray", "--executor", "ray", "--workers", "2")
     assert r.returncode == 0, r.stderr
     assert _rows(tmp_path / "ray") == ref
 
@@ -248,7 +237,7 @@ def test_kill_9_then_resume_runs_every_trial_exactly_once(reference, tmp_path):
     out = tmp_path / "killed"
     n_before = kill_mid_sweep(scen, out, workers=1, after_rows=1, cwd=ROOT)
     assert 0 < n_before < 4, n_before
-    r = _sweep(scen, out, "--workers", "2")
+    r = run_sweep(scen, out, "--workers", "2")
     assert r.returncode == 0, r.stderr
     assert _rows(out) == ref
 
@@ -261,7 +250,7 @@ def test_kill_9_then_resume_runs_every_trial_exactly_once(reference, tmp_path):
 ])
 def test_bad_sweep_gives_one_line_and_exit_2(tmp_path, old, new, needle):
     f = _scenario(tmp_path, SWEEP.replace(old, new))
-    r = _sweep(f, tmp_path / "o")
+    r = run_sweep(f, tmp_path / "o")
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1, r.stderr
     assert needle in r.stderr and "Traceback" not in r.stderr
 

@@ -20,20 +20,24 @@ from roversim.errors import ConfigError
 from roversim.experiments.parent_watch import die_with_parent
 from roversim.progress import bar
 
-# one thread per worker for BLAS, OpenMP and roversim's ray casts (roversim.sensors.embree)
-THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS", "ROVERSIM_THREADS")
+# one thread per worker for BLAS and OpenMP: read when a process imports numpy, so set before
+# the workers start (they inherit it)
+THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
+# and for roversim's ray casts (roversim.sensors.embree.THREADS_ENV): read when a caster is
+# built, so set in the workers alone (the coordinator keeps casting on every core)
+WORKER_VARS = (*THREAD_VARS, "ROVERSIM_THREADS")
 
 
-def _single_threaded_env() -> None:
+def _single_threaded_env(names: tuple[str, ...] = THREAD_VARS) -> None:
     """One thread per worker process: the pool provides the parallelism."""
-    for v in THREAD_VARS:
+    for v in names:
         os.environ.setdefault(v, "1")
 
 
 def _worker_init(parent_pid: int) -> None:
     """A pool worker's initializer: one thread, and end with the coordinator (no orphans)."""
 
-    _single_threaded_env()
+    _single_threaded_env(WORKER_VARS)
     die_with_parent(parent_pid)
 
 
@@ -105,7 +109,7 @@ def run_ray(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callable[
             kw["address"] = address
         elif workers:
             kw["num_cpus"] = workers
-        env = {v: "1" for v in THREAD_VARS}
+        env = {v: "1" for v in WORKER_VARS}
         kw["runtime_env"] = {"env_vars": env}
         try:
             ray.init(**kw)

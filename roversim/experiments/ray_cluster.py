@@ -25,7 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
-from roversim.experiments.ray_reaper import descendants, process_stat
+from roversim.experiments.ray_reaper import descendants, kill_recorded
 
 STARTED = "Ray runtime started"
 
@@ -99,13 +99,7 @@ class LocalRayCluster:
             except subprocess.TimeoutExpired:
                 p.kill()
                 p.wait()
-        for pid, start in recorded.items():
-            st = process_stat(pid)
-            if st is not None and st[1] == start:
-                try:
-                    os.kill(pid, signal.SIGKILL)
-                except ProcessLookupError:
-                    pass
+        kill_recorded(recorded)
         self.procs = []
         shutil.rmtree(self.temp_dir, ignore_errors=True)
 

@@ -55,7 +55,8 @@ def descendants(pid: int) -> dict[int, int]:
     return out
 
 
-def _kill(recorded: dict[int, int]) -> None:
+def kill_recorded(recorded: dict[int, int]) -> None:
+    """SIGKILL the recorded processes ({pid: start time}) that still run as themselves."""
     for pid, start in recorded.items():
         st = process_stat(pid)
         if st is not None and st[1] == start:
@@ -81,7 +82,7 @@ def main(driver_pid: int) -> int:
             if got.endswith(DONE):
                 return 0
         recorded.update({p: s for p, s in descendants(driver_pid).items() if p != me})
-    _kill(recorded)
+    kill_recorded(recorded)
     return 0
 
 

@@ -32,7 +32,7 @@ _PHASES = ((0.0, 0.0), (0.5, 0.5), (0.25, 0.75), (0.75, 0.25))
 def cell_keys(points: np.ndarray, resolution: float = 0.1) -> np.ndarray:
     """One int64 key per point: its world-aligned ``resolution`` cell (i, j) of x, y, packed
     as ``i << 32`` plus ``j``'s low 32 bits (:func:`cell_corners` unpacks it)."""
-    ij = np.floor(np.asarray(points, float)[:, :2] / resolution).astype(np.int64)
+    ij = _cell_ij(np.asarray(points, float), resolution)
     return (ij[:, 0] << 32) + (ij[:, 1] & 0xFFFFFFFF)
 
 
@@ -97,7 +97,7 @@ def _phase_cells(pts: np.ndarray, resolution: float) -> list[np.ndarray]:
 
 
 def _cell_ij(points: np.ndarray, resolution: float) -> np.ndarray:
-    """(N, 2) int64 cell indices, as :func:`cell_keys` computes them before packing."""
+    """(N, 2) int64 cell indices (i, j) of x, y: what :func:`cell_keys` packs."""
     return np.floor(points[:, :2] / resolution).astype(np.int64)
 
 

@@ -113,8 +113,9 @@ class DepthCamera:
         """A camera for a ``CameraConfig`` over ``world`` (or a bare ``scene=(V, F, owner)``).
 
         ``backend`` and ``noise`` override the config. The Embree backend reuses the world's
-        caster (built once per world); ``threads`` > 0 sets how many threads it casts on (0:
-        every core); ``ignore_bodies`` is for the PyBullet backend (the rover).
+        caster (built once per world); ``threads`` > 0 sets how many threads that caster
+        casts on, for every camera of the world (0: leave it); ``ignore_bodies`` is for the
+        PyBullet backend (the rover).
         """
 
         model = CameraModel.from_config(cfg)
