@@ -391,6 +391,19 @@ def test_bad_flags(tmp_path):
     f = _scenario(tmp_path)
     r = run_sweep(f, tmp_path / "o", "--workers", "0")
     assert r.returncode == 2 and "--workers" in r.stderr
+    # an address without the Ray executor, and one where no cluster listens (a port just
+    # closed): one line, exit 2, before anything is written and without waiting on Ray
+    import socket
+
+    with socket.socket() as sock:
+        sock.bind(("127.0.0.1", 0))
+        closed = f"127.0.0.1:{sock.getsockname()[1]}"
+    for args, needle in ((("--address", closed), "needs the Ray executor"),
+                         (("--executor", "ray", "--address", closed), "cannot reach")):
+        r = run_sweep(f, tmp_path / "o", *args)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and "--address" in lines[0], r.stderr
+        assert needle in lines[0] and not (tmp_path / "o").exists()
     r = subprocess.run([sys.executable, "-m", "roversim", "trial", str(tmp_path / "nowhere"),
                         "--id", "1"], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1

@@ -6,6 +6,7 @@ import argparse
 
 from roversim.config import load_scenario
 from roversim.errors import ConfigError
+from roversim.experiments.executors import check_ray_address
 from roversim.experiments.study import kind_module, run_study
 from roversim.outputs import check_out_dir
 
@@ -40,6 +41,7 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("must be at least 1", key="--workers", value=args.workers)
     if args.trials is not None and args.trials < 1:
         raise ConfigError("must be at least 1", key="--trials", value=args.trials)
+    check_ray_address(args.executor, args.address)
     scen = load_scenario(args.scenario, {"seed": args.seed})
     try:  # checks that span several keys (methods, axes): name the scenario file too
         kind_module(scen).validate(scen)

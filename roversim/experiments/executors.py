@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import multiprocessing as mp
 import os
+import socket
 from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
 from typing import Any
@@ -83,6 +84,29 @@ def run_local(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callabl
         bar.close()
 
 
+ADDRESS_TIMEOUT_S = 5.0
+
+
+def check_ray_address(executor: str, address: str | None) -> None:
+    """Refuse, before any work, an ``--address`` without the Ray executor or a ``HOST:PORT``
+    where nothing listens (Ray itself retries such an address for minutes). Other forms Ray
+    accepts (``auto``, ``ray://...``) are left to Ray."""
+    if address is None:
+        return
+    if executor != "ray":
+        raise ConfigError("an address needs the Ray executor", key="--address", value=address,
+                          allowed="--executor ray --address HOST:PORT")
+    host, sep, port = address.rpartition(":")
+    if not sep or not host or "/" in address or not port.isdigit():
+        return
+    try:
+        socket.create_connection((host, int(port)), timeout=ADDRESS_TIMEOUT_S).close()
+    except OSError as e:
+        raise ConfigError(f"cannot reach a Ray cluster there ({e.strerror or e})", key="--address",
+                          value=address, allowed="HOST:PORT of a running head (ray start --head)"
+                          ) from None
+
+
 def run_ray(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callable[[Any], None],
             workers: int | None, address: str | None, *, desc: str = "trials",
             progress: bool = True, weight: Callable[[Any], int] = lambda t: 1) -> None:
@@ -97,6 +121,8 @@ def run_ray(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callable[
                           allowed="pip install 'roversim[ray]', or --executor local") from None
     _single_threaded_env()
     owns = not ray.is_initialized()
+    if owns:
+        check_ray_address("ray", address)
     reaper = None
     if owns and not address:  # our own local Ray: it must not outlive a killed sweep
         from roversim.experiments import ray_reaper  # with the optional Ray extra only
