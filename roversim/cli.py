@@ -12,12 +12,12 @@ import argparse
 import sys
 import warnings
 
-from roversim.commands import drive, nav, run, scenarios, sweep, terrain, trial
+from roversim.commands import drive, nav, run, scenarios, sweep, terrain, train, trial
 from roversim.errors import ConfigError
 from roversim.versions import versions
 
 #: the sub-commands, in the order ``roversim --help`` lists them
-COMMANDS = [terrain, drive, run, sweep, trial, nav, scenarios]
+COMMANDS = [terrain, drive, run, sweep, trial, nav, train, scenarios]
 
 
 class _Parser(argparse.ArgumentParser):

@@ -95,6 +95,9 @@ class TerrainConfig(Strict):
     power_law_K_per_m2: Optional[float] = Field(None, gt=0.0)
     power_law_gamma: Optional[float] = Field(None, lt=0.0)
     golombek_k: float = Field(0.07, gt=0.0, lt=1.0)
+    # the law's rock count per m^2 times this (a synthetic denser or sparser field with the same
+    # size distribution: the navigation curriculum's rock-dense rungs)
+    density_scale: float = Field(1.0, gt=0.0, le=20.0)
     area_m: tuple[float, float] = (100.0, 100.0)
     min_diameter_m: float = Field(0.1, gt=0.0, le=50.0)
     max_diameter_m: float = Field(2.0, gt=0.0, le=50.0)

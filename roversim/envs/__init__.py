@@ -7,6 +7,8 @@ heavier than Gymnasium's registry is imported until ``gymnasium.make``.
 - ``roversim/LunarNav-v0``: :class:`roversim.envs.lunar_nav.LunarNavEnv`, dead reckoning.
 - ``roversim/LunarNavMapped-v0``: :class:`roversim.envs.mapped.LunarNavMappedEnv`, the pose
   estimate corrected by registering local maps as the rover goes.
+- ``roversim/LunarNav-Easy-v0``, ``-Medium-v0``, ``-Dense-v0``: rungs of the curriculum
+  (:mod:`roversim.envs.curriculum`), ``LunarNav-v0`` with the rung's keywords.
 
 Layout (dm_control's physics / task split): ``physics`` (field, world, rover, camera, local
 elevation map, pose estimate) <- ``task`` (start, goal, observation, reward, episode end) <-
@@ -18,10 +20,15 @@ from __future__ import annotations
 
 from gymnasium.envs.registration import register, registry
 
+from roversim.envs.curriculum import RUNG_IDS, RUNGS
+
 ENV_IDS = {
     "roversim/LunarNav-v0": "roversim.envs.lunar_nav:LunarNavEnv",
     "roversim/LunarNavMapped-v0": "roversim.envs.mapped:LunarNavMappedEnv",
 }
+
+
+CURRICULUM_IDS = {env_id: rung for rung, env_id in RUNG_IDS.items() if RUNGS[rung]}
 
 
 def register_envs() -> None:
@@ -30,6 +37,10 @@ def register_envs() -> None:
     for env_id, entry_point in ENV_IDS.items():
         if env_id not in registry:
             register(id=env_id, entry_point=entry_point, nondeterministic=False)
+    for env_id, rung in CURRICULUM_IDS.items():
+        if env_id not in registry:
+            register(id=env_id, entry_point=ENV_IDS["roversim/LunarNav-v0"],
+                     nondeterministic=False, kwargs=RUNGS[rung])
 
 
-__all__ = ["ENV_IDS", "register_envs"]
+__all__ = ["CURRICULUM_IDS", "ENV_IDS", "register_envs"]

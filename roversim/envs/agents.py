@@ -24,6 +24,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from roversim.envs.config import HIT_ROCK_HEIGHT_M, PATCH_BEHIND_M, PATCH_RESOLUTION_M
+from roversim.envs.observations import patch_from_observation
 from roversim.errors import ConfigError
 from roversim.rover.rover import MAX_YAW_RATE_DEG_S
 
@@ -37,6 +38,10 @@ class HeuristicAgent:
                  lookahead_m: float = 3.0, margin_m: float = 0.2, half_width_m: float = 0.6,
                  yaw_gain: float = 2.0, headings_deg: np.ndarray | None = None) -> None:
         cfg = env.unwrapped.cfg
+        if cfg.observation not in ("image", "metric"):
+            raise ConfigError("the heuristic agent reads the elevation patch", key="observation",
+                              value=cfg.observation, allowed="image, metric")
+        self.cells = cfg.patch_cells
         self.vmax = cfg.rover.max_speed_mps
         self.wmax = math.radians(MAX_YAW_RATE_DEG_S)
         self.obstacle_m = float(HIT_ROCK_HEIGHT_M if obstacle_m is None else obstacle_m)
@@ -69,8 +74,8 @@ class HeuristicAgent:
             self._rotating = 0.0
         if self._rotating:
             return np.array([0.0, self._rotating], np.float32)
-        elev = obs["elevation"]
-        obstacles = ((elev[1] > 0.5) & (elev[0] > self.obstacle_m)).ravel()
+        heights, known = patch_from_observation(obs, self.cells)
+        obstacles = (known & (heights > self.obstacle_m)).ravel()
         reach = min(self.lookahead_m, dist + 0.5)
         if obstacles.any():
             free = self.along[:, obstacles].min(axis=1)  # distance to the first rock per heading

@@ -81,6 +81,27 @@ MAP_REDUCER = "max"
 CAMERA_EVERY = 2
 
 
+class RewardConfig(Strict):
+    """Reward weights (per metre, per step, per second or per event; see ``roversim.envs.task``).
+
+    The defaults make rock contact cheap (0.1 per step, a fifth of the progress made meanwhile
+    at top speed is lost); the curriculum's rock-dense rung raises ``collision_per_step``,
+    adds ``collision`` per new contact and a ``near_miss_per_step`` cost for passing within
+    ``clearance_m`` of a tall rock, so that driving blind costs clearly more than driving with
+    the map."""
+
+    progress_per_m: float = Field(1.0, ge=0.0, le=1000.0)
+    goal: float = Field(10.0, ge=0.0, le=1e6)
+    time_per_s: float = Field(0.05, ge=0.0, le=1000.0)
+    collision_per_step: float = Field(0.1, ge=0.0, le=1000.0)
+    collision: float = Field(0.0, ge=0.0, le=1e6)
+    near_miss_per_step: float = Field(0.0, ge=0.0, le=1000.0)
+    clearance_m: float = Field(0.3, ge=0.0, le=5.0)
+    tip_over: float = Field(10.0, ge=0.0, le=1e6)
+    stuck: float = Field(10.0, ge=0.0, le=1e6)
+    out_of_field: float = Field(10.0, ge=0.0, le=1e6)
+
+
 class NavConfig(Strict):
     """All parameters of a navigation environment (the constructor's keyword arguments)."""
 
@@ -102,6 +123,9 @@ class NavConfig(Strict):
     camera_decimation: int = Field(4, ge=1, le=64)
     panorama_views: int = Field(8, ge=0, le=64)
     patch_cells: int = Field(64, ge=8, le=1024)
+    observation: Literal["image", "metric", "compact", "state"] = "image"
+    # the task's reward weights
+    reward: RewardConfig = Field(default_factory=RewardConfig)
     # compute
     threads: int = Field(0, ge=0, le=1024)
 

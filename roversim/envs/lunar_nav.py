@@ -146,7 +146,7 @@ class LunarNavEnv(gym.Env):
         ep = sample_episode(self.cfg, ph.field, generator(episode_seed, "start"),
                             ph.field_seed, episode_seed, self.cfg.rover.max_speed_mps)
         if options:
-            ep = apply_options(self.cfg, ep, options, self.cfg.rover.max_speed_mps)
+            ep = apply_options(self.cfg, ep, options, self.cfg.rover.max_speed_mps, ph.field)
         ph.spawn(ep.start_xy[0], ep.start_xy[1], ep.start_yaw, episode_seed)
         ph.panorama()
         self.task.begin(ph, ep)
@@ -155,6 +155,9 @@ class LunarNavEnv(gym.Env):
     def step(self, action: np.ndarray) -> tuple[dict[str, np.ndarray], float, bool, bool, dict]:
         if self.task.episode is None:
             raise RuntimeError("call reset() before step()")
+        if self.task.done:
+            raise RuntimeError(f"the episode has ended ({self.task.end}); call reset() before "
+                               "step()")
         v, w = self.task.action_to_twist(action)
         ph = self.physics
         ph.step(v, w)

@@ -147,6 +147,28 @@ class LoadedField:
         return self.sim.rover
 
 
+def make_patch_sampler(cfg: NavConfig) -> PatchSampler:
+    """The agent's patch of the elevation memory: ``patch_cells`` cells of 10 cm a side."""
+    return PatchSampler(cfg.patch_cells, PATCH_RESOLUTION_M, PATCH_BEHIND_M, PATCH_HEIGHT_CLIP_M)
+
+
+def footprint_clearance(T: np.ndarray, half_x: float, half_y: float,
+                        rocks_xyr: np.ndarray) -> float:
+    """Smallest gap (m) between the rover's footprint (a ``2 half_x`` x ``2 half_y`` rectangle
+    at pose ``T``) and the footprint circles of ``rocks_xyr`` (negative: overlapping;
+    infinite when there are no rocks)."""
+    if not len(rocks_xyr):
+        return math.inf
+    dx, dy = rocks_xyr[:, 0] - T[0, 3], rocks_xyr[:, 1] - T[1, 3]
+    c, s = T[0, 0], T[1, 0]
+    n = math.hypot(c, s) or 1.0
+    c, s = c / n, s / n
+    lx = np.abs(c * dx + s * dy) - half_x
+    ly = np.abs(-s * dx + c * dy) - half_y
+    gap = np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0)) + np.minimum(np.maximum(lx, ly), 0.0)
+    return float(np.min(gap - rocks_xyr[:, 2]))
+
+
 class NavPhysics:
     """Field, world, rover, camera, pose estimate and elevation memory of one environment.
 
@@ -178,8 +200,7 @@ class NavPhysics:
         ax, ay = cfg.field_area_m
         M = MAP_MARGIN_M
         self.memory = ElevationMemory((-M, ax + M, -M, ay + M), PATCH_RESOLUTION_M, MAP_REDUCER)
-        self.sampler = PatchSampler(cfg.patch_cells, PATCH_RESOLUTION_M, PATCH_BEHIND_M,
-                                    PATCH_HEIGHT_CLIP_M)
+        self.sampler = make_patch_sampler(cfg)
         self.contact = RockContact()
         self.stuck_monitor: StuckMonitor | None = None
         self.t_s = 0.0
@@ -335,6 +356,14 @@ class NavPhysics:
         T = self.estimated_pose()
         plane = T[2, 3] - self.rover.rest_height_m
         return self.sampler.patch(self.memory, T[0, 3], T[1, 3], yaw_of(T), plane)
+
+    def clearance_m(self) -> float:
+        """Gap between the rover's true footprint (wheel outer edges) and the nearest rock
+        taller than ``HIT_ROCK_HEIGHT_M`` (negative when they overlap)."""
+        L = self.rover.body.layout
+        hx = float(np.max(np.abs(L.wheel_xyz[:, 0]))) + L.wheel_radius
+        hy = float(np.max(np.abs(L.wheel_xyz[:, 1]))) + 0.5 * L.wheel_width
+        return footprint_clearance(self.true_pose(), hx, hy, self.active.tall_xyr)
 
     @property
     def tipped(self) -> bool:

@@ -12,11 +12,13 @@ inside the shrunk square, no rock taller than ``CLEAR_ROCK_HEIGHT_M`` (above the
 reaches within ``START_CLEAR_RADIUS_M`` of the start (the rover must not start on a rock) and
 none covers the goal point (plus 0.5 m).
 
-Reward per step (the ``REWARD_*`` constants): ``REWARD_PROGRESS_PER_M`` x the decrease of the
-true distance to the goal, minus ``REWARD_TIME_PER_S`` x the step's duration, minus
-``REWARD_COLLISION_PER_STEP`` while a rock touches the chassis or blocks a wheel; plus
-``REWARD_GOAL`` on arrival, minus ``REWARD_TIP_OVER``, ``REWARD_STUCK`` or
-``REWARD_OUT_OF_FIELD`` at those ends. Success is judged on the truth, the agent steers on
+Reward per step (the weights of ``cfg.reward``, :class:`roversim.envs.config.RewardConfig`):
+``progress_per_m`` x the decrease of the true distance to the goal, minus ``time_per_s`` x the
+step's duration, minus ``collision_per_step`` while a rock touches the chassis or blocks a
+wheel and ``collision`` once when such a contact begins, minus ``near_miss_per_step`` while
+no rock touches but a rock taller than ``HIT_ROCK_HEIGHT_M`` stands within ``clearance_m`` of
+the rover's footprint; plus ``goal`` on arrival, minus ``tip_over``, ``stuck`` or
+``out_of_field`` at those ends. Success is judged on the truth, the agent steers on
 its estimate: a drifting estimate can make the rover miss.
 """
 
@@ -31,30 +33,19 @@ from gymnasium import spaces
 from roversim.envs.config import (
     CLEAR_ROCK_HEIGHT_M,
     FIELD_MARGIN_M,
-    PATCH_HEIGHT_CLIP_M,
     START_CLEAR_RADIUS_M,
     TIME_LIMIT_EXTRA_S,
     TIME_LIMIT_FACTOR,
     NavConfig,
 )
+from roversim.envs.observations import Observer, Readings
+from roversim.envs.physics import make_patch_sampler
 from roversim.errors import ConfigError
 from roversim.geometry import rpy_from_matrix, yaw_of
 from roversim.rover.rover import MAX_YAW_RATE_DEG_S
 from roversim.rover.start import exposed_height
 
 MAX_TRIES = 10_000
-# Reward weights (formerly the ``reward`` keyword, which no test, doc example or caller set
-# except one test zeroing the time weight). Scale: 1 per metre of progress; the goal is worth
-# 10 m of progress and each failure end costs as much; touching a rock costs 0.1 per step
-# (0.5 per second at 5 Hz), more than the progress made meanwhile at top speed; a small time
-# cost of 0.05 per second favours short paths without swamping progress.
-REWARD_PROGRESS_PER_M = 1.0
-REWARD_GOAL = 10.0
-REWARD_COLLISION_PER_STEP = 0.1
-REWARD_TIP_OVER = 10.0
-REWARD_STUCK = 10.0
-REWARD_OUT_OF_FIELD = 10.0
-REWARD_TIME_PER_S = 0.05
 
 
 @dataclass
@@ -76,8 +67,7 @@ def sample_episode(cfg: NavConfig, field, rng: np.random.Generator, field_seed: 
 
     side = cfg.field_side_m
     lo, hi = cfg.goal_distance_m
-    tall = exposed_height(field) > CLEAR_ROCK_HEIGHT_M if len(field) else np.zeros(0, bool)
-    tx, ty, tr = field.x[tall], field.y[tall], 0.5 * field.diameter[tall]
+    tall = _tall_rocks(field)
     m = FIELD_MARGIN_M
     d = float(rng.uniform(lo, hi))  # drawn once: rejections below must not bias the distance
     for _ in range(MAX_TRIES):
@@ -87,11 +77,8 @@ def sample_episode(cfg: NavConfig, field, rng: np.random.Generator, field_seed: 
         gx, gy = sx + d * math.cos(phi), sy + d * math.sin(phi)
         if not (m <= gx <= side - m and m <= gy <= side - m):
             continue
-        if len(tx):
-            if np.any(np.hypot(tx - sx, ty - sy) < tr + START_CLEAR_RADIUS_M):
-                continue
-            if np.any(np.hypot(tx - gx, ty - gy) < tr + 0.5):
-                continue
+        if not _clear(tall, sx, sy, START_CLEAR_RADIUS_M) or not _clear(tall, gx, gy, 0.5):
+            continue
         limit = TIME_LIMIT_FACTOR * d / max_speed_mps + TIME_LIMIT_EXTRA_S
         return Episode((sx, sy), yaw, (gx, gy), math.hypot(gx - sx, gy - sy), limit,
                        field_seed, episode_seed)
@@ -100,11 +87,30 @@ def sample_episode(cfg: NavConfig, field, rng: np.random.Generator, field_seed: 
                       f"{START_CLEAR_RADIUS_M:g} m of the start)")
 
 
+def _tall_rocks(field) -> np.ndarray:  # noqa: ANN001
+    """(K, 3) centres and radii of the rocks standing more than ``CLEAR_ROCK_HEIGHT_M`` above
+    the ground: a start keeps clear of them."""
+    if not len(field):
+        return np.zeros((0, 3))
+    tall = exposed_height(field) > CLEAR_ROCK_HEIGHT_M
+    return np.column_stack([field.x[tall], field.y[tall], 0.5 * field.diameter[tall]])
+
+
+def _clear(tall: np.ndarray, x: float, y: float, radius_m: float) -> bool:
+    """No rock of ``tall`` reaches within ``radius_m`` of (x, y)."""
+    return not np.any(np.hypot(tall[:, 0] - x, tall[:, 1] - y) < tall[:, 2] + radius_m)
+
+
 OPTION_KEYS = ("start_xy", "start_yaw", "goal_xy")
 
 
-def apply_options(cfg: NavConfig, ep: Episode, options: dict, max_speed_mps: float) -> Episode:
-    """``reset`` options fixing the start, the heading or the goal (field coordinates)."""
+def apply_options(cfg: NavConfig, ep: Episode, options: dict, max_speed_mps: float,
+                  field) -> Episode:  # noqa: ANN001
+    """``reset`` options fixing the start, the heading or the goal (field coordinates).
+
+    A forced start or goal is checked as a drawn one is: inside the field, no rock taller than
+    ``CLEAR_ROCK_HEIGHT_M`` within ``START_CLEAR_RADIUS_M`` of the start, none within 0.5 m of
+    the goal (the 5 m margin of drawn ones is a preference for the camera, not a rule)."""
 
     unknown = [k for k in options if k not in OPTION_KEYS]
     if unknown:
@@ -124,6 +130,17 @@ def apply_options(cfg: NavConfig, ep: Episode, options: dict, max_speed_mps: flo
             raise ConfigError("outside the field", key=f"options.{key}", value=[x, y],
                               allowed=f"x in [0, {ax:g}], y in [0, {ay:g}]")
         pts[key] = (x, y)
+    tall = _tall_rocks(field)
+    if "start_xy" in pts and not _clear(tall, *pts["start_xy"], START_CLEAR_RADIUS_M):
+        raise ConfigError("a rock stands at the start", key="options.start_xy",
+                          value=list(pts["start_xy"]),
+                          allowed=f"a point with no rock taller than {CLEAR_ROCK_HEIGHT_M:g} m "
+                          f"within {START_CLEAR_RADIUS_M:g} m")
+    if "goal_xy" in pts and not _clear(tall, *pts["goal_xy"], 0.5):
+        raise ConfigError("a rock covers the goal", key="options.goal_xy",
+                          value=list(pts["goal_xy"]),
+                          allowed=f"a point with no rock taller than {CLEAR_ROCK_HEIGHT_M:g} m "
+                          "within 0.5 m")
     start = pts.get("start_xy", ep.start_xy)
     goal = pts.get("goal_xy", ep.goal_xy)
     yaw = float(options["start_yaw"]) if options.get("start_yaw") is not None else ep.start_yaw
@@ -137,27 +154,18 @@ class NavTask:
 
     def __init__(self, cfg: NavConfig) -> None:
         self.cfg = cfg
-        n = cfg.patch_cells
         ax, ay = cfg.field_area_m
         self.goal_bound = float(2.0 * (ax + ay))
         vmax = cfg.rover.max_speed_mps
         wmax = math.radians(MAX_YAW_RATE_DEG_S)
         self.speed_bound = float(4.0 * vmax)
         self.yaw_rate_bound = float(max(4.0 * wmax, math.pi))
-        hc = PATCH_HEIGHT_CLIP_M
-        low = np.zeros((2, n, n), np.float32)
-        high = np.ones((2, n, n), np.float32)
-        low[0], high[0] = -hc, hc
-        f32 = np.float32
-        self.observation_space = spaces.Dict({
-            "elevation": spaces.Box(low, high, dtype=f32),
-            "goal": spaces.Box(-self.goal_bound, self.goal_bound, (2,), f32),
-            "speed": spaces.Box(-self.speed_bound, self.speed_bound, (1,), f32),
-            "yaw_rate": spaces.Box(-self.yaw_rate_bound, self.yaw_rate_bound, (1,), f32),
-            "attitude": spaces.Box(-math.pi, math.pi, (2,), f32),
-        })
-        self.action_space = spaces.Box(-1.0, 1.0, (2,), f32)
+        self.observer = Observer(cfg.observation, cfg.patch_cells, make_patch_sampler(cfg).local,
+                                 self.goal_bound, self.speed_bound, self.yaw_rate_bound)
+        self.observation_space = self.observer.space
+        self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.episode: Episode | None = None
+        self.done = False
 
     # --- episode ------------------------------------------------------------------------------
 
@@ -172,7 +180,9 @@ class NavTask:
         self._xy = T[:2, 3].copy()
         self._odom_prev = physics.odom_pose()
         self._in_contact = False
+        self.done = False
         self.collisions = 0
+        self.near_miss_steps = 0
         self.contact_steps = 0
         self.end: str | None = None
         self.speed = 0.0
@@ -199,20 +209,22 @@ class NavTask:
         c, s = math.cos(psi), math.sin(psi)
         return np.array([c * dx + s * dy, -s * dx + c * dy])
 
-    def observation(self, physics) -> dict[str, np.ndarray]:  # noqa: ANN001
-        """Fresh arrays every call (Gymnasium's checker rejects shared buffers)."""
+    def readings(self, physics) -> Readings:  # noqa: ANN001
+        """This step's readings: patch, goal from the believed pose, odometry, gyro, attitude."""
         T = physics.estimated_pose()
         g = np.clip(self.goal_in_rover_frame(T), -self.goal_bound, self.goal_bound)
         roll, pitch, _ = rpy_from_matrix(physics.odom_pose()[:3, :3])
-        f32 = np.float32
-        return {
-            "elevation": physics.patch(),
-            "goal": g.astype(f32),
-            "speed": np.array([np.clip(self.speed, -self.speed_bound, self.speed_bound)], f32),
-            "yaw_rate": np.array([np.clip(self.yaw_rate, -self.yaw_rate_bound,
-                                          self.yaw_rate_bound)], f32),
-            "attitude": np.array([roll, pitch], f32),
-        }
+        limit = self.episode.time_limit_s
+        return Readings(
+            patch=physics.patch() if self.observer.mode != "state" else np.zeros((2, 1, 1)),
+            goal=g, speed=float(np.clip(self.speed, -self.speed_bound, self.speed_bound)),
+            yaw_rate=float(np.clip(self.yaw_rate, -self.yaw_rate_bound, self.yaw_rate_bound)),
+            attitude=np.array([roll, pitch]),
+            time_left=float(np.clip((limit - physics.t_s) / limit, 0.0, 1.0)))
+
+    def observation(self, physics) -> dict[str, np.ndarray] | np.ndarray:  # noqa: ANN001
+        """The observation of the environment's mode (:mod:`roversim.envs.observations`)."""
+        return self.observer.observe(self.readings(physics))
 
     # --- after a step ------------------------------------------------------------------------
 
@@ -234,33 +246,39 @@ class NavTask:
         self.est_path_m += float(np.hypot(*d_o))
         self._odom_prev = O
         d = self.true_distance(physics)
-        reward = REWARD_PROGRESS_PER_M * (self.d_prev - d) - REWARD_TIME_PER_S * dt
+        w = cfg.reward
+        reward = w.progress_per_m * (self.d_prev - d) - w.time_per_s * dt
         self.d_prev = d
         touching = physics.contact.any
         if touching:
-            reward -= REWARD_COLLISION_PER_STEP
+            reward -= w.collision_per_step
             self.contact_steps += 1
             if not self._in_contact:
                 self.collisions += 1
+                reward -= w.collision
+        elif w.near_miss_per_step and physics.clearance_m() < w.clearance_m:
+            reward -= w.near_miss_per_step
+            self.near_miss_steps += 1
         self._in_contact = touching
         terminated = True
         if d <= cfg.goal_radius_m:
-            reward += REWARD_GOAL
+            reward += w.goal
             self.end = "goal"
         elif physics.tipped:
-            reward -= REWARD_TIP_OVER
+            reward -= w.tip_over
             self.end = "tip_over"
         elif physics.stuck:
-            reward -= REWARD_STUCK
+            reward -= w.stuck
             self.end = "stuck"
         elif not physics.in_field():
-            reward -= REWARD_OUT_OF_FIELD
+            reward -= w.out_of_field
             self.end = "out_of_field"
         else:
             terminated = False
         truncated = not terminated and physics.t_s >= self.episode.time_limit_s - 1e-9
         if truncated:
             self.end = "time_limit"
+        self.done = terminated or truncated
         return float(reward), terminated, truncated
 
     def info(self, physics) -> dict:  # noqa: ANN001
@@ -274,6 +292,7 @@ class NavTask:
             "collision": bool(physics.contact.any),
             "collisions": self.collisions,
             "contact_steps": self.contact_steps,
+            "near_miss_steps": self.near_miss_steps,
             "path_length_m": self.path_m,
             "true_xy_yaw": np.array([T[0, 3], T[1, 3], yaw_of(T)]),
             "estimated_xy_yaw": np.array([E[0, 3], E[1, 3], yaw_of(E)]),

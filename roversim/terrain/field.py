@@ -199,7 +199,8 @@ def generate_field(terrain_cfg: TerrainConfig, seed: int) -> RockField:
     law = law_for(cfg.site, golombek_k=cfg.golombek_k, K=cfg.power_law_K_per_m2,
                   gamma=cfg.power_law_gamma)
     rng = generator(seed, "rocks")
-    d = sample_diameters(law, area[0] * area[1], cfg.min_diameter_m, cfg.max_diameter_m, rng)
+    d = sample_diameters(law, area[0] * area[1] * cfg.density_scale, cfg.min_diameter_m,
+                         cfg.max_diameter_m, rng)
     shapes, h, burial, yaw = _draw_rocks(cfg, d, rng)
     x, y = _place(len(d), area, d, cfg.min_spacing_m, rng)
     z = _base_heights(ground, x, y, d, h, burial)

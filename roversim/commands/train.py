@@ -1,0 +1,185 @@
+"""``roversim train``: PPO on a rung of the navigation curriculum, and ``roversim train-report``.
+
+``roversim train --rung easy --steps 200000 --seed 0 --out DIR`` trains Stable-Baselines3's PPO
+(:mod:`roversim.baselines.ppo`; the optional extra ``pip install -e '.[rl]'``) for ``--steps``
+environment steps on one core, then plays ``--eval-episodes`` seeded episodes with the trained
+policy, the heuristic agent and the random agent. Outputs in ``--out``: ``train.json`` (the
+settings, the evaluation of the three agents with Wilson intervals, the wall time, versions),
+``curve.csv`` (success rate and mean return of the last 50 training episodes at each episode's
+end), ``episodes.csv`` (every training episode), ``eval.csv`` (every evaluation episode),
+``curve.png``, ``model.zip`` and ``vecnormalize.pkl`` (the policy and its observation
+statistics: ``PPO.load`` and ``VecNormalize.load``).
+
+``roversim train-report RUN_DIR... --out DIR`` puts several runs (training seeds) together:
+``report.json`` (each run's final success, their mean with a t interval across training seeds,
+the pooled evaluation episodes with a Wilson interval) and ``curves.png``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+from pathlib import Path
+
+from roversim.commands.common import out_dir, say
+from roversim.envs.curriculum import RUNG_IDS, rung_kwargs
+from roversim.envs.observations import MODES
+from roversim.errors import ConfigError
+from roversim.io import atomic_writer, write_json
+from roversim.outputs import staged_out_dir
+from roversim.report.train_figs import plot_learning_curves
+from roversim.stats import t_interval, wilson_interval
+from roversim.versions import versions
+
+MAX_STEPS = 10_000_000
+
+
+def add_parser(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("train", help="train PPO on a rung of the navigation curriculum (needs "
+                                     "the rl extra); write train.json, curve.png, model.zip")
+    p.add_argument("--rung", default="easy", help=f"curriculum rung: {', '.join(RUNG_IDS)} "
+                                                  "(default easy)")
+    p.add_argument("--observation", default="compact",
+                   help=f"observation mode: {', '.join(MODES)} (default compact)")
+    p.add_argument("--steps", type=int, default=200_000, metavar="N",
+                   help="environment steps of training (default 200000)")
+    p.add_argument("--seed", type=int, default=0, metavar="S", help="training seed (default 0)")
+    p.add_argument("--eval-episodes", type=int, default=50, metavar="N",
+                   help="seeded evaluation episodes per agent (default 50)")
+    p.add_argument("--out", required=True, help="output folder (created)")
+    p.set_defaults(func=run)
+    r = sub.add_parser("train-report", help="combine several `roversim train` runs: report.json "
+                                            "and curves.png")
+    r.add_argument("runs", nargs="+", help="folders written by `roversim train`")
+    r.add_argument("--out", required=True, help="output folder (created)")
+    r.set_defaults(func=report)
+
+
+def _check(args: argparse.Namespace) -> None:
+    if args.rung not in RUNG_IDS:
+        raise ConfigError("unknown rung", key="--rung", value=args.rung,
+                          allowed=", ".join(RUNG_IDS))
+    if args.observation not in MODES:
+        raise ConfigError("unknown observation mode", key="--observation",
+                          value=args.observation, allowed=", ".join(MODES))
+    if not 1 <= args.steps <= MAX_STEPS:
+        raise ConfigError("out of range", key="--steps", value=args.steps,
+                          allowed=f"1 to {MAX_STEPS}")
+    if args.seed < 0:
+        raise ConfigError("must be >= 0", key="--seed", value=args.seed)
+    if not 0 <= args.eval_episodes <= 10_000:
+        raise ConfigError("out of range", key="--eval-episodes", value=args.eval_episodes,
+                          allowed="0 to 10000")
+
+
+def _write_rows(path: Path, rows: list[dict]) -> None:
+    with atomic_writer(path) as f:
+        if not rows:
+            return
+        w = csv.DictWriter(f, fieldnames=list(rows[0]), lineterminator="\n")
+        w.writeheader()
+        w.writerows(rows)
+
+
+def run(args: argparse.Namespace) -> int:
+    _check(args)
+    from roversim.baselines import ppo
+
+    ppo.require_sb3()
+    out = out_dir(args)
+    say(args, f"roversim train: PPO on {RUNG_IDS[args.rung]} ({args.observation} observation), "
+              f"{args.steps} steps, seed {args.seed}")
+
+    def progress(steps: int, episodes: list[dict]) -> None:
+        last = episodes[-50:]
+        rate = sum(e["success"] for e in last) / len(last) if last else 0.0
+        say(args, f"roversim train: {steps}/{args.steps} steps, {len(episodes)} episodes, "
+                  f"success of the last {len(last)} {100 * rate:.0f} %")
+
+    tr = ppo.train(args.rung, args.observation, args.steps, args.seed, progress=progress)
+    curve = ppo.learning_curve(tr.episodes)
+    seeds = ppo.eval_seeds(args.eval_episodes)
+    evals, summaries = {}, {}
+    for name in ("ppo", "heuristic", "random"):
+        if not seeds:
+            break
+        say(args, f"roversim train: evaluating {name} on {len(seeds)} seeded episodes")
+        evals[name] = ppo.evaluate(name, args.rung, args.observation, seeds, tr.model,
+                                   tr.vecnorm)
+        summaries[name] = ppo.success_summary(evals[name])
+    summary = {"rung": args.rung, "env": RUNG_IDS[args.rung],
+               "env_kwargs": rung_kwargs(args.rung), "observation": args.observation,
+               "steps": tr.steps, "seed": args.seed, "training_episodes": len(tr.episodes),
+               "train_wall_s": round(tr.wall_s, 1),
+               "steps_per_s": round(tr.steps / tr.wall_s, 1) if tr.wall_s else None,
+               "final_training_success_rate": curve[-1]["success_rate"] if curve else None,
+               "eval_seeds": [seeds[0], seeds[-1]] if seeds else [],
+               "eval": summaries, "recipe": ppo.__doc__.split("\n\n")[1], "versions": versions()}
+    with staged_out_dir(out, "train") as stage:
+        ppo.save(tr, stage)
+        write_json(stage / "train.json", summary)
+        _write_rows(stage / "curve.csv", curve)
+        _write_rows(stage / "episodes.csv", tr.episodes)
+        _write_rows(stage / "eval.csv", [{"agent": k, **r.summary()} for k, v in evals.items()
+                                         for r in v])
+        refs = {f"{k} {100 * s['success_rate']:.0f} %": s["success_rate"]
+                for k, s in summaries.items() if k != "ppo"}
+        plot_learning_curves({f"seed {args.seed}": curve}, stage / "curve.png",
+                             f"PPO on {RUNG_IDS[args.rung]}, {args.observation} observation",
+                             refs)
+    line = ", ".join(f"{k} {s['successes']}/{s['episodes']}" for k, s in summaries.items())
+    say(args, f"roversim train: {tr.steps} steps in {tr.wall_s / 60:.1f} min; evaluation "
+              f"success: {line}; wrote {out}")
+    return 0
+
+
+def _load_run(folder: str) -> tuple[dict, list[dict]]:
+    p = Path(folder)
+    try:
+        summary = json.loads((p / "train.json").read_text())
+        with open(p / "curve.csv", newline="") as f:
+            curve = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+    except FileNotFoundError:
+        raise ConfigError("not a `roversim train` folder (no train.json / curve.csv)",
+                          key="runs", value=folder) from None
+    except (json.JSONDecodeError, ValueError):
+        raise ConfigError("unreadable train.json or curve.csv", key="runs", value=folder) from None
+    return summary, curve
+
+
+def report(args: argparse.Namespace) -> int:
+    runs = [_load_run(f) for f in args.runs]
+    out = out_dir(args)
+    keys = {(s["rung"], s["observation"]) for s, _ in runs}
+    if len(keys) > 1:
+        raise ConfigError("the runs differ in rung or observation", key="runs",
+                          value=sorted(keys))
+    agents = sorted({a for s, _ in runs for a in s["eval"]})
+    combined = {}
+    for a in agents:
+        rates = [s["eval"][a]["success_rate"] for s, _ in runs if a in s["eval"]]
+        k = sum(s["eval"][a]["successes"] for s, _ in runs if a in s["eval"])
+        n = sum(s["eval"][a]["episodes"] for s, _ in runs if a in s["eval"])
+        mean, lo, hi = t_interval(rates) if len(rates) > 1 else (rates[0], math.nan, math.nan)
+        contacts = [s["eval"][a]["contact_steps_mean"] for s, _ in runs if a in s["eval"]]
+        combined[a] = {"per_run_success_rate": rates, "mean_success_rate": mean,
+                       "t95_across_runs": [lo, hi], "pooled_successes": k, "pooled_episodes": n,
+                       "pooled_wilson95": list(wilson_interval(k, n)),
+                       "contact_steps_mean_per_run": contacts}
+    rung, obs = next(iter(keys))
+    summary = {"rung": rung, "observation": obs, "runs": [str(Path(f)) for f in args.runs],
+               "seeds": [s["seed"] for s, _ in runs], "steps": [s["steps"] for s, _ in runs],
+               "train_wall_min": [round(s["train_wall_s"] / 60, 1) for s, _ in runs],
+               "agents": combined}
+    with staged_out_dir(out, "train-report") as stage:
+        write_json(stage / "report.json", summary)
+        plot_learning_curves({f"seed {s['seed']}": c for s, c in runs}, stage / "curves.png",
+                             f"PPO on {RUNG_IDS[rung]}, {obs} observation, {len(runs)} seeds")
+    p = combined.get("ppo")
+    if p:
+        say(args, f"roversim train-report: ppo success {100 * p['mean_success_rate']:.0f} % "
+                  f"(per run {', '.join(f'{100 * r:.0f}' for r in p['per_run_success_rate'])} %); "
+                  f"wrote {out}")
+    return 0
