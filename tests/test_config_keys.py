@@ -24,7 +24,7 @@ REMOVED_SCENARIO_KEYS = [
     "rover.steer_rate_deg_s", "rover.drive_torque_nm",
 ]
 REMOVED_NAV_KEYWORDS = [
-    "reward", "field_margin_m", "start_clear_radius_m", "clear_rock_height_m",
+    "field_margin_m", "start_clear_radius_m", "clear_rock_height_m",
     "hit_rock_height_m", "time_limit_factor", "time_limit_extra_s", "stuck_window_s",
     "stuck_progress_fraction", "patch_resolution_m", "patch_behind_m", "patch_height_clip_m",
     "map_reducer", "camera_every", "physics_hz", "control_hz", "site", "shapes", "settle_s",
@@ -64,7 +64,6 @@ def test_a_removed_env_keyword_is_an_unknown_keyword(key: str) -> None:
 
 def test_the_constants_keep_the_removed_defaults() -> None:
     from roversim.envs import config as ec
-    from roversim.envs import task
     from roversim.experiments.registration_trials import STATION_MARGIN_M
     from roversim.rover import drive, hazards, rover, start
     from roversim.terrain import field, ground
@@ -82,9 +81,10 @@ def test_the_constants_keep_the_removed_defaults() -> None:
             ec.TIME_LIMIT_EXTRA_S, ec.STUCK_WINDOW_S, ec.PATCH_RESOLUTION_M, ec.PATCH_BEHIND_M,
             ec.PATCH_HEIGHT_CLIP_M, ec.MAP_REDUCER, ec.CAMERA_EVERY) == \
         (60.0, 5.0, 5.0, 0.15, 0.1, 1.2, 3.0, 30.0, 10.0, 0.1, 1.6, 3.0, "max", 2)
-    assert (task.REWARD_PROGRESS_PER_M, task.REWARD_GOAL, task.REWARD_COLLISION_PER_STEP,
-            task.REWARD_TIP_OVER, task.REWARD_STUCK, task.REWARD_OUT_OF_FIELD,
-            task.REWARD_TIME_PER_S) == (1.0, 10.0, 0.1, 10.0, 10.0, 10.0, 0.05)
+    w = ec.RewardConfig()
+    assert (w.progress_per_m, w.goal, w.collision_per_step, w.tip_over, w.stuck, w.out_of_field,
+            w.time_per_s, w.collision, w.near_miss_per_step) == \
+        (1.0, 10.0, 0.1, 10.0, 10.0, 10.0, 0.05, 0.0, 0.0)
     from roversim.experiments.registration_trials import SCAN_SIGMA_M
     from roversim.mapping import gridmap, metrics
 

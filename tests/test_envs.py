@@ -80,15 +80,15 @@ def test_check_env_passes_without_warnings(env_id):
 
 
 def test_make_spaces_and_fresh_arrays():
-    env = gym.make(V0, **SMALL)
+    env = gym.make(V0, observation="metric", **SMALL)
     try:
         obs, info = env.reset(seed=3)
         assert env.observation_space.contains(obs)
-        assert set(obs) == {"elevation", "goal", "speed", "yaw_rate", "attitude"}
-        assert obs["elevation"].shape == (2, 64, 64) and obs["elevation"].dtype == np.float32
+        assert set(obs) == {"elevation", "goal", "speed", "yaw_rate", "attitude", "time_left"}
+        assert obs["elevation"].shape == (2 * 64 * 64,) and obs["elevation"].dtype == np.float32
         assert env.action_space.shape == (2,) and np.all(env.action_space.low == -1)
         # the mask channel is 0/1 and unknown heights are 0, never NaN
-        e = obs["elevation"]
+        e = obs["elevation"].reshape(2, 64, 64)
         assert np.isin(e[1], (0.0, 1.0)).all() and np.isfinite(e).all()
         assert np.all(e[0][e[1] == 0] == 0.0)
         # after the panorama, the ring 2-3 m around the rover is known in every direction
@@ -191,7 +191,9 @@ def test_elevation_patch_shows_a_rock_where_it_stands(tmp_path):
                    slip={"model": "none"})
     try:
         obs, _ = env.reset(seed=0, options=ALONG_X)
-        h, known = obs["elevation"]
+        from roversim.envs.observations import decode_image_heights
+
+        h, known = decode_image_heights(obs["elevation"])
         rr, cc = np.mgrid[0:64, 0:64]
         fwd, left = 4.8 - 0.1 * (rr + 0.5), 3.2 - 0.1 * (cc + 0.5)
         r = np.hypot(fwd - 3.5, left)
@@ -207,15 +209,9 @@ def test_elevation_patch_shows_a_rock_where_it_stands(tmp_path):
 def test_rock_strike_is_penalised_and_low_rocks_are_not(tmp_path):
     """Driving into a 1 m box: a collision with the per-step penalty; a wheel over a 5 cm
     rock: none. The reward is the progress less the time and contact penalties."""
-    from roversim.envs.task import (
-        REWARD_COLLISION_PER_STEP,
-        REWARD_GOAL,
-        REWARD_OUT_OF_FIELD,
-        REWARD_STUCK,
-        REWARD_TIME_PER_S,
-        REWARD_TIP_OVER,
-    )
+    from roversim.envs.config import RewardConfig
 
+    w = RewardConfig()
     csv = rocks_csv(tmp_path, [dict(x=8.8, y=8.0, d=1.2, h=1.0, shape="prism4"),
                                dict(x=8.8, y=5.0, d=0.3, h=0.05, shape="cylinder")])
     env = gym.make(V0, goal_distance_m=8.0, terrain={"rocks_csv": csv}, pose="true",
@@ -235,10 +231,10 @@ def test_rock_strike_is_penalised_and_low_rocks_are_not(tmp_path):
                     break
             assert (hits > 0) == hit and (info["collisions"] > 0) == hit
             progress = d0 - info["distance_to_goal_m"]
-            ends = {"goal": REWARD_GOAL, "tip_over": -REWARD_TIP_OVER, "stuck": -REWARD_STUCK,
-                    "out_of_field": -REWARD_OUT_OF_FIELD}
-            expected = (progress - REWARD_TIME_PER_S * elapsed
-                        - REWARD_COLLISION_PER_STEP * info["contact_steps"]
+            ends = {"goal": w.goal, "tip_over": -w.tip_over, "stuck": -w.stuck,
+                    "out_of_field": -w.out_of_field}
+            expected = (progress - w.time_per_s * elapsed
+                        - w.collision_per_step * info["contact_steps"]
                         + ends.get(info["end"], 0.0))
             assert total == pytest.approx(expected, abs=1e-9)
     finally:

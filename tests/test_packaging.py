@@ -232,7 +232,7 @@ def test_constraints_pin_every_dependency_and_extra():
     tomllib = pytest.importorskip("tomllib")
     project = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))["project"]
     needed = _requirement_names(project["dependencies"])
-    for extra in ("test", "ray"):
+    for extra in ("test", "ray", "rl"):
         needed |= _requirement_names(project["optional-dependencies"][extra])
     pins = {}
     for line in (REPO / "constraints.txt").read_text(encoding="utf-8").splitlines():

@@ -48,6 +48,19 @@ def require_sb3() -> None:
                           allowed="pip install -e '.[rl]'") from None
 
 
+def learner_versions() -> dict[str, str | None]:
+    """The versions of the learning libraries (recorded with every training run)."""
+    from importlib.metadata import PackageNotFoundError, version
+
+    out: dict[str, str | None] = {}
+    for name in ("stable_baselines3", "torch"):
+        try:
+            out[name] = version(name)
+        except PackageNotFoundError:
+            out[name] = None
+    return out
+
+
 def make_env(rung: str, observation: str, seed: int | None = None, **overrides: Any) -> gym.Env:
     """One environment of a rung, on one core."""
     env = gym.make(RUNG_IDS[rung], observation=observation, threads=1, **overrides)

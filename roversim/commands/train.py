@@ -34,6 +34,7 @@ from roversim.stats import t_interval, wilson_interval
 from roversim.versions import versions
 
 MAX_STEPS = 10_000_000
+COMPARE = ("heuristic", "random")
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -48,6 +49,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="S", help="training seed (default 0)")
     p.add_argument("--eval-episodes", type=int, default=50, metavar="N",
                    help="seeded evaluation episodes per agent (default 50)")
+    p.add_argument("--compare", default="heuristic,random", metavar="AGENTS",
+                   help="agents evaluated on the same seeded episodes beside the policy: "
+                        "heuristic, random, both (the default, comma-separated) or none")
     p.add_argument("--out", required=True, help="output folder (created)")
     p.set_defaults(func=run)
     r = sub.add_parser("train-report", help="combine several `roversim train` runs: report.json "
@@ -69,6 +73,12 @@ def _check(args: argparse.Namespace) -> None:
                           allowed=f"1 to {MAX_STEPS}")
     if args.seed < 0:
         raise ConfigError("must be >= 0", key="--seed", value=args.seed)
+    agents = [] if args.compare == "none" else args.compare.split(",")
+    bad = [a for a in agents if a not in COMPARE]
+    if bad or len(set(agents)) != len(agents):
+        raise ConfigError("unknown or repeated agent", key="--compare", value=args.compare,
+                          allowed="heuristic, random, heuristic,random or none")
+    args.compare_agents = agents
     if not 0 <= args.eval_episodes <= 10_000:
         raise ConfigError("out of range", key="--eval-episodes", value=args.eval_episodes,
                           allowed="0 to 10000")
@@ -102,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
     curve = ppo.learning_curve(tr.episodes)
     seeds = ppo.eval_seeds(args.eval_episodes)
     evals, summaries = {}, {}
-    for name in ("ppo", "heuristic", "random"):
+    for name in ["ppo"] + args.compare_agents:
         if not seeds:
             break
         say(args, f"roversim train: evaluating {name} on {len(seeds)} seeded episodes")
@@ -116,7 +126,8 @@ def run(args: argparse.Namespace) -> int:
                "steps_per_s": round(tr.steps / tr.wall_s, 1) if tr.wall_s else None,
                "final_training_success_rate": curve[-1]["success_rate"] if curve else None,
                "eval_seeds": [seeds[0], seeds[-1]] if seeds else [],
-               "eval": summaries, "recipe": ppo.__doc__.split("\n\n")[1], "versions": versions()}
+               "eval": summaries, "recipe": ppo.__doc__.split("\n\n")[1],
+               "versions": {**versions(), **ppo.learner_versions()}}
     with staged_out_dir(out, "train") as stage:
         ppo.save(tr, stage)
         write_json(stage / "train.json", summary)
