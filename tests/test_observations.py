@@ -299,3 +299,26 @@ def test_density_scale_multiplies_the_laws_count():
         law = f.law
         mu = 1600.0 * scale * float(law.cumulative(0.1) - law.cumulative(2.0))
         assert abs(len(f) - mu) < 4.0 * math.sqrt(mu)
+
+
+def test_contact_budget_ends_the_episode_when_used_up(tmp_path):
+    """Pushing into a 1 m box: with a 1 s budget the episode ends ``contact_budget`` on the
+    step where the contact time first exceeds 1 s (6 contact steps of 0.2 s), with the
+    budget's cost; without a budget it goes on (until the stuck rule ends it)."""
+    csv = rocks_csv(tmp_path, [dict(x=8.8, y=8.0, d=1.2, h=1.0, shape="prism4")])
+    kw = dict(goal_distance_m=8.0, terrain={"rocks_csv": csv}, pose="true",
+              slip={"model": "none"}, observation="state")
+    for budget in (1.0, None):
+        env = gym.make(V0, contact_budget_s=budget, **kw)
+        try:
+            env.reset(seed=0, options=ALONG_X)
+            for _ in range(80):
+                obs, r, term, trunc, info = env.step(np.array([1.0, 0.0], np.float32))
+                if term or trunc:
+                    break
+            if budget is None:
+                assert info["end"] != "contact_budget" and info["contact_steps"] > 6
+            else:
+                assert term and info["end"] == "contact_budget" and info["contact_steps"] == 6
+        finally:
+            env.close()

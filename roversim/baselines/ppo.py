@@ -182,8 +182,10 @@ def evaluate(agent_name: str, rung: str, observation: str, seeds: list[int], mod
         env.close()
 
 
-def eval_seeds(n: int) -> list[int]:
-    return [EVAL_SEED0 + i for i in range(n)]
+def eval_seeds(n: int, first: int | None = None) -> list[int]:
+    """Evaluation episode seeds: ``first`` (default ``EVAL_SEED0``) + i."""
+    s0 = EVAL_SEED0 if first is None else int(first)
+    return [s0 + i for i in range(n)]
 
 
 def success_summary(results: list[EpisodeResult]) -> dict:

@@ -49,6 +49,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--seed", type=int, default=0, metavar="S", help="training seed (default 0)")
     p.add_argument("--eval-episodes", type=int, default=50, metavar="N",
                    help="seeded evaluation episodes per agent (default 50)")
+    p.add_argument("--eval-seed", type=int, default=None, metavar="S",
+                   help="evaluation episode i is reset with seed S + i (default 1000000)")
     p.add_argument("--compare", default="heuristic,random", metavar="AGENTS",
                    help="agents evaluated on the same seeded episodes beside the policy: "
                         "heuristic, random, both (the default, comma-separated) or none")
@@ -73,6 +75,9 @@ def _check(args: argparse.Namespace) -> None:
                           allowed=f"1 to {MAX_STEPS}")
     if args.seed < 0:
         raise ConfigError("must be >= 0", key="--seed", value=args.seed)
+    if args.eval_seed is not None and not 0 <= args.eval_seed < 2**62:
+        raise ConfigError("out of range", key="--eval-seed", value=args.eval_seed,
+                          allowed="0 to 2^62")
     agents = [] if args.compare == "none" else args.compare.split(",")
     bad = [a for a in agents if a not in COMPARE]
     if bad or len(set(agents)) != len(agents):
@@ -110,7 +115,7 @@ def run(args: argparse.Namespace) -> int:
 
     tr = ppo.train(args.rung, args.observation, args.steps, args.seed, progress=progress)
     curve = ppo.learning_curve(tr.episodes)
-    seeds = ppo.eval_seeds(args.eval_episodes)
+    seeds = ppo.eval_seeds(args.eval_episodes, args.eval_seed)
     evals, summaries = {}, {}
     for name in ["ppo"] + args.compare_agents:
         if not seeds:

@@ -100,6 +100,7 @@ class RewardConfig(Strict):
     tip_over: float = Field(10.0, ge=0.0, le=1e6)
     stuck: float = Field(10.0, ge=0.0, le=1e6)
     out_of_field: float = Field(10.0, ge=0.0, le=1e6)
+    contact_budget: float = Field(10.0, ge=0.0, le=1e6)
 
 
 class NavConfig(Strict):
@@ -124,8 +125,10 @@ class NavConfig(Strict):
     panorama_views: int = Field(8, ge=0, le=64)
     patch_cells: int = Field(64, ge=8, le=1024)
     observation: Literal["image", "metric", "compact", "state"] = "image"
-    # the task's reward weights
+    # the task's reward weights, and the rock contact an episode tolerates in all (seconds;
+    # None: no limit) before it ends as failed (a traverse's hazard rule)
     reward: RewardConfig = Field(default_factory=RewardConfig)
+    contact_budget_s: Optional[float] = Field(None, gt=0.0, le=1e5)
     # compute
     threads: int = Field(0, ge=0, le=1024)
 

@@ -11,11 +11,16 @@ per m^2 times this, the sizes unchanged) and the prescribed wheel slip:
 | ``easy`` | 5-10 m | 0.25 x Surveyor VII | none | default |
 | ``medium`` | 10-25 m | 0.5 x | uniform 0-2.5 % per metre | default |
 | ``default`` (``roversim/LunarNav-v0``) | 20-50 m | 1 x | uniform 0-5 % per metre | default |
-| ``dense`` | 10-20 m | 3 x | uniform 0-5 % per metre | contact costs (below) |
+| ``dense`` | 10-20 m | 3 x | uniform 0-5 % per metre | contact costs, contact budget |
 
 The dense rung is where the map matters: three times Surveyor VII's rocks (about 0.2 rocks
 taller than 15 cm per m^2, so a straight 15 m drive meets several), contact costing 1 per step
-and 2 per new contact, and 0.05 per step for passing within 0.3 m of a tall rock.
+and 2 per new contact, 0.05 per step for passing within 0.3 m of a tall rock, and the
+episode failed (end ``contact_budget``) once rocks have touched the rover for more than 6 s in
+all. The budget was chosen on heuristic episodes with evaluation seeds 1,000,000-1,000,019
+(with the map: contact 0-8.4 s, median 3.6 s, 2 of 20 over 6 s; goal-seeking blind, the same
+heuristic with its obstacle height set out of reach: 0-24.8 s, median 7.2 s, 11 of 20
+over); the rung's comparisons are reported on other seeds (``docs/envs.md``).
 """
 
 from __future__ import annotations
@@ -25,6 +30,7 @@ from typing import Any
 SLIP_EASY: dict[str, Any] = {"model": "none"}
 SLIP_MEDIUM: dict[str, Any] = {"model": "stochastic", "distribution": "uniform", "low": 0.0,
                                "high": 0.025, "segment_m": 1.0}
+DENSE_CONTACT_BUDGET_S = 6.0
 DENSE_REWARD: dict[str, Any] = {"collision_per_step": 1.0, "collision": 2.0,
                                 "near_miss_per_step": 0.05, "clearance_m": 0.3}
 
@@ -35,7 +41,7 @@ RUNGS: dict[str, dict[str, Any]] = {
                "slip": SLIP_MEDIUM},
     "default": {},
     "dense": {"goal_distance_m": (10.0, 20.0), "terrain": {"density_scale": 3.0},
-              "reward": DENSE_REWARD},
+              "reward": DENSE_REWARD, "contact_budget_s": DENSE_CONTACT_BUDGET_S},
 }
 
 RUNG_IDS: dict[str, str] = {

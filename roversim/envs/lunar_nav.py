@@ -42,15 +42,24 @@ class LunarNavEnv(gym.Env):
 
     ## Observation Space
 
-    ``Dict`` (all float32, fresh arrays every call):
-    - ``elevation`` (2, 64, 64): channel 0 the height (m) of 10 cm cells of the rover's local
-      elevation map above its believed wheel plane, 0 where unknown; channel 1 is 1 where the
-      cell is known, 0 where not. Row 0 is 4.8 m ahead, the last row 1.6 m behind the base;
-      column 0 is 3.2 m to the left; the axes follow the believed heading.
-    - ``goal`` (2,): the goal in the rover frame (x forward, y left, m) from the *believed* pose.
-    - ``speed`` (1,): forward speed measured by the wheel odometry over the last step (m/s).
-    - ``yaw_rate`` (1,): yaw rate measured by the gyro over the last step (rad/s).
-    - ``attitude`` (2,): roll and pitch from the inclinometer (rad).
+    The keyword ``observation`` picks one of four modes of the same readings
+    (``roversim.envs.observations`` gives each exactly; fresh arrays every call):
+    - ``"image"`` (default), ``Dict``: ``elevation`` ``uint8`` (2, 64, 64), channel 0 the height
+      of 10 cm cells of the rover's local elevation map above its believed wheel plane as
+      128 + height / 1 cm (clipped to 0-255; 128 where unknown), channel 1 255 where the cell
+      is known, 0 where not; row 0 is 4.8 m ahead, the last row 1.6 m behind the base, column
+      0 is 3.2 m to the left, the axes follow the believed heading. ``float32`` vectors:
+      ``goal`` (2,) the goal in the rover frame (x forward, y left, m) from the *believed*
+      pose; ``speed`` (1,) forward speed from the wheel odometry over the last step (m/s);
+      ``yaw_rate`` (1,) from the gyro (rad/s); ``attitude`` (2,) roll and pitch from the
+      inclinometer (rad); ``time_left`` (1,) the fraction of the time limit left (1 to 0).
+    - ``"metric"``, ``Dict``: the same, ``elevation`` ``float32`` in metres (heights, 0 where
+      unknown, then the 0/1 mask) flattened to (8192,): ``reshape(2, 64, 64)``.
+    - ``"compact"``, ``Box`` (26,): ``[goal_x, goal_y, goal_distance, cos(bearing),
+      sin(bearing), speed, yaw_rate, roll, pitch, time_left]`` and, for 16 sectors of 22.5 deg
+      (sector 0 dead ahead, counter-clockwise), the distance (m) to the nearest known cell
+      higher than 0.15 m above the wheel plane, 3 m if none is nearer.
+    - ``"state"``, ``Box`` (10,): the first ten of ``compact``, without the map.
 
     The elevation map is fused from depth frames (the 640 x 480 stereo pair, depth decimated to
     160 x 120, one frame every second step) placed by the believed pose, so it drifts with it.
@@ -59,8 +68,9 @@ class LunarNavEnv(gym.Env):
 
     Per step: +1 per metre the true distance to the goal shrinks, -0.05 per second, -0.1 while a
     rock touches the chassis or blocks a wheel (a face steeper than 60 degrees); +10 on reaching
-    the goal; -10 on tipping over, getting stuck or leaving the field. Weights:
-    ``roversim.envs.task.REWARD_*``.
+    the goal; -10 on tipping over, getting stuck, leaving the field or using up the contact
+    budget. The weights are the keyword ``reward`` (``roversim.envs.config.RewardConfig``; also
+    a cost per new contact and per step within ``clearance_m`` of a tall rock, 0 by default).
 
     ## Starting State
 
@@ -76,8 +86,12 @@ class LunarNavEnv(gym.Env):
 
     Terminated: the rover's true centre within ``goal_radius_m`` (2 m) of the goal (success,
     ``info["is_success"]``), roll or pitch beyond ``rover.tip_over_deg`` (45 deg), stuck (the
-    wheels turn but the rover moves less than 10 % of it over 10 s), or out of the field.
-    Truncated: after 3 x distance / top speed + 30 s of simulated time (``TIME_LIMIT_*``).
+    wheels turn but the rover moves less than 10 % of it over 10 s), out of the field, or
+    rocks touching the rover for more than ``contact_budget_s`` in all (no budget by default).
+    Truncated: after 3 x distance / top speed + 30 s of simulated time (``TIME_LIMIT_*``; the
+    observation's ``time_left`` shows what remains). ``step()`` after either raises
+    ``RuntimeError`` until ``reset()``. Forced starts and goals (``reset`` options) are
+    refused (``ConfigError``) on a rock, like drawn ones.
 
     ## Arguments
 
@@ -95,22 +109,29 @@ class LunarNavEnv(gym.Env):
       the map use), ``rover`` (``RoverConfig`` keys);
     - ``camera`` (``CameraConfig`` keys), ``camera_decimation`` (4: the sensor resolution is
       ``camera.width_px / 4`` x ``camera.height_px / 4``), ``patch_cells`` (64),
-      ``panorama_views`` (8);
+      ``panorama_views`` (8), ``observation`` (``"image"``; ``"metric"``, ``"compact"``,
+      ``"state"``);
+    - ``reward`` (``RewardConfig`` keys), ``contact_budget_s`` (None);
     - ``threads`` (0): 0 leaves the libraries their defaults (Embree casts on every core, BLAS
       its own threads); ``n`` > 0 casts on ``n`` threads and limits this process's BLAS to
       ``n`` (``threadpoolctl``; a process-wide setting). ``threads=1`` makes one environment
       use one core: the setting for vectorised environments, one per core. Results do not
       depend on it. The 1 s settling at the start, the rates (5 Hz control, 60 Hz physics), the
-      patch's cell size and the reward weights are constants (``roversim.envs.config``,
-      ``roversim.envs.task``).
+      patch's cell size and the sectors are constants (``roversim.envs.config``,
+      ``roversim.envs.observations``).
 
     ``info``: ``distance_to_goal_m``, ``is_success``, ``end`` (goal, tip_over, stuck,
-    out_of_field, time_limit or None), ``collisions`` (contact episodes), ``path_length_m``
-    (true), ``true_xy_yaw``, ``estimated_xy_yaw``, ``localization_error_m``, ``goal_xy``.
+    out_of_field, contact_budget, time_limit or None), ``collisions`` (contact episodes),
+    ``contact_steps``, ``near_miss_steps``, ``path_length_m`` (true), ``true_xy_yaw``,
+    ``estimated_xy_yaw``, ``localization_error_m``, ``goal_xy``.
+
+    The curriculum's ids ``roversim/LunarNav-Easy-v0``, ``-Medium-v0`` and ``-Dense-v0`` are
+    this environment with a rung's keywords (``roversim.envs.curriculum``).
 
     ## Version History
 
-    - v0: initial version.
+    - v0: initial version; observation modes (default ``image``), ``time_left``, reward
+      weights, contact budget and the step-after-end error added before the first release.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 5}

@@ -18,8 +18,9 @@ step's duration, minus ``collision_per_step`` while a rock touches the chassis o
 wheel and ``collision`` once when such a contact begins, minus ``near_miss_per_step`` while
 no rock touches but a rock taller than ``HIT_ROCK_HEIGHT_M`` stands within ``clearance_m`` of
 the rover's footprint; plus ``goal`` on arrival, minus ``tip_over``, ``stuck`` or
-``out_of_field`` at those ends. Success is judged on the truth, the agent steers on
-its estimate: a drifting estimate can make the rover miss.
+``out_of_field`` at those ends, and ``contact_budget`` when rocks have touched the rover
+for more than ``contact_budget_s`` seconds in all (end ``contact_budget``). Success is judged
+on the truth, the agent steers on its estimate: a drifting estimate can make the rover miss.
 """
 
 from __future__ import annotations
@@ -270,6 +271,10 @@ class NavTask:
         elif physics.stuck:
             reward -= w.stuck
             self.end = "stuck"
+        elif cfg.contact_budget_s is not None and \
+                self.contact_steps * dt > cfg.contact_budget_s + 1e-9:
+            reward -= w.contact_budget
+            self.end = "contact_budget"
         elif not physics.in_field():
             reward -= w.out_of_field
             self.end = "out_of_field"
