@@ -22,7 +22,7 @@ def plot_learning_curves(curves: dict[str, list[dict]], path: Path, title: str =
         b.plot(x, [r["return_mean"] for r in rows], label=label)
     for name, value in (references or {}).items():
         a.axhline(100.0 * value, ls="--", lw=1, color="gray")
-        a.text(0, 100.0 * value + 1, name, color="gray", fontsize=8)
+        a.text(0, 100.0 * value + (-4 if value > 0.9 else 1), name, color="gray", fontsize=8)
     a.set_xlabel("environment steps")
     a.set_ylabel("success rate of the last 50 training episodes (%)")
     a.set_ylim(-2, 102)
