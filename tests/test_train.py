@@ -83,3 +83,5 @@ def test_a_short_run_writes_consistent_files_and_repeats_for_the_same_seed(tmp_p
     assert rc == 0 and (tmp_path / "rep" / "curves.png").stat().st_size > 0
     ppo = rep["agents"]["ppo"]
     assert ppo["pooled_episodes"] == 4 and len(ppo["per_run_success_rate"]) == 2
+    # the heuristic's episodes do not depend on the training: counted once, not per run
+    assert rep["agents"]["heuristic"]["pooled_episodes"] == 2

@@ -12,7 +12,9 @@ statistics: ``PPO.load`` and ``VecNormalize.load``).
 
 ``roversim train-report RUN_DIR... --out DIR`` puts several runs (training seeds) together:
 ``report.json`` (each run's final success, their mean with a t interval across training seeds,
-the pooled evaluation episodes with a Wilson interval) and ``curves.png``.
+the pooled evaluation episodes with a Wilson interval, which treats the seeds' episodes as
+independent although they share their seeds; the heuristic and random agents, whose episodes
+do not depend on the training, counted once per set of evaluation seeds) and ``curves.png``.
 """
 
 from __future__ import annotations
@@ -175,15 +177,21 @@ def report(args: argparse.Namespace) -> int:
     agents = sorted({a for s, _ in runs for a in s["eval"]})
     combined = {}
     for a in agents:
-        rates = [s["eval"][a]["success_rate"] for s, _ in runs if a in s["eval"]]
-        k = sum(s["eval"][a]["successes"] for s, _ in runs if a in s["eval"])
-        n = sum(s["eval"][a]["episodes"] for s, _ in runs if a in s["eval"])
+        with_a = [s for s, _ in runs if a in s["eval"]]
+        if a != "ppo":  # untrained agents: the same seeds give the same episodes in every run
+            firsts: dict[tuple, dict] = {}
+            for s in with_a:
+                firsts.setdefault(tuple(s["eval_seeds"]), s)
+            with_a = list(firsts.values())
+        rates = [s["eval"][a]["success_rate"] for s in with_a]
+        k = sum(s["eval"][a]["successes"] for s in with_a)
+        n = sum(s["eval"][a]["episodes"] for s in with_a)
         mean, lo, hi = t_interval(rates) if len(rates) > 1 else (rates[0], math.nan, math.nan)
-        contacts = [s["eval"][a]["contact_steps_mean"] for s, _ in runs if a in s["eval"]]
         combined[a] = {"per_run_success_rate": rates, "mean_success_rate": mean,
                        "t95_across_runs": [lo, hi], "pooled_successes": k, "pooled_episodes": n,
                        "pooled_wilson95": list(wilson_interval(k, n)),
-                       "contact_steps_mean_per_run": contacts}
+                       "contact_steps_mean_per_run": [s["eval"][a]["contact_steps_mean"]
+                                                      for s in with_a]}
     rung, obs = next(iter(keys))
     summary = {"rung": rung, "observation": obs, "runs": [str(Path(f)) for f in args.runs],
                "seeds": [s["seed"] for s, _ in runs], "steps": [s["steps"] for s, _ in runs],
