@@ -17,6 +17,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from env_helpers import rocks_csv
 from gymnasium.utils.env_checker import check_env, data_equivalence
 
 import roversim  # noqa: F401  (registers the ids)
@@ -40,12 +41,6 @@ def _mapped_available() -> bool:
 IDS = [V0] + ([MAPPED] if _mapped_available() else [])
 
 
-def rocks_csv(tmp_path, rocks):
-    path = tmp_path / "rocks.csv"
-    lines = ["x_m,y_m,diameter_m,height_m,shape"]
-    lines += [",".join(str(r[k]) for k in ("x", "y", "d", "h", "shape")) for r in rocks]
-    path.write_text("\n".join(lines) + "\n")
-    return str(path)
 
 
 def connected_clients(upto: int = 256) -> list[int]:

@@ -15,6 +15,7 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
+from env_helpers import rocks_csv
 from gymnasium.utils.env_checker import check_env, data_equivalence
 
 import roversim  # noqa: F401  (registers the ids)
@@ -35,12 +36,6 @@ SMALL = dict(goal_distance_m=(6.0, 8.0))
 ALONG_X = {"start_xy": (6.0, 8.0), "start_yaw": 0.0, "goal_xy": (14.0, 8.0)}
 
 
-def rocks_csv(tmp_path, rocks):
-    path = tmp_path / "rocks.csv"
-    lines = ["x_m,y_m,diameter_m,height_m,shape"]
-    lines += [",".join(str(r[k]) for k in ("x", "y", "d", "h", "shape")) for r in rocks]
-    path.write_text("\n".join(lines) + "\n")
-    return str(path)
 
 
 @pytest.mark.parametrize("mode", MODES)
