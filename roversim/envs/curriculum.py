@@ -14,13 +14,16 @@ per m^2 times this, the sizes unchanged) and the prescribed wheel slip:
 | ``dense`` | 10-20 m | 3 x | uniform 0-5 % per metre | contact costs, contact budget |
 
 The dense rung is where the map matters: three times Surveyor VII's rocks (about 0.2 rocks
-taller than 15 cm per m^2, so a straight 15 m drive meets several), contact costing 1 per step
-and 2 per new contact, 0.05 per step for passing within 0.3 m of a tall rock, and the
-episode failed (end ``contact_budget``) once rocks have touched the rover for more than 6 s in
-all. The budget was chosen on heuristic episodes with evaluation seeds 1,000,000-1,000,019
-(with the map: contact 0-8.4 s, median 3.6 s, 2 of 20 over 6 s; goal-seeking blind, the same
-heuristic with its obstacle height set out of reach: 0-24.8 s, median 7.2 s, 11 of 20
-over); the rung's comparisons are reported on other seeds (``docs/envs.md``).
+taller than 15 cm per m^2, so a straight 15 m drive meets several), contact costing 0.3 per
+step and 1 per new contact, 0.02 per step for passing within 0.3 m of a tall rock, and the
+episode failed (end ``contact_budget``) once rocks have touched the rover for more than 10 s in
+all. The costs leave driving through the rocks to the goal worth more than standing still
+(with the first version's 1 per step and 2 per contact and a 6 s budget, PPO learned to stand
+still), so an agent learns to reach the goal first and to spend less contact with the map.
+The budget was chosen on heuristic episodes with evaluation seeds 1,000,000-1,000,019 and no
+budget: with the map, contact 0-8.4 s (median 3.6 s), none over 10 s; goal-seeking blind (the
+same heuristic with its obstacle height set out of reach), 0-24.8 s (median 7.2 s), 6 of 20 over.
+The rung's comparisons are reported on other seeds (``docs/envs.md``).
 """
 
 from __future__ import annotations
@@ -30,9 +33,9 @@ from typing import Any
 SLIP_EASY: dict[str, Any] = {"model": "none"}
 SLIP_MEDIUM: dict[str, Any] = {"model": "stochastic", "distribution": "uniform", "low": 0.0,
                                "high": 0.025, "segment_m": 1.0}
-DENSE_CONTACT_BUDGET_S = 6.0
-DENSE_REWARD: dict[str, Any] = {"collision_per_step": 1.0, "collision": 2.0,
-                                "near_miss_per_step": 0.05, "clearance_m": 0.3}
+DENSE_CONTACT_BUDGET_S = 10.0
+DENSE_REWARD: dict[str, Any] = {"collision_per_step": 0.3, "collision": 1.0,
+                                "near_miss_per_step": 0.02, "clearance_m": 0.3}
 
 RUNGS: dict[str, dict[str, Any]] = {
     "easy": {"goal_distance_m": (5.0, 10.0), "terrain": {"density_scale": 0.25},
