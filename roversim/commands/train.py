@@ -2,8 +2,10 @@
 
 ``roversim train --rung easy --steps 200000 --seed 0 --out DIR`` trains Stable-Baselines3's PPO
 (:mod:`roversim.baselines.ppo`; the optional extra ``pip install -e '.[rl]'``) for ``--steps``
-environment steps on one core, then plays ``--eval-episodes`` seeded episodes with the trained
-policy, the heuristic agent and the random agent. Outputs in ``--out``: ``train.json`` (the
+environment steps on one core (from scratch, or with ``--init RUN_DIR`` from an earlier run's
+policy: a curriculum, one rung after another), then plays ``--eval-episodes`` seeded episodes
+with the trained policy (``--eval-policy stochastic`` by default, or ``deterministic``), the
+heuristic agent and the random agent. Outputs in ``--out``: ``train.json`` (the
 settings, the evaluation of the three agents with Wilson intervals, the wall time, versions),
 ``curve.csv`` (success rate and mean return of the last 50 training episodes at each episode's
 end), ``episodes.csv`` (every training episode), ``eval.csv`` (every evaluation episode),
@@ -56,6 +58,12 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--compare", default="heuristic,random", metavar="AGENTS",
                    help="agents evaluated on the same seeded episodes beside the policy: "
                         "heuristic, random, both (the default, comma-separated) or none")
+    p.add_argument("--init", default=None, metavar="RUN_DIR",
+                   help="start from this `roversim train` folder's policy and observation "
+                        "statistics (same observation mode) instead of from scratch")
+    p.add_argument("--eval-policy", default="stochastic",
+                   help="evaluate the policy's samples (stochastic, the default; seeded per "
+                        "episode) or its mean action (deterministic)")
     p.add_argument("--out", required=True, help="output folder (created)")
     p.set_defaults(func=run)
     r = sub.add_parser("train-report", help="combine several `roversim train` runs: report.json "
@@ -86,6 +94,11 @@ def _check(args: argparse.Namespace) -> None:
         raise ConfigError("unknown or repeated agent", key="--compare", value=args.compare,
                           allowed="heuristic, random, heuristic,random or none")
     args.compare_agents = agents
+    from roversim.baselines.ppo import EVAL_POLICIES
+
+    if args.eval_policy not in EVAL_POLICIES:
+        raise ConfigError("unknown evaluation policy", key="--eval-policy",
+                          value=args.eval_policy, allowed=", ".join(EVAL_POLICIES))
     if not 0 <= args.eval_episodes <= 10_000:
         raise ConfigError("out of range", key="--eval-episodes", value=args.eval_episodes,
                           allowed="0 to 10000")
@@ -100,11 +113,24 @@ def _write_rows(path: Path, rows: list[dict]) -> None:
         w.writerows(rows)
 
 
+def _init_record(init: Path | None) -> dict | None:
+    """What a run started from: the folder, and that run's rung, seed and steps (and its own
+    start, so a chain of rungs reads back to the first)."""
+    if init is None:
+        return None
+    earlier = json.loads((init / "train.json").read_text())
+    return {"run": str(init), **{k: earlier.get(k) for k in ("rung", "seed", "steps", "init")}}
+
+
 def run(args: argparse.Namespace) -> int:
     _check(args)
     from roversim.baselines import ppo
 
     ppo.require_sb3()
+    init = None
+    if args.init is not None:
+        init = Path(args.init)
+        ppo.check_init(init, args.observation)
     out = out_dir(args)
     say(args, f"roversim train: PPO on {RUNG_IDS[args.rung]} ({args.observation} observation), "
               f"{args.steps} steps, seed {args.seed}")
@@ -115,7 +141,8 @@ def run(args: argparse.Namespace) -> int:
         say(args, f"roversim train: {steps}/{args.steps} steps, {len(episodes)} episodes, "
                   f"success of the last {len(last)} {100 * rate:.0f} %")
 
-    tr = ppo.train(args.rung, args.observation, args.steps, args.seed, progress=progress)
+    tr = ppo.train(args.rung, args.observation, args.steps, args.seed, progress=progress,
+                   init=init)
     curve = ppo.learning_curve(tr.episodes)
     seeds = ppo.eval_seeds(args.eval_episodes, args.eval_seed)
     evals, summaries = {}, {}
@@ -124,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
             break
         say(args, f"roversim train: evaluating {name} on {len(seeds)} seeded episodes")
         evals[name] = ppo.evaluate(name, args.rung, args.observation, seeds, tr.model,
-                                   tr.vecnorm)
+                                   tr.vecnorm, policy=args.eval_policy)
         summaries[name] = ppo.success_summary(evals[name])
     summary = {"rung": args.rung, "env": RUNG_IDS[args.rung],
                "env_kwargs": rung_kwargs(args.rung), "observation": args.observation,
@@ -132,7 +159,9 @@ def run(args: argparse.Namespace) -> int:
                "train_wall_s": round(tr.wall_s, 1),
                "steps_per_s": round(tr.steps / tr.wall_s, 1) if tr.wall_s else None,
                "final_training_success_rate": curve[-1]["success_rate"] if curve else None,
+               "init": _init_record(init),
                "eval_seeds": [seeds[0], seeds[-1]] if seeds else [],
+               "eval_policy": args.eval_policy,
                "eval": summaries, "recipe": ppo.__doc__.split("\n\n")[1],
                "versions": {**versions(), **ppo.learner_versions()}}
     with staged_out_dir(out, "train") as stage:
