@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import csv
 import json
+import math
 import sys
 
 import pytest
@@ -20,6 +21,8 @@ from roversim.cli import main
     (["--seed", "-1"], "--seed: must be >= 0"),
     (["--compare", "heuristic,oracle"], "--compare: unknown or repeated agent"),
     (["--eval-episodes", "-3"], "--eval-episodes: out of range"),
+    (["--eval-policy", "greedy"], "--eval-policy: unknown evaluation policy"),
+    (["--init", "/nonexistent/run"], "--init: not a `roversim train` folder"),
 ])
 def test_bad_flags_are_one_line_errors_before_any_work(tmp_path, capsys, argv, needle):
     rc = main(["train", "--out", str(tmp_path / "o"), *argv])
@@ -41,6 +44,18 @@ def test_report_refuses_a_folder_that_is_not_a_run(tmp_path, capsys):
     rc = main(["train-report", str(tmp_path / "x"), "--out", str(tmp_path / "r")])
     err = capsys.readouterr().err
     assert rc == 2 and "not a `roversim train` folder" in err and err.count("\n") == 1
+
+
+def test_init_refuses_a_run_of_another_observation_mode(tmp_path, capsys):
+    run = tmp_path / "earlier"
+    run.mkdir()
+    for name in ("model.zip", "vecnormalize.pkl"):
+        (run / name).write_bytes(b"x")
+    (run / "train.json").write_text(json.dumps({"observation": "compact"}))
+    rc = main(["train", "--observation", "state", "--init", str(run), "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "--init: that run's observation is 'compact'" in err and err.count("\n") == 1
+    assert not (tmp_path / "o").exists()
 
 
 def _rows(path):
@@ -85,3 +100,59 @@ def test_a_short_run_writes_consistent_files_and_repeats_for_the_same_seed(tmp_p
     assert ppo["pooled_episodes"] == 4 and len(ppo["per_run_success_rate"]) == 2
     # the heuristic's episodes do not depend on the training: counted once, not per run
     assert rep["agents"]["heuristic"]["pooled_episodes"] == 2
+
+
+@pytest.mark.heavy
+def test_init_continues_the_earlier_runs_statistics_and_stochastic_evaluation_is_seeded(tmp_path):
+    """A run from ``--init`` keeps counting the earlier run's observation statistics (a fresh
+    run would start its count again), and the stochastic policy's actions are Gaussian samples
+    around the network's mean that repeat for the same episode seed."""
+    pytest.importorskip("stable_baselines3")
+    import numpy as np
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    from roversim.baselines.ppo import PolicyAgent, make_env
+
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["-q", "train", "--steps", "1024", "--seed", "1", "--eval-episodes", "0",
+                 "--out", str(a)]) == 0
+    assert main(["-q", "train", "--rung", "dense", "--steps", "1024", "--seed", "1",
+                 "--eval-episodes", "0", "--init", str(a), "--out", str(b)]) == 0
+    venv = DummyVecEnv([lambda: make_env("easy", "compact")])
+    count = lambda run: VecNormalize.load(str(run / "vecnormalize.pkl"), venv).obs_rms.count  # noqa: E731
+    steps_a = json.loads((a / "train.json").read_text())["steps"]
+    steps_b = json.loads((b / "train.json").read_text())["steps"]
+    # one observation per step plus the first reset's, counted from VecNormalize's 1e-4
+    assert count(a) == pytest.approx(steps_a + 1 + 1e-4)
+    assert count(b) == pytest.approx(count(a) + steps_b + 1)
+    rec = json.loads((b / "train.json").read_text())["init"]
+    assert rec["run"] == str(a) and rec["rung"] == "easy" and rec["steps"] == steps_a
+
+    model = PPO.load(b / "model.zip", device="cpu")
+    vn = VecNormalize.load(str(b / "vecnormalize.pkl"), venv)
+    obs, _ = make_env("dense", "compact").reset(seed=5)
+    t, _ = model.policy.obs_to_tensor(vn.normalize_obs(obs))
+    with torch.no_grad():
+        d = model.policy.get_distribution(t).distribution
+    mu, sd = d.mean.numpy()[0], d.stddev.numpy()[0]
+    agent = PolicyAgent(model, vn, "stochastic")
+    draws = []
+    for seed in range(2000):
+        agent.reset(seed)
+        draws.append(agent.act(obs))
+    draws = np.array(draws)
+    agent.reset(7)
+    assert np.array_equal(agent.act(obs), draws[7])  # the same episode seed, the same action
+    # the mean of a Gaussian clipped to [-1, 1], in closed form, and the share clipped at +1
+    cdf = lambda x: 0.5 * (1 + np.vectorize(math.erf)(x / math.sqrt(2)))  # noqa: E731
+    pdf = lambda x: np.exp(-x * x / 2) / math.sqrt(2 * math.pi)  # noqa: E731
+    lo, hi = (-1 - mu) / sd, (1 - mu) / sd
+    expected = -cdf(lo) + (1 - cdf(hi)) + mu * (cdf(hi) - cdf(lo)) + sd * (pdf(lo) - pdf(hi))
+    n = len(draws)
+    assert np.all(np.abs(draws.mean(0) - expected) < 4.5 * sd / math.sqrt(n))
+    share = (draws >= 1).mean(0)
+    assert np.all(np.abs(share - (1 - cdf(hi))) < 4.5 * 0.5 / math.sqrt(n))
+    det = PolicyAgent(model, vn, "deterministic").act(obs)
+    assert np.allclose(det, np.clip(mu, -1, 1), atol=1e-6)

@@ -94,11 +94,13 @@ def _check(args: argparse.Namespace) -> None:
         raise ConfigError("unknown or repeated agent", key="--compare", value=args.compare,
                           allowed="heuristic, random, heuristic,random or none")
     args.compare_agents = agents
-    from roversim.baselines.ppo import EVAL_POLICIES
+    from roversim.baselines.ppo import EVAL_POLICIES, check_init
 
     if args.eval_policy not in EVAL_POLICIES:
         raise ConfigError("unknown evaluation policy", key="--eval-policy",
                           value=args.eval_policy, allowed=", ".join(EVAL_POLICIES))
+    if args.init is not None:
+        check_init(Path(args.init), args.observation)
     if not 0 <= args.eval_episodes <= 10_000:
         raise ConfigError("out of range", key="--eval-episodes", value=args.eval_episodes,
                           allowed="0 to 10000")
@@ -127,10 +129,7 @@ def run(args: argparse.Namespace) -> int:
     from roversim.baselines import ppo
 
     ppo.require_sb3()
-    init = None
-    if args.init is not None:
-        init = Path(args.init)
-        ppo.check_init(init, args.observation)
+    init = None if args.init is None else Path(args.init)
     out = out_dir(args)
     say(args, f"roversim train: PPO on {RUNG_IDS[args.rung]} ({args.observation} observation), "
               f"{args.steps} steps, seed {args.seed}")
