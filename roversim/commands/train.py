@@ -175,7 +175,8 @@ def run(args: argparse.Namespace) -> int:
         plot_learning_curves({f"seed {args.seed}": curve}, stage / "curve.png",
                              f"PPO on {RUNG_IDS[args.rung]}, {args.observation} observation",
                              refs)
-    line = ", ".join(f"{k} {s['successes']}/{s['episodes']}" for k, s in summaries.items())
+    line = ", ".join(f"{k} {s['successes']}/{s['episodes']}" for k, s in summaries.items()) \
+        or "none (--eval-episodes 0)"
     say(args, f"roversim train: {tr.steps} steps in {tr.wall_s / 60:.1f} min; evaluation "
               f"success: {line}; wrote {out}")
     return 0
