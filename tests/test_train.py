@@ -1,6 +1,6 @@
-"""``roversim train`` and ``roversim train-report``: flags, the missing extra, and (heavy, rl
-extra) a short PPO run whose files are complete and consistent and whose training episodes
-repeat exactly for the same seed."""
+"""``roversim train``, ``train-eval`` and ``train-report``: flags, the missing extra, and (heavy,
+rl extra) a short PPO run whose files are complete and consistent, whose training episodes
+repeat exactly for the same seed and whose saved policy evaluates as it did in memory."""
 
 from __future__ import annotations
 
@@ -44,6 +44,14 @@ def test_report_refuses_a_folder_that_is_not_a_run(tmp_path, capsys):
     rc = main(["train-report", str(tmp_path / "x"), "--out", str(tmp_path / "r")])
     err = capsys.readouterr().err
     assert rc == 2 and "not a `roversim train` folder" in err and err.count("\n") == 1
+
+
+def test_train_eval_refuses_a_folder_that_is_not_a_run(tmp_path, capsys):
+    (tmp_path / "x").mkdir()
+    rc = main(["train-eval", str(tmp_path / "x"), "--out", str(tmp_path / "r")])
+    err = capsys.readouterr().err
+    assert rc == 2 and "RUN_DIR: not a `roversim train` folder" in err and err.count("\n") == 1
+    assert not (tmp_path / "r").exists()
 
 
 def test_init_refuses_a_run_of_another_observation_mode(tmp_path, capsys):
@@ -93,6 +101,11 @@ def test_a_short_run_writes_consistent_files_and_repeats_for_the_same_seed(tmp_p
     assert _rows(runs[1] / "episodes.csv") == episodes
     no_wall = lambda rows: [{k: v for k, v in r.items() if k != "wall_s"} for r in rows]  # noqa: E731
     assert no_wall(_rows(runs[1] / "eval.csv")) == no_wall(_rows(out / "eval.csv"))
+    # the saved policy, loaded again, plays the same evaluation episodes as it did in memory
+    rc = main(["-q", "train-eval", str(out), "--eval-episodes", "2", "--compare", "heuristic",
+               "--out", str(tmp_path / "again")])
+    assert rc == 0
+    assert no_wall(_rows(tmp_path / "again" / "eval.csv")) == no_wall(_rows(out / "eval.csv"))
     rc = main(["-q", "train-report", *map(str, runs), "--out", str(tmp_path / "rep")])
     rep = json.loads((tmp_path / "rep" / "report.json").read_text())
     assert rc == 0 and (tmp_path / "rep" / "curves.png").stat().st_size > 0

@@ -260,6 +260,18 @@ def success_summary(results: list[EpisodeResult]) -> dict:
             "ends": {e: sum(r.end == e for r in results) for e in sorted({r.end for r in results})}}
 
 
+def load(folder: Path, rung: str, observation: str) -> tuple[Any, Any]:
+    """A saved policy and its observation statistics (frozen), as :func:`save` wrote them."""
+    require_sb3()
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
+
+    venv = DummyVecEnv([lambda: make_env(rung, observation)])
+    vecnorm = VecNormalize.load(str(folder / "vecnormalize.pkl"), venv)
+    vecnorm.training = False
+    return PPO.load(folder / "model.zip", device="cpu"), vecnorm
+
+
 def save(run: TrainingRun, folder: Path) -> None:
     """The policy (``model.zip``) and its observation statistics (``vecnormalize.pkl``)."""
     run.model.save(folder / "model.zip")

@@ -12,6 +12,10 @@ end), ``episodes.csv`` (every training episode), ``eval.csv`` (every evaluation 
 ``curve.png``, ``model.zip`` and ``vecnormalize.pkl`` (the policy and its observation
 statistics: ``PPO.load`` and ``VecNormalize.load``).
 
+``roversim train-eval RUN_DIR --eval-seed S --out DIR`` plays a trained policy again on other
+seeded episodes (or with the other ``--eval-policy``), beside ``--compare`` agents: ``eval.json``
+and ``eval.csv``, the same records as a training run's.
+
 ``roversim train-report RUN_DIR... --out DIR`` puts several runs (training seeds) together:
 ``report.json`` (each run's final success, their mean with a t interval across training seeds,
 the pooled evaluation episodes with a Wilson interval, which treats the seeds' episodes as
@@ -51,26 +55,55 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--steps", type=int, default=200_000, metavar="N",
                    help="environment steps of training (default 200000)")
     p.add_argument("--seed", type=int, default=0, metavar="S", help="training seed (default 0)")
-    p.add_argument("--eval-episodes", type=int, default=50, metavar="N",
-                   help="seeded evaluation episodes per agent (default 50)")
-    p.add_argument("--eval-seed", type=int, default=None, metavar="S",
-                   help="evaluation episode i is reset with seed S + i (default 1000000)")
-    p.add_argument("--compare", default="heuristic,random", metavar="AGENTS",
-                   help="agents evaluated on the same seeded episodes beside the policy: "
-                        "heuristic, random, both (the default, comma-separated) or none")
     p.add_argument("--init", default=None, metavar="RUN_DIR",
                    help="start from this `roversim train` folder's policy and observation "
                         "statistics (same observation mode) instead of from scratch")
-    p.add_argument("--eval-policy", default="stochastic",
-                   help="evaluate the policy's samples (stochastic, the default; seeded per "
-                        "episode) or its mean action (deterministic)")
-    p.add_argument("--out", required=True, help="output folder (created)")
+    _eval_flags(p, compare="heuristic,random")
     p.set_defaults(func=run)
+    e = sub.add_parser("train-eval", help="evaluate a `roversim train` policy on other seeded "
+                                          "episodes: eval.json, eval.csv")
+    e.add_argument("run_dir", metavar="RUN_DIR", help="a folder written by `roversim train`")
+    _eval_flags(e, compare="none")
+    e.set_defaults(func=evaluate_run)
     r = sub.add_parser("train-report", help="combine several `roversim train` runs: report.json "
                                             "and curves.png")
     r.add_argument("runs", nargs="+", help="folders written by `roversim train`")
     r.add_argument("--out", required=True, help="output folder (created)")
     r.set_defaults(func=report)
+
+
+def _eval_flags(p: argparse.ArgumentParser, compare: str) -> None:
+    p.add_argument("--eval-episodes", type=int, default=50, metavar="N",
+                   help="seeded evaluation episodes per agent (default 50)")
+    p.add_argument("--eval-seed", type=int, default=None, metavar="S",
+                   help="evaluation episode i is reset with seed S + i (default 1000000)")
+    p.add_argument("--eval-policy", default="stochastic",
+                   help="evaluate the policy's samples (stochastic, the default; seeded per "
+                        "episode) or its mean action (deterministic)")
+    p.add_argument("--compare", default=compare, metavar="AGENTS",
+                   help="agents evaluated on the same seeded episodes beside the policy: "
+                        f"heuristic, random, both (comma-separated) or none (default {compare})")
+    p.add_argument("--out", required=True, help="output folder (created)")
+
+
+def _check_eval(args: argparse.Namespace) -> None:
+    if args.eval_seed is not None and not 0 <= args.eval_seed < 2**62:
+        raise ConfigError("out of range", key="--eval-seed", value=args.eval_seed,
+                          allowed="0 to 2^62")
+    agents = [] if args.compare == "none" else args.compare.split(",")
+    bad = [a for a in agents if a not in COMPARE]
+    if bad or len(set(agents)) != len(agents):
+        raise ConfigError("unknown or repeated agent", key="--compare", value=args.compare,
+                          allowed="heuristic, random, heuristic,random or none")
+    args.compare_agents = agents
+    if not 0 <= args.eval_episodes <= 10_000:
+        raise ConfigError("out of range", key="--eval-episodes", value=args.eval_episodes,
+                          allowed="0 to 10000")
+    from roversim.baselines.ppo import EVAL_POLICIES
+
+    if args.eval_policy not in EVAL_POLICIES:
+        raise ConfigError("unknown evaluation policy", key="--eval-policy",
+                          value=args.eval_policy, allowed=", ".join(EVAL_POLICIES))
 
 
 def _check(args: argparse.Namespace) -> None:
@@ -85,25 +118,11 @@ def _check(args: argparse.Namespace) -> None:
                           allowed=f"1 to {MAX_STEPS}")
     if args.seed < 0:
         raise ConfigError("must be >= 0", key="--seed", value=args.seed)
-    if args.eval_seed is not None and not 0 <= args.eval_seed < 2**62:
-        raise ConfigError("out of range", key="--eval-seed", value=args.eval_seed,
-                          allowed="0 to 2^62")
-    agents = [] if args.compare == "none" else args.compare.split(",")
-    bad = [a for a in agents if a not in COMPARE]
-    if bad or len(set(agents)) != len(agents):
-        raise ConfigError("unknown or repeated agent", key="--compare", value=args.compare,
-                          allowed="heuristic, random, heuristic,random or none")
-    args.compare_agents = agents
-    from roversim.baselines.ppo import EVAL_POLICIES, check_init
+    _check_eval(args)
+    from roversim.baselines.ppo import check_init
 
-    if args.eval_policy not in EVAL_POLICIES:
-        raise ConfigError("unknown evaluation policy", key="--eval-policy",
-                          value=args.eval_policy, allowed=", ".join(EVAL_POLICIES))
     if args.init is not None:
         check_init(Path(args.init), args.observation)
-    if not 0 <= args.eval_episodes <= 10_000:
-        raise ConfigError("out of range", key="--eval-episodes", value=args.eval_episodes,
-                          allowed="0 to 10000")
 
 
 def _write_rows(path: Path, rows: list[dict]) -> None:
@@ -113,6 +132,57 @@ def _write_rows(path: Path, rows: list[dict]) -> None:
         w = csv.DictWriter(f, fieldnames=list(rows[0]), lineterminator="\n")
         w.writeheader()
         w.writerows(rows)
+
+
+def _evaluate(args: argparse.Namespace, who: str, rung: str, observation: str, model: object,
+              vecnorm: object) -> tuple[list[int], dict, dict]:
+    """The policy and the ``--compare`` agents on the same seeded episodes."""
+    from roversim.baselines import ppo
+
+    seeds = ppo.eval_seeds(args.eval_episodes, args.eval_seed)
+    evals, summaries = {}, {}
+    for name in ["ppo"] + args.compare_agents:
+        if not seeds:
+            break
+        say(args, f"{who}: evaluating {name} on {len(seeds)} seeded episodes")
+        evals[name] = ppo.evaluate(name, rung, observation, seeds, model, vecnorm,
+                                   policy=args.eval_policy)
+        summaries[name] = ppo.success_summary(evals[name])
+    return seeds, evals, summaries
+
+
+def _eval_rows(evals: dict) -> list[dict]:
+    return [{"agent": k, **r.summary()} for k, v in evals.items() for r in v]
+
+
+def evaluate_run(args: argparse.Namespace) -> int:
+    """``roversim train-eval``: a trained policy on other seeded episodes."""
+    _check_eval(args)
+    from roversim.baselines import ppo
+
+    folder = Path(args.run_dir)
+    summary, _ = _load_run(args.run_dir, "RUN_DIR")
+    for name in ("model.zip", "vecnormalize.pkl"):
+        if not (folder / name).is_file():
+            raise ConfigError(f"not a `roversim train` folder (no {name})", key="RUN_DIR",
+                              value=args.run_dir)
+    ppo.require_sb3()
+    out = out_dir(args)
+    rung, obs = summary["rung"], summary["observation"]
+    model, vecnorm = ppo.load(folder, rung, obs)
+    seeds, evals, summaries = _evaluate(args, "roversim train-eval", rung, obs, model, vecnorm)
+    result = {"run": str(folder), "rung": rung, "env": RUNG_IDS[rung], "observation": obs,
+              "training_steps": summary.get("steps"), "training_seed": summary.get("seed"),
+              "eval_seeds": [seeds[0], seeds[-1]] if seeds else [],
+              "eval_policy": args.eval_policy, "eval": summaries,
+              "versions": {**versions(), **ppo.learner_versions()}}
+    with staged_out_dir(out, "train-eval") as stage:
+        write_json(stage / "eval.json", result)
+        _write_rows(stage / "eval.csv", _eval_rows(evals))
+    line = ", ".join(f"{k} {s['successes']}/{s['episodes']}" for k, s in summaries.items()) \
+        or "none (--eval-episodes 0)"
+    say(args, f"roversim train-eval: {line}; wrote {out}")
+    return 0
 
 
 def _init_record(init: Path | None) -> dict | None:
@@ -143,15 +213,8 @@ def run(args: argparse.Namespace) -> int:
     tr = ppo.train(args.rung, args.observation, args.steps, args.seed, progress=progress,
                    init=init)
     curve = ppo.learning_curve(tr.episodes)
-    seeds = ppo.eval_seeds(args.eval_episodes, args.eval_seed)
-    evals, summaries = {}, {}
-    for name in ["ppo"] + args.compare_agents:
-        if not seeds:
-            break
-        say(args, f"roversim train: evaluating {name} on {len(seeds)} seeded episodes")
-        evals[name] = ppo.evaluate(name, args.rung, args.observation, seeds, tr.model,
-                                   tr.vecnorm, policy=args.eval_policy)
-        summaries[name] = ppo.success_summary(evals[name])
+    seeds, evals, summaries = _evaluate(args, "roversim train", args.rung, args.observation,
+                                        tr.model, tr.vecnorm)
     summary = {"rung": args.rung, "env": RUNG_IDS[args.rung],
                "env_kwargs": rung_kwargs(args.rung), "observation": args.observation,
                "steps": tr.steps, "seed": args.seed, "training_episodes": len(tr.episodes),
@@ -168,8 +231,7 @@ def run(args: argparse.Namespace) -> int:
         write_json(stage / "train.json", summary)
         _write_rows(stage / "curve.csv", curve)
         _write_rows(stage / "episodes.csv", tr.episodes)
-        _write_rows(stage / "eval.csv", [{"agent": k, **r.summary()} for k, v in evals.items()
-                                         for r in v])
+        _write_rows(stage / "eval.csv", _eval_rows(evals))
         refs = {f"{k} {100 * s['success_rate']:.0f} %": s["success_rate"]
                 for k, s in summaries.items() if k != "ppo"}
         plot_learning_curves({f"seed {args.seed}": curve}, stage / "curve.png",
@@ -182,17 +244,19 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _load_run(folder: str) -> tuple[dict, list[dict]]:
+def _load_run(folder: str, key: str = "runs") -> tuple[dict, list[dict]]:
     p = Path(folder)
     try:
         summary = json.loads((p / "train.json").read_text())
         with open(p / "curve.csv", newline="") as f:
             curve = [{k: float(v) for k, v in row.items()} for row in csv.DictReader(f)]
+        if summary["rung"] not in RUNG_IDS or summary["observation"] not in MODES:
+            raise ValueError
     except FileNotFoundError:
         raise ConfigError("not a `roversim train` folder (no train.json / curve.csv)",
-                          key="runs", value=folder) from None
-    except (json.JSONDecodeError, ValueError):
-        raise ConfigError("unreadable train.json or curve.csv", key="runs", value=folder) from None
+                          key=key, value=folder) from None
+    except (ValueError, KeyError, TypeError):
+        raise ConfigError("unreadable train.json or curve.csv", key=key, value=folder) from None
     return summary, curve
 
 
