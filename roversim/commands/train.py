@@ -151,6 +151,12 @@ def _evaluate(args: argparse.Namespace, who: str, rung: str, observation: str, m
     return seeds, evals, summaries
 
 
+def _success_line(summaries: dict) -> str:
+    """``ppo 41/50, heuristic 50/50`` (or that nothing was evaluated)."""
+    return ", ".join(f"{k} {s['successes']}/{s['episodes']}" for k, s in summaries.items()) \
+        or "none (--eval-episodes 0)"
+
+
 def _eval_rows(evals: dict) -> list[dict]:
     return [{"agent": k, **r.summary()} for k, v in evals.items() for r in v]
 
@@ -179,8 +185,7 @@ def evaluate_run(args: argparse.Namespace) -> int:
     with staged_out_dir(out, "train-eval") as stage:
         write_json(stage / "eval.json", result)
         _write_rows(stage / "eval.csv", _eval_rows(evals))
-    line = ", ".join(f"{k} {s['successes']}/{s['episodes']}" for k, s in summaries.items()) \
-        or "none (--eval-episodes 0)"
+    line = _success_line(summaries)
     say(args, f"roversim train-eval: {line}; wrote {out}")
     return 0
 
@@ -237,8 +242,7 @@ def run(args: argparse.Namespace) -> int:
         plot_learning_curves({f"seed {args.seed}": curve}, stage / "curve.png",
                              f"PPO on {RUNG_IDS[args.rung]}, {args.observation} observation",
                              refs)
-    line = ", ".join(f"{k} {s['successes']}/{s['episodes']}" for k, s in summaries.items()) \
-        or "none (--eval-episodes 0)"
+    line = _success_line(summaries)
     say(args, f"roversim train: {tr.steps} steps in {tr.wall_s / 60:.1f} min; evaluation "
               f"success: {line}; wrote {out}")
     return 0
