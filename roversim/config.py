@@ -550,9 +550,9 @@ class RegistrationConfig(Strict):
     ``rough_ground_deg``: when the target map's ground rolls by more than this (the median angle
     of its local ground planes from their median normal, ``ground_filter.ground_shape``: about
     0.2-0.3 deg on a plain or a uniform incline, 1.5-3 on fBm 3 deg, 5-10 on fBm 8 deg) and the
-    ground filter is on, the refinement runs GICP on the whole maps instead (rolling ground's
-    relief constrains x, y and yaw, and removing it as "ground" throws that away); null =
-    always ``method``.
+    ground filter is on, the refinement matches the maps' elevation models instead
+    (``roversim.mapping.registration.surface_match``: rolling ground's relief constrains x, y
+    and yaw, and removing it as "ground" throws that away); null = always ``method``.
 
     ``method`` may also name a user's callable (``docs/registration.md``, "Bring your own
     method"): ``package.module:function`` or the name of an entry point of group

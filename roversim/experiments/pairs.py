@@ -167,5 +167,32 @@ def true_overlap_points(pair: MapPair, radius: float = 0.1) -> float:
     return float(np.isfinite(d).mean())
 
 
+ROCK_MIN_HEIGHT_M = 0.05  # a rock counts from this height: the ground filter's (ObstacleConfig)
+ROCK_MIN_POINTS = 10  # ... and when this many of a map's points lie on it above that height
+
+
+def rocks_in_both(field: RockField, pair: MapPair, min_height_m: float = ROCK_MIN_HEIGHT_M,
+                  min_points: int = ROCK_MIN_POINTS) -> int:
+    """How many of the field's rocks both maps see: rocks at least ``min_height_m`` tall with
+    ``min_points`` points of each map on them (within the rock's radius of its centre and more
+    than ``min_height_m`` above the ground). A measure of what the scene offers a registration,
+    taken from the truth: on a plain, fewer than two such rocks leave the heading unobservable
+    (two rocks fix x, y and yaw; one fixes x and y only), whatever the method."""
+    tall = np.flatnonzero(field.top - field.ground.height_at(field.x, field.y) >= min_height_m)
+    if len(tall) == 0:
+        return 0
+    seen = np.ones(len(tall), bool)
+    for lm in (pair.target, pair.source):
+        w = transform_points(level_pose(lm, "true"), lm.points_level())
+        up = w[w[:, 2] - field.ground.height_at(w[:, 0], w[:, 1]) > min_height_m]
+        if len(up) == 0:
+            return 0
+        tree = cKDTree(up[:, :2])
+        near = tree.query_ball_point(np.stack([field.x[tall], field.y[tall]], axis=1),
+                                     r=0.5 * field.diameter[tall], return_length=True)
+        seen &= np.asarray(near) >= min_points
+    return int(seen.sum())
+
+
 __all__ = ["ATTITUDES", "Attitude", "MapPair", "make_pair", "pair_spacing", "perturb", "base_pose",
-           "true_overlap_points", "BASE_HEIGHT_M"]
+           "true_overlap_points", "BASE_HEIGHT_M", "rocks_in_both"]

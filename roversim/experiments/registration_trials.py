@@ -27,8 +27,9 @@ the condition's keys change it), so conditions are compared on paired draws. Wit
 ``study.rocks_in_view: N`` the field is N rocks placed uniformly over the cells both stations'
 flat-ground footprints cover (the same for every shape), on the terrain's ground. Every row
 carries the registration's confidence verdict and its evidence
-(``roversim.mapping.registration.verdict``), and two outcomes: ``success`` (under 5 cm and
-0.5 deg) and ``success_translation`` (under 5 cm, the study's own criterion).
+(``roversim.mapping.registration.verdict``), what the scene offered (3D: ``rocks_in_both``, the
+rocks both maps see, ``roversim.experiments.pairs.rocks_in_both``), and two outcomes:
+``success`` (under 5 cm and 0.5 deg) and ``success_translation`` (under 5 cm, the study's own criterion).
 """
 
 from __future__ import annotations
@@ -52,7 +53,7 @@ from roversim.config import (
     first_error,
 )
 from roversim.errors import ConfigError
-from roversim.experiments.pairs import BASE_HEIGHT_M, make_pair, pair_spacing
+from roversim.experiments.pairs import BASE_HEIGHT_M, make_pair, pair_spacing, rocks_in_both
 from roversim.experiments.trials import Task, TrialSpec
 from roversim.geometry import invert, pose
 from roversim.io import write_json
@@ -75,7 +76,8 @@ COLUMNS = ["trial_id", "condition", "shape", "terrain_id", "station_id", "error_
            "success_translation",
            "converged", "iterations", "overlap_estimated", "overlap_true", "rmse_m", "n_source",
            "n_target", "seconds", "verdict", "verdict_std_x_m", "verdict_std_y_m",
-           "verdict_std_yaw_deg", "verdict_peak_ratio", "verdict_inlier_fraction", "error"]
+           "verdict_std_yaw_deg", "verdict_peak_ratio", "verdict_inlier_fraction", "rocks_in_both",
+           "error"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -307,7 +309,8 @@ def capture_pair(scen: Scenario, task: Task) -> dict[str, Any]:
                        yaw_error_deg=0.0, offset_m=0.0, station_xy=(x0, y0), heading_rad=heading,
                        attitude=s.attitude)
         return {"source": pr.source_points, "target": pr.target_points, "T_true": pr.T_true,
-                "overlap_true": pr.overlap_true, "spacing": spacing, "station": (x0, y0, heading)}
+                "overlap_true": pr.overlap_true, "spacing": spacing, "station": (x0, y0, heading),
+                "rocks_in_both": rocks_in_both(field, pr)}
 
     spacing = spacing_for_disc_overlap(s.overlap, s.scan_max_range_m)
     field = _terrain_field(scen, task.shape, task.terrain_id)
@@ -382,7 +385,8 @@ def _row(scen: Scenario, task: Task, spec: TrialSpec, pair: dict[str, Any] | Non
             "n_target": len(pair["target"]) if pair else 0, "verdict": "",
             "verdict_std_x_m": math.nan, "verdict_std_y_m": math.nan,
             "verdict_std_yaw_deg": math.nan, "verdict_peak_ratio": math.nan,
-            "verdict_inlier_fraction": math.nan, "error": ""}
+            "verdict_inlier_fraction": math.nan,
+            "rocks_in_both": pair.get("rocks_in_both", "") if pair else "", "error": ""}
 
 
 def register_trial(scen: Scenario, task: Task, spec: TrialSpec, pair: dict[str, Any]

@@ -10,7 +10,9 @@ translation), and the software ``versions``; one row per trial id (``trial_rows.
 Each group also has ``rate_translation`` (success by the translation alone, the study's own
 criterion) with its station-resampled interval, and with two or more shapes
 ``paired_differences`` gives, per condition, method, pair of shapes and criterion, the paired
-difference of the rates with its station-resampled interval.
+difference of the rates with its station-resampled interval. 3D groups carry ``informative``:
+the trials whose maps share at least ``INFORMATIVE_ROCKS`` rocks (the row's ``rocks_in_both``)
+and their successes, the rate a method can be asked for where the scene fixes the heading.
 ``summary.md``: a table like the study's Table 1 and the compared shapes' differences. Figures:
 ``convergence_rate.png`` (rate per shape with interval bars, like the study's Figs. 4 and 6),
 ``shape_difference.png`` (the compared shapes' difference per condition, sorted),
@@ -87,6 +89,9 @@ def verdict_quality(rows: list[dict[str, str]]) -> dict[str, Any]:
             "gross_error_m": GROSS_ERROR_M, "gross_yaw_deg": GROSS_YAW_DEG}
 
 
+INFORMATIVE_ROCKS = 2  # a pair whose maps share this many rocks has an observable heading
+
+
 def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, Any]:  # noqa: ANN001
     """Group rows by (condition, shape, method) with Wilson intervals; the basin by yaw and
     translation; the verdict's quality."""
@@ -116,6 +121,11 @@ def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, 
         summ.update({"rate_translation": sum(tflags) / len(tflags) if tflags else math.nan,
                      "ci95_station_translation_low": tlo,
                      "ci95_station_translation_high": thi})
+        seen = [r for r in rs if r.get("rocks_in_both", "") not in ("", None)
+                and float(r["rocks_in_both"]) >= INFORMATIVE_ROCKS]
+        if any(r.get("rocks_in_both", "") not in ("", None) for r in rs):
+            summ["informative"] = {"trials": len(seen),
+                                   "successes": sum(r["success"] == "1" for r in seen)}
         succ_err = [cell_float(r, "final_error_m") for r in rs if r["success"] == "1"]
         secs = [cell_float(r, "seconds") for r in rs]
         summ.update({
@@ -226,19 +236,25 @@ def summary_markdown(summary: dict[str, Any]) -> str:
              f"{summary['success_definition']['yaw_error_deg_below']:g} deg.", ""]
     if summary.get("units_note"):
         lines += [f"Units: {summary['units_note']}", ""]
+    informative = any("informative" in g for g in summary["groups"])
     lines += ["| condition | shape | method | successes | runs | convergence rate "
               "| 95 % interval (Wilson) | 95 % interval (stations resampled) | ok / degenerate / "
-              "failed | median s | study |",
-              "|---|---|---|---|---|---|---|---|---|---|---|"]
+              "failed | median s | study |"
+              + (f" successes / runs with >= {INFORMATIVE_ROCKS} rocks in both maps |"
+                 if informative else ""),
+              "|---|---|---|---|---|---|---|---|---|---|---|" + ("---|" if informative else "")]
     for g in summary["groups"]:
         v = g.get("verdicts", {})
         med = g.get("median_seconds")
+        inf = g.get("informative")
         lines.append(f"| {g.get('condition') or '-'} | {g['shape']} | {g['method']} | "
                      f"{g['successes']} | {g['trials']} | "
                      f"{_pct(g['rate'])} | {_pct(g['ci95_low'])} - {_pct(g['ci95_high'])} | "
                      f"{_pct(g.get('ci95_station_low'))} - {_pct(g.get('ci95_station_high'))} | "
                      f"{v.get('ok', 0)} / {v.get('degenerate', 0)} / {v.get('failed', 0)} | "
-                     f"{'-' if med is None else f'{med:.2f}'} | {_pct(g['reference_rate'])} |")
+                     f"{'-' if med is None else f'{med:.2f}'} | {_pct(g['reference_rate'])} |"
+                     + ((f" {inf['successes']} / {inf['trials']} |" if inf else " - |")
+                        if informative else ""))
     pair = summary.get("compare_shapes")
     diffs = [d for d in summary.get("paired_differences", [])
              if pair and (d["shape_a"], d["shape_b"]) == tuple(pair)]

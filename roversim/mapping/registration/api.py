@@ -38,6 +38,7 @@ from roversim import plugins
 from roversim.config import REGISTRATION_METHODS, RegistrationConfig
 from roversim.errors import ConfigError
 from roversim.mapping.ground_filter import LEVEL_TILT_DEG, above_ground, ground_shape
+from roversim.mapping.registration.constellation import candidates as constellation_candidates
 from roversim.mapping.registration.correspondences import (
     NNTree,
     as_points,
@@ -53,6 +54,7 @@ from roversim.mapping.registration.open3d_icp import open3d_icp
 from roversim.mapping.registration.overlap_icp import Stopping, overlap_icp
 from roversim.mapping.registration.plugins import PluginOptions
 from roversim.mapping.registration.plugins import call as call_plugin
+from roversim.mapping.registration.surface_match import surface_match
 from roversim.mapping.registration.trimmed_icp import trimmed_icp
 from roversim.mapping.registration.verdict import AXES, Verdict, decide, observability
 
@@ -80,15 +82,17 @@ GRID_OVERLAP_FACTOR = 0.8  # ... or, on a low-overlap pair (the spacing predicts
 GRID_LOW_OVERLAP = 0.6  # GRID_LOW_OVERLAP), this fraction of the predicted overlap
 CANDIDATE_RADIUS_M = 0.05  # inlier radius that tells several grid candidates apart
 WEIGHT_FLOOR_M = 0.005  # stereo weighting floor: chosen between 5 and 10 mm, held-out checked
-# rolling ground: GICP's correspondence distances on voxels of RELIEF_VOXEL_M (tuning pairs,
-# fBm 8 deg, three sites: 57/60 as with the 1.0..0.1 m schedule on 5 cm voxels, a third faster)
-RELIEF_SCHEDULE_M = (0.3, 0.1)
+# rolling ground: the verdict judges the relief refinement on voxels of this size
 RELIEF_VOXEL_M = 0.1
 # fewer rock points than this (either map): a sparse field, refined from SPARSE_CANDIDATES grid
 # candidates (tuning pairs, Chang'e-3 and Surveyor III flat: 14 -> 17 of 40; at 500 or 800 the
 # denser Surveyor VII pairs started to lose as many as the sparse ones gained)
 SPARSE_ROCK_POINTS = 300
 SPARSE_CANDIDATES = 3
+# rock-pair poses added to the grid's starts on level ground (constellation.py); tuning pairs
+# (matrix conditions, seed 2027, 30 stations x 2 errors, five level conditions): 192 -> 198 of
+# 300 with one (50 % overlap 39 -> 43, Chang'e-3 21 -> 23, Surveyor VII 60 -> 60), 197 with 3
+CONSTELLATION_CANDIDATES = 1
 MIN_OBSTACLE_POINTS = 30  # fewer obstacle points than this: keep the initialiser's pose ...
 MIN_VERDICT_POINTS = 6  # ... and judge it on the rock points if at least this many
 
@@ -280,6 +284,12 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     # a few rocks: a wrong yaw peak wins the grid often; refine from the runners-up too
     sparse = refined_on == "obstacles" and min(len(src_r), len(tgt_r)) < SPARSE_ROCK_POINTS
     starts = starts[:max(c.grid.candidates, SPARSE_CANDIDATES if sparse else 1)]
+    if refined_on == "obstacles" and c.initializer == "grid":
+        # two rocks seen by both maps fix the heading the grid may miss: the best rock-pair
+        # pose joins the starts, and the refined inliers choose (CONSTELLATION_CANDIDATES)
+        starts = starts + constellation_candidates(
+            src_r, tgt_r, T0, yaw_range_deg=c.grid.yaw_range_deg,
+            max_offset_m=c.grid.max_offset_m, count=CONSTELLATION_CANDIDATES)
     if refined_on == "init":
         refined = [Refinement(starts[0], 0, True)]
     else:
@@ -399,15 +409,15 @@ class Refiner:
 
 
 def relief_refiner(c: RegistrationConfig) -> Refiner:
-    """GICP on the whole maps for rolling ground, from the initialiser's pose: a short schedule
-    (``RELIEF_SCHEDULE_M``) on ``RELIEF_VOXEL_M`` voxels."""
-    s = c.stopping
+    """Rolling ground, from the initialiser's pose: least-squares matching of the source's cell
+    heights to the target's elevation model (``surface_match``; x, y, z and yaw, the maps
+    levelled). Tuning pairs (seed 2027, 30 stations x 2 errors per condition): fBm 3 deg 54 ->
+    58 of 60, craters 45 -> 56, fBm 8 deg on four sites 229 -> 237 of 240, against GICP on
+    10 cm voxels (0.3 then 0.1 m), which the cameras' shared sampling pattern biased in yaw."""
 
     def relief(inp: RefineInput, T0: np.ndarray) -> Refinement:
-        r = gicp_schedule(inp.source, inp.target, T0, RELIEF_SCHEDULE_M,
-                          max_iterations=s.max_iterations, dof=c.dof, voxel_m=RELIEF_VOXEL_M,
-                          tol_m=s.tolerance_m)
-        return Refinement(r.T, r.iterations, r.converged)
+        r = surface_match(inp.source, inp.target, project_dof(T0, c.dof))
+        return Refinement(project_dof(r.T, c.dof), r.iterations, r.converged)
     return Refiner(relief)
 
 
