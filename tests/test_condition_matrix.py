@@ -62,6 +62,10 @@ def test_rows_carry_condition_and_verdict_and_the_plain_has_no_answer():
     # the rockless rolling plain at 50 % overlap is a different pair from the rock field's
     assert rows["plain"][0]["spacing_m"] > rows["rocky"][0]["spacing_m"]
     assert np.isfinite(float(rows["plain"][0]["verdict_std_x_m"]))
+    # what each scene offers: Surveyor VII's rocks against SynthTerrain's nearly rockless law
+    # (about 0.006 rocks over 10 cm per m^2: a footprint of 20 m^2 holds none or one)
+    assert rows["rocky"][0]["rocks_in_both"] >= 2
+    assert rows["plain"][0]["rocks_in_both"] <= 1
 
 
 @pytest.mark.parametrize("cond,key", [

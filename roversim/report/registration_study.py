@@ -289,16 +289,22 @@ def plot_convergence(summary: dict[str, Any], path: Path) -> None:
     fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(shapes) * max(1, len(methods)) / 1.5), 4.5))
     width = 0.8 / max(1, len(methods))
     for j, m in enumerate(methods):
-        xs, ys, lo, hi = [], [], [], []
+        xs, ys, lo, hi, inf = [], [], [], [], []
         for i, sh in enumerate(shapes):
             g = next((g for g in groups if g["shape"] == sh and g["method"] == m), None)
             if g is None or not g["trials"]:
                 continue
             xs.append(i + (j - (len(methods) - 1) / 2) * width)
+            if g.get("informative", {}).get("trials"):
+                inf.append((xs[-1], g["informative"]["successes"] / g["informative"]["trials"]))
             ys.append(g["rate"])
             lo.append(max(0.0, g["rate"] - g.get("ci95_station_low", g["ci95_low"])))
             hi.append(max(0.0, g.get("ci95_station_high", g["ci95_high"]) - g["rate"]))
         ax.bar(xs, ys, width=width * 0.9, yerr=[lo, hi], capsize=3, label=m)
+        if inf:
+            ax.plot([x for x, _ in inf], [r for _, r in inf], "v", color="darkorange", ms=7,
+                    label=f"{m}: pairs with >= {INFORMATIVE_ROCKS} rocks in both maps"
+                    if j == 0 else None)
     refs = [(i, next(g["reference_rate"] for g in groups if g["shape"] == sh))
             for i, sh in enumerate(shapes)]
     refs = [(i, r) for i, r in refs if r is not None]
@@ -309,7 +315,8 @@ def plot_convergence(summary: dict[str, Any], path: Path) -> None:
     ax.set_ylim(0, 1.05)
     ax.set_ylabel("convergence rate (95 %, stations resampled)")
     ax.set_title(f"{summary['study']}: success = error < "
-                 f"{100 * summary['success_definition']['error_m_below']:g} cm")
+                 f"{100 * summary['success_definition']['error_m_below']:g} cm and "
+                 f"{summary['success_definition']['yaw_error_deg_below']:g} deg")
     ax.legend(fontsize=8)
     ax.grid(axis="y", alpha=0.3)
     save_figure(fig, path)

@@ -93,6 +93,11 @@ SPARSE_CANDIDATES = 3
 # (matrix conditions, seed 2027, 30 stations x 2 errors, five level conditions): 192 -> 198 of
 # 300 with one (50 % overlap 39 -> 43, Chang'e-3 21 -> 23, Surveyor VII 60 -> 60), 197 with 3
 CONSTELLATION_CANDIDATES = 1
+# a candidate replaces the first start's answer only from another basin: refined poses closer
+# than this differ by a few inliers at 5 cm, not by being right (known-transform pairs at
+# 30 deg: the rock-pair start won four of them 5-7 cm / 0.7 deg off where the grid's was right)
+SAME_BASIN_DEG = 2.0
+SAME_BASIN_M = 0.2
 MIN_OBSTACLE_POINTS = 30  # fewer obstacle points than this: keep the initialiser's pose ...
 MIN_VERDICT_POINTS = 6  # ... and judge it on the rock points if at least this many
 
@@ -112,7 +117,7 @@ class RegistrationResult:
     """What every method returns (see the module docstring).
 
     ``refined_on`` is ``obstacles`` when the refinement used the rock points, ``all`` when it
-    used the whole thinned maps, ``relief`` when rolling ground had GICP refine the whole maps,
+    used the whole thinned maps, ``relief`` when rolling ground had the elevation models matched,
     ``init`` when too few rocks left the initialiser's pose standing; ``refine_points`` counts
     the (source, target) points it used. ``verdict``: whether the answer is known
     (``roversim.mapping.registration.verdict``).
@@ -188,6 +193,13 @@ def resolve_config(cfg: RegistrationConfig | None, overrides: dict[str, Any]) ->
                           key=key, value=err.get("input")) from None
 
 
+def _same_basin(a: np.ndarray, b: np.ndarray) -> bool:
+    """Two refined poses within ``SAME_BASIN_DEG`` and ``SAME_BASIN_M`` of each other."""
+    d = np.linalg.solve(b, a)
+    return (abs(np.degrees(np.arctan2(d[1, 0], d[0, 0]))) < SAME_BASIN_DEG
+            and float(np.hypot(*(a[:2, 3] - b[:2, 3]))) < SAME_BASIN_M)
+
+
 def _common_fraction(moved: np.ndarray, target: np.ndarray, res: float = 0.1) -> float:
     """The fraction of the source's ``res`` cells the target also observes."""
     s, t = _cells(moved, res), _cells(target, res)
@@ -256,7 +268,7 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     tilt, rolling = ground_shape(tgt) if h > 0 and dims == 3 else (0.0, 0.0)
     relief = (c.rough_ground_deg is not None and c.method in METHODS
               and rolling > c.rough_ground_deg)
-    if relief:  # rolling ground: its relief constrains x, y and yaw; GICP on the whole maps
+    if relief:  # rolling ground: its relief constrains x, y and yaw; match the elevation models
         refine, refined_on = relief_refiner(c), "relief"
     elif h > 0 and dims == 3:
         # rocks from the raw maps, the ground from the thinned ones
@@ -299,6 +311,8 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
         inliers = [int(np.isfinite(nearest(tree_r, src_r @ r.T[:3, :3].T + r.T[:3, 3],
                                            CANDIDATE_RADIUS_M)[0]).sum()) for r in refined]
         k = int(np.argmax(inliers))
+        if k and _same_basin(refined[k].T, refined[0].T):
+            k = 0  # a runner-up that refined into the winner's basin only moved within it
     best = refined[k]
     T = best.T
     # the kept fraction of rock points is not the maps' overlap
@@ -314,7 +328,7 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     normals_s = refine.normals_s
     # the one place the result's verdict is decided: a plugin's own, else roversim's
     judged = (src_r, tgt_r, tree_r)
-    if best.verdict is None and refined_on == "relief":  # whole maps: judged on GICP's voxels
+    if best.verdict is None and refined_on == "relief":  # whole maps: judged on 10 cm voxels
         t_v = voxel_sample(tgt_r, RELIEF_VOXEL_M, rng)
         judged = (voxel_sample(src_r, RELIEF_VOXEL_M, rng), t_v, build_tree(t_v))
     verdict = best.verdict or assess(*judged, T, peak_ratio, dims)
