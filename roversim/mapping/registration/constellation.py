@@ -26,6 +26,7 @@ MAX_ROCKS = 30  # the largest rocks of each map are matched
 MIN_SEPARATION_M = 0.3  # a pair of rocks closer than this fixes no heading
 DISTANCE_TOL_M = 0.08  # two pairs match when their separations differ by less than this
 INLIER_M = 0.12  # a rock lies on its counterpart when their centres are this close
+CHUNK = 2048  # poses scored at once (bounds the distance table to 2048 x 30 x 30 values)
 
 
 @dataclass(frozen=True)
@@ -66,6 +67,19 @@ def _pairs(xy: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return i[keep], j[keep], d[keep]
 
 
+def _consensus(rs: Rocks, rt: Rocks, c: np.ndarray, s: np.ndarray, t: np.ndarray
+               ) -> np.ndarray:
+    """Per pose (cos, sin, shift): the source rocks it lays within ``INLIER_M`` of a target
+    rock, each counted by the square root of its points."""
+    X = rs.xy[None, :, :]
+    px = c[:, None] * X[..., 0] - s[:, None] * X[..., 1] + t[:, 0:1]
+    py = s[:, None] * X[..., 0] + c[:, None] * X[..., 1] + t[:, 1:2]
+    d2 = ((px[..., None] - rt.xy[None, None, :, 0]) ** 2
+          + (py[..., None] - rt.xy[None, None, :, 1]) ** 2)
+    hit = d2.min(axis=2) < INLIER_M ** 2
+    return (hit * np.sqrt(rs.size)[None, :]).sum(axis=1)
+
+
 def candidates(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
                yaw_range_deg: float, max_offset_m: float, count: int = 3) -> list[np.ndarray]:
     """Up to ``count`` distinct corrections of ``T0`` (4x4 poses, best first) from rock pairs;
@@ -104,13 +118,9 @@ def candidates(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
         return []
     yaw, t, c, s = yaw[ok], t[ok], c[ok], s[ok]
     # consensus: rocks of the source laid within INLIER_M of a target rock, weighted by size
-    X = rs.xy[None, :, :]
-    px = c[:, None] * X[..., 0] - s[:, None] * X[..., 1] + t[:, 0:1]
-    py = s[:, None] * X[..., 0] + c[:, None] * X[..., 1] + t[:, 1:2]
-    d2 = ((px[..., None] - rt.xy[None, None, :, 0]) ** 2
-          + (py[..., None] - rt.xy[None, None, :, 1]) ** 2)
-    hit = d2.min(axis=2) < INLIER_M ** 2
-    score = (hit * np.sqrt(rs.size)[None, :]).sum(axis=1)
+    # (in chunks of hypotheses: the distance table is hypotheses x source x target rocks)
+    score = np.concatenate([_consensus(rs, rt, c[k:k + CHUNK], s[k:k + CHUNK], t[k:k + CHUNK])
+                            for k in range(0, len(yaw), CHUNK)])
     order = np.argsort(-score, kind="stable")
     out: list[np.ndarray] = []
     chosen: list[tuple[float, np.ndarray]] = []
