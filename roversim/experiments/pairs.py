@@ -178,20 +178,20 @@ def rocks_in_both(field: RockField, pair: MapPair, min_height_m: float = ROCK_MI
     than ``min_height_m`` above the ground). A measure of what the scene offers a registration,
     taken from the truth: on a plain, fewer than two such rocks leave the heading unobservable
     (two rocks fix x, y and yaw; one fixes x and y only), whatever the method."""
-    tall = np.flatnonzero(field.top - field.ground.height_at(field.x, field.y) >= min_height_m)
-    if len(tall) == 0:
-        return 0
-    seen = np.ones(len(tall), bool)
+    rocks = np.flatnonzero(field.top - field.ground.height_at(field.x, field.y) >= min_height_m)
     for lm in (pair.target, pair.source):
-        w = transform_points(level_pose(lm, "true"), lm.points_level())
-        up = w[w[:, 2] - field.ground.height_at(w[:, 0], w[:, 1]) > min_height_m]
-        if len(up) == 0:
+        w = transform_points(lm.T_world_base("true"), lm.points)
+        up = w[w[:, 2] - field.ground.height_at(w[:, 0], w[:, 1]) > min_height_m, :2]
+        if len(up) == 0 or len(rocks) == 0:
             return 0
-        tree = cKDTree(up[:, :2])
-        near = tree.query_ball_point(np.stack([field.x[tall], field.y[tall]], axis=1),
-                                     r=0.5 * field.diameter[tall], return_length=True)
-        seen &= np.asarray(near) >= min_points
-    return int(seen.sum())
+        # only rocks whose disc reaches the map's raised points can hold any of them
+        xy, r = np.stack([field.x[rocks], field.y[rocks]], axis=1), 0.5 * field.diameter[rocks]
+        near = np.all((xy + r[:, None] >= up.min(axis=0)) & (xy - r[:, None] <= up.max(axis=0)),
+                      axis=1)
+        rocks, xy, r = rocks[near], xy[near], r[near]
+        n = cKDTree(up).query_ball_point(xy, r=r, return_length=True) if len(rocks) else []
+        rocks = rocks[np.asarray(n, int) >= min_points]
+    return len(rocks)
 
 
 __all__ = ["ATTITUDES", "Attitude", "MapPair", "make_pair", "pair_spacing", "perturb", "base_pose",

@@ -38,6 +38,7 @@ from roversim import plugins
 from roversim.config import REGISTRATION_METHODS, RegistrationConfig
 from roversim.errors import ConfigError
 from roversim.mapping.ground_filter import LEVEL_TILT_DEG, above_ground, ground_shape
+from roversim.mapping.metrics import pose_error
 from roversim.mapping.registration.constellation import candidates as constellation_candidates
 from roversim.mapping.registration.correspondences import (
     NNTree,
@@ -195,9 +196,8 @@ def resolve_config(cfg: RegistrationConfig | None, overrides: dict[str, Any]) ->
 
 def _same_basin(a: np.ndarray, b: np.ndarray) -> bool:
     """Two refined poses within ``SAME_BASIN_DEG`` and ``SAME_BASIN_M`` of each other."""
-    d = np.linalg.solve(b, a)
-    return (abs(np.degrees(np.arctan2(d[1, 0], d[0, 0]))) < SAME_BASIN_DEG
-            and float(np.hypot(*(a[:2, 3] - b[:2, 3]))) < SAME_BASIN_M)
+    d = pose_error(a, b)
+    return d.yaw_error_deg < SAME_BASIN_DEG and d.error_m < SAME_BASIN_M
 
 
 def _common_fraction(moved: np.ndarray, target: np.ndarray, res: float = 0.1) -> float:
