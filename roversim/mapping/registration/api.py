@@ -55,7 +55,6 @@ from roversim.mapping.registration.open3d_icp import open3d_icp
 from roversim.mapping.registration.overlap_icp import Stopping, overlap_icp
 from roversim.mapping.registration.plugins import PluginOptions
 from roversim.mapping.registration.plugins import call as call_plugin
-from roversim.mapping.registration.reach import Reach, within_reach
 from roversim.mapping.registration.surface_match import surface_match
 from roversim.mapping.registration.trimmed_icp import trimmed_icp
 from roversim.mapping.registration.verdict import AXES, Verdict, decide, observability
@@ -100,11 +99,6 @@ CONSTELLATION_CANDIDATES = 1
 # 30 deg: the rock-pair start won four of them 5-7 cm / 0.7 deg off where the grid's was right)
 SAME_BASIN_DEG = 2.0
 SAME_BASIN_M = 0.2
-# the built-in methods refine on the source's rock points inside the target's reach at the
-# start pose, this far short of its far edge (reach.py). Tuning pairs (matrix conditions, seed
-# 2027, 960 registrations): 743 -> 751 successes (50 % overlap 44 -> 48 of 60, SynthTerrain
-# high 54 -> 56); 5 cm 749, 20 cm 751; cutting both maps to each other's near and far edges 744
-REACH_MARGIN_M = 0.1
 MIN_OBSTACLE_POINTS = 30  # fewer obstacle points than this: keep the initialiser's pose ...
 MIN_VERDICT_POINTS = 6  # ... and judge it on the rock points if at least this many
 
@@ -204,17 +198,6 @@ def _same_basin(a: np.ndarray, b: np.ndarray) -> bool:
     """Two refined poses within ``SAME_BASIN_DEG`` and ``SAME_BASIN_M`` of each other."""
     d = pose_error(a, b)
     return d.yaw_error_deg < SAME_BASIN_DEG and d.error_m < SAME_BASIN_M
-
-
-def _in_reach(inp: RefineInput, T: np.ndarray, target_reach: Reach) -> RefineInput:
-    """The refinement's maps with the source points that pose ``T`` puts beyond the target's
-    reach left out (``reach.py``); the maps as they are when fewer than
-    ``MIN_OBSTACLE_POINTS`` would stay."""
-    keep = within_reach(inp.source @ T[:3, :3].T + T[:3, 3], target_reach, REACH_MARGIN_M)
-    if keep.all() or keep.sum() < MIN_OBSTACLE_POINTS:
-        return inp
-    weights = None if inp.weights is None else inp.weights.source_rows(keep)
-    return RefineInput(inp.source[keep], inp.target, inp.tree, inp.dims, weights)
 
 
 def _common_fraction(moved: np.ndarray, target: np.ndarray, res: float = 0.1) -> float:
@@ -321,9 +304,6 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
             max_offset_m=c.grid.max_offset_m, count=CONSTELLATION_CANDIDATES)
     if refined_on == "init":
         refined = [Refinement(starts[0], 0, True)]
-    elif refined_on == "obstacles" and c.method in METHODS:
-        reach = Reach.of(tgt)
-        refined = [refine(_in_reach(inp, T_s, reach), T_s) for T_s in starts]
     else:
         refined = [refine(inp, T_s) for T_s in starts]
     k = 0
