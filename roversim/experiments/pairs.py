@@ -180,7 +180,7 @@ def rocks_in_both(field: RockField, pair: MapPair, min_height_m: float = ROCK_MI
     (two rocks fix x, y and yaw; one fixes x and y only), whatever the method."""
     rocks = np.flatnonzero(field.top - field.ground.height_at(field.x, field.y) >= min_height_m)
     for lm in (pair.target, pair.source):
-        w = transform_points(lm.T_world_base("true"), lm.points)
+        w = lm.points_world("true")
         up = w[w[:, 2] - field.ground.height_at(w[:, 0], w[:, 1]) > min_height_m, :2]
         if len(up) == 0 or len(rocks) == 0:
             return 0
