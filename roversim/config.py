@@ -547,6 +547,14 @@ class RegistrationConfig(Strict):
     overlap_icp pairs by ``1 / (sigma_s^2 + sigma_t^2 + floor^2)`` when the caller passes the
     maps' error model (``register(..., sigma=PointSigma)``; the pipeline does). Named presets
     (the study's own method, the baselines): ``roversim.mapping.registration.presets``.
+    ``boundary: target_view`` refines on the source's rock points the target's camera could
+    have seen (cut at each start pose and again at the refined pose), when the caller passes
+    that view (``register(..., target_view=LocalMap.view)``; the pipeline and the studies do):
+    a rock the target's range window or image edge cuts is whole in the source only (Turk &
+    Levoy 1994's boundary rejection, with the camera's own window as the boundary). It halves
+    the along-track bias of single pairs and raises their success, but made the default
+    drive's final error worse (``docs/registration.md``), so the default is ``none`` (all of
+    them).
     ``rough_ground_deg``: when the target map's ground rolls by more than this (the median angle
     of its local ground planes from their median normal, ``ground_filter.ground_shape``: about
     0.2-0.3 deg on a plain or a uniform incline, 1.5-3 on fBm 3 deg, 5-10 on fBm 8 deg) and the
@@ -571,6 +579,7 @@ class RegistrationConfig(Strict):
                                               min_length=1)
     register_full_first: bool = False
     weighting: Literal["none", "stereo"] = "stereo"
+    boundary: Literal["none", "target_view"] = "none"
     rough_ground_deg: Optional[float] = Field(1.0, ge=0.0, le=90.0)
     grid: GridInitConfig = Field(default_factory=GridInitConfig)
     obstacles: ObstacleConfig = Field(default_factory=ObstacleConfig)

@@ -103,7 +103,8 @@ def test_the_config_shrank():
             n += leaves(ann) if isinstance(ann, type) and hasattr(ann, "model_fields") else 1
         return n
 
-    assert len(RegistrationConfig.model_fields) == 13 and leaves(RegistrationConfig) == 19
+    # + boundary (the target's view, docs/registration.md)
+    assert len(RegistrationConfig.model_fields) == 14 and leaves(RegistrationConfig) == 20
     assert len(MappingConfig.model_fields) == 7  # + the scan-to-map target and window
 
 
@@ -124,6 +125,7 @@ class _Map:
     """A stand-in local map: only the poses scoring reads (level frame == base frame)."""
 
     T_level_base = np.eye(4)
+    view = None  # no camera: nothing to cut at the target's view
 
     def __init__(self, index: int, T_true: np.ndarray, T_odom: np.ndarray) -> None:
         self.index, self._T = index, {"true": T_true, "odom": T_odom}

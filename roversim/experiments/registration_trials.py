@@ -310,7 +310,7 @@ def capture_pair(scen: Scenario, task: Task) -> dict[str, Any]:
                        attitude=s.attitude)
         return {"source": pr.source_points, "target": pr.target_points, "T_true": pr.T_true,
                 "overlap_true": pr.overlap_true, "spacing": spacing, "station": (x0, y0, heading),
-                "rocks_in_both": rocks_in_both(field, pr)}
+                "rocks_in_both": rocks_in_both(field, pr), "target_view": pr.target.view}
 
     spacing = spacing_for_disc_overlap(s.overlap, s.scan_max_range_m)
     field = _terrain_field(scen, task.shape, task.terrain_id)
@@ -406,7 +406,8 @@ def register_trial(scen: Scenario, task: Task, spec: TrialSpec, pair: dict[str, 
         if scen.study.obstacle_min_height_m > 0:  # already obstacle points: do not filter twice
             update["obstacles"] = cfg.obstacles.model_copy(update={"min_height_m": 0.0})
         cfg = cfg.model_copy(update=update)
-    res = register(source, target, init, cfg, seed=task.trial_seed(spec) % (2 ** 32))
+    res = register(source, target, init, cfg, seed=task.trial_seed(spec) % (2 ** 32),
+                   target_view=pair.get("target_view"))
     pe = pose_error(res.transform, pair["T_true"])
     row.update({"final_error_m": pe.error_m, "final_yaw_error_deg": pe.yaw_error_deg,
                 "success": is_success(pe),

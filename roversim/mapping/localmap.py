@@ -21,6 +21,7 @@ import numpy as np
 from roversim.geometry import invert, rot_z, transform_points, yaw_of
 
 if TYPE_CHECKING:
+    from roversim.sensors.camera import View
     from roversim.sensors.depth import DepthCamera
 
 Reducer = Literal["max", "mean"]
@@ -93,6 +94,7 @@ class LocalMap:
     depth: np.ndarray | None = None  # the depth image it came from (H, W), NaN = no data
     grid_resolution_m: float = 0.1
     grid_reducer: Reducer = "max"
+    view: View | None = field(default=None, compare=False)  # its frame's view, level frame
     _grid: ElevationGrid | None = field(default=None, repr=False, compare=False)
     _released: int | None = field(default=None, repr=False, compare=False)
 
@@ -163,5 +165,7 @@ def capture_local_map(sensor: DepthCamera, T_world_base_true: np.ndarray,
     if T_true.shape != (4, 4) or T_odom.shape != (4, 4):
         raise ValueError("poses must be 4x4 matrices")
     frame = sensor.render(T_true, rng, T_odom)
-    return LocalMap(frame.points_base(), T_true.copy(), T_odom.copy(), index,
-                    frame.depth if keep_depth else None, grid_resolution_m, grid_reducer)
+    lm = LocalMap(frame.points_base(), T_true.copy(), T_odom.copy(), index,
+                  frame.depth if keep_depth else None, grid_resolution_m, grid_reducer)
+    lm.view = frame.view(lm.T_level_base)
+    return lm

@@ -63,6 +63,7 @@ from roversim.mapping.metrics import PairRecord, level_pose
 from roversim.mapping.registration import RegistrationResult, register
 from roversim.mapping.registration.api import MIN_OBSTACLE_POINTS
 from roversim.mapping.stations import cell_keys
+from roversim.sensors.camera import View
 from roversim.sensors.stereo import PointSigma
 
 # Former ``mapping`` keys that no scenario or test set (docs/traversal_sweeps.md):
@@ -197,7 +198,8 @@ class MappingPipeline:
         prev = self.maps[-1]
         odom_inc = invert(level_pose(prev, "odom")) @ level_pose(lm, "odom")
         init = self.prior_increment(odom_inc)
-        res = self._register(self.registration_points(lm), self.target_points(), init)
+        res = self._register(self.registration_points(lm), self.target_points(), init,
+                             prev.view if self._window() == 1 else None)
         T = init if res is None else res.transform
         accepted, slip_measured = self._gate(res, odom_inc, init, T)
         if accepted and math.isfinite(slip_measured):
@@ -224,14 +226,16 @@ class MappingPipeline:
         self.estimates.append(est)
         return est
 
-    def _register(self, src: np.ndarray, tgt: np.ndarray,
-                  init: np.ndarray) -> RegistrationResult | None:
+    def _register(self, src: np.ndarray, tgt: np.ndarray, init: np.ndarray,
+                  view: View | None = None) -> RegistrationResult | None:
         """The registration of the pair, or None when it cannot be trusted to run: too few
-        points, or too few rocks when the ground filter is on."""
+        points, or too few rocks when the ground filter is on. ``view``: what the target's
+        camera could have seen (one previous map as the target; a window's target reaches
+        beyond it, so there it is None)."""
         if self.reg_cfg is None or min(len(src), len(tgt)) < MIN_POINTS:
             return None
         res = register(src, tgt, init, self.reg_cfg, seed=self.seed + len(self.maps),
-                       sigma=self.sigma)
+                       sigma=self.sigma, target_view=view)
         if self.reg_cfg.obstacles.min_height_m > 0 and (
                 res.refined_on != "obstacles" or min(res.refine_points) < MIN_POINTS):
             return None  # too few rocks to register on: keep odometry

@@ -10,9 +10,9 @@ Conventions (base x forward / z up; optical x right, y down, z forward; depth = 
 left camera's optical axis) are in ``roversim.sensors.camera``.
 """
 
-from roversim.sensors.camera import CameraModel, depth_to_points, mast_transform
+from roversim.sensors.camera import CameraModel, View, depth_to_points, mast_transform
 from roversim.sensors.depth import DepthCamera, DepthFrame
 from roversim.sensors.stereo import PointSigma, StereoNoise, depth_sigma, measure_depth
 
 __all__ = ["CameraModel", "PointSigma", "DepthCamera", "DepthFrame", "StereoNoise", "depth_sigma",
-           "depth_to_points", "mast_transform", "measure_depth"]
+           "View", "depth_to_points", "mast_transform", "measure_depth"]

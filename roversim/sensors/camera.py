@@ -198,6 +198,47 @@ class CameraModel:
             return (u >= 0) & (u < self.width) & (v >= 0) & (v < self.height)
 
 
+@dataclass(frozen=True, eq=False)
+class View:
+    """The space one stereo frame can put points in: what projects into both images (the left
+    image, and the right one at ``u - f B / z``) at a depth inside the matcher's window.
+
+    ``T_frame_cam`` is the left camera's optical frame in the frame the points are given in
+    (for a local map: its level frame). Stereo noise moves a point along its pixel's ray and
+    the window is applied to the measured depth, so every point of a frame lies inside its view
+    (exactly, but for the right image's edge, which the left-right check applies to the true
+    depth); a point of another map outside it is one this frame could not have measured.
+    Only the numbers the test needs are kept (a view travels with its local map).
+    """
+
+    T_frame_cam: np.ndarray
+    f_px: float
+    cx: float
+    cy: float
+    width: int
+    height: int
+    baseline_m: float
+    min_range_m: float
+    max_range_m: float
+
+    @classmethod
+    def of(cls, model: CameraModel, T_frame_cam: np.ndarray) -> "View":
+        """The view of ``model``'s stereo pair with its left optical frame at ``T_frame_cam``."""
+        return cls(np.array(T_frame_cam, float), model.f_px, model.cx, model.cy, model.width,
+                   model.height, model.baseline_m, model.min_range_m, model.max_range_m)
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Mask of the ``(N, 3)`` points (in the view's frame) inside the view."""
+        T = self.T_frame_cam
+        q = (np.asarray(points, float)[:, :3] - T[:3, 3]) @ T[:3, :3]
+        z = q[:, 2]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            u = self.f_px * q[:, 0] / z + self.cx
+            v = self.f_px * q[:, 1] / z + self.cy
+            return ((z >= self.min_range_m) & (z <= self.max_range_m) & (u < self.width)
+                    & (v >= 0) & (v < self.height) & (u - self.f_px * self.baseline_m / z >= 0))
+
+
 def depth_to_points(depth: np.ndarray, model: CameraModel) -> tuple[np.ndarray, np.ndarray]:
     """Points in the left camera's optical frame for every finite depth pixel.
 

@@ -25,7 +25,7 @@ import numpy as np
 
 from roversim.arrays import add_to_rows, scale_rows, subtract_from_rows
 from roversim.errors import ConfigError
-from roversim.sensors.camera import CameraModel, depth_to_points
+from roversim.sensors.camera import CameraModel, View, depth_to_points
 from roversim.sensors.stereo import StereoNoise, in_window, measure_depth
 
 if TYPE_CHECKING:
@@ -58,6 +58,12 @@ class DepthFrame:
     T_world_base: np.ndarray
     model: CameraModel
     T_base_cam: np.ndarray  # the mount at capture (a stabilized head moves with the attitude)
+
+    def view(self, T_frame_base: np.ndarray | None = None) -> View:
+        """What this frame could have measured, in the frame ``T_frame_base`` maps the base
+        frame to (default: the base frame)."""
+        T = self.T_base_cam if T_frame_base is None else np.asarray(T_frame_base) @ self.T_base_cam
+        return View.of(self.model, T)
 
     @property
     def owner(self) -> np.ndarray | None:

@@ -25,6 +25,7 @@ and RMSE as above), ``iterations`` is what it reported (else 0), ``converged`` i
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import time
 from collections import OrderedDict
@@ -58,6 +59,7 @@ from roversim.mapping.registration.plugins import call as call_plugin
 from roversim.mapping.registration.surface_match import surface_match
 from roversim.mapping.registration.trimmed_icp import trimmed_icp
 from roversim.mapping.registration.verdict import AXES, Verdict, decide, observability
+from roversim.sensors.camera import View
 
 METHODS = ("icp", "overlap_icp", "trimmed_icp", "open3d_icp", "gicp")
 if METHODS != REGISTRATION_METHODS:  # the config validates the names this module runs
@@ -99,6 +101,10 @@ CONSTELLATION_CANDIDATES = 1
 # 30 deg: the rock-pair start won four of them 5-7 cm / 0.7 deg off where the grid's was right)
 SAME_BASIN_DEG = 2.0
 SAME_BASIN_M = 0.2
+# boundary: target_view cuts at the start pose and again at the refined pose: odometry's start
+# is off by the slip (13 cm a pair on the default drive), and a cut placed there left the
+# drive's pairs 2.5-3.5 mm forward each; the second pass 0.4-0.9 mm (docs/registration.md)
+VIEW_PASSES = 2
 MIN_OBSTACLE_POINTS = 30  # fewer obstacle points than this: keep the initialiser's pose ...
 MIN_VERDICT_POINTS = 6  # ... and judge it on the rock points if at least this many
 
@@ -200,6 +206,37 @@ def _same_basin(a: np.ndarray, b: np.ndarray) -> bool:
     return d.yaw_error_deg < SAME_BASIN_DEG and d.error_m < SAME_BASIN_M
 
 
+def _in_view(inp: RefineInput, T: np.ndarray,
+             view: View) -> tuple[RefineInput, np.ndarray | None]:
+    """The refinement's maps with the source points that pose ``T`` puts outside the target's
+    view left out, and the mask of those kept; the maps as they are (mask None) when all
+    would stay or fewer than ``MIN_OBSTACLE_POINTS``."""
+    keep = view.contains(inp.source @ T[:3, :3].T + T[:3, 3])
+    if keep.all() or keep.sum() < MIN_OBSTACLE_POINTS:
+        return inp, None
+    weights = None if inp.weights is None else inp.weights.source_rows(keep)
+    return RefineInput(inp.source[keep], inp.target, inp.tree, inp.dims, weights), keep
+
+
+def _refine_in_view(refine: Refiner, inp: RefineInput, T_s: np.ndarray,
+                    view: View) -> tuple[Refinement, RefineInput]:
+    """Refine on the source's points inside the target's view: cut at the start pose,
+    refined, then cut again where that answer puts them and refined from it (``VIEW_PASSES``
+    in all, or until the cut keeps the same points). Returns the answer and the points it
+    refined on."""
+    cut, keep = _in_view(inp, T_s, view)
+    r = refine(cut, T_s)
+    iterations = r.iterations
+    for _ in range(VIEW_PASSES - 1):
+        again, kept = _in_view(inp, r.T, view)
+        if (kept is None) == (keep is None) and (keep is None or np.array_equal(kept, keep)):
+            break  # the same points: refining them again only restarts the same loop
+        cut, keep = again, kept
+        r = refine(cut, r.T)
+        iterations += r.iterations
+    return dataclasses.replace(r, iterations=iterations), cut
+
+
 def _common_fraction(moved: np.ndarray, target: np.ndarray, res: float = 0.1) -> float:
     """The fraction of the source's ``res`` cells the target also observes."""
     s, t = _cells(moved, res), _cells(target, res)
@@ -214,6 +251,7 @@ def _cells(points: np.ndarray, res: float = 0.1) -> np.ndarray:
 def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = None,
              cfg: RegistrationConfig | None = None, *, seed: int = 0,
              sigma: Callable[[np.ndarray], np.ndarray] | None = None,
+             target_view: View | None = None,
              **overrides: Any) -> RegistrationResult:
     """Register ``source`` onto ``target`` starting from ``init`` (default identity).
 
@@ -223,8 +261,13 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     random per-voxel thinning. ``sigma`` is the maps' error model, points of a map in its own
     frame -> per-point standard deviations (m), e.g. ``roversim.sensors.PointSigma`` of the
     camera; with ``weighting: stereo`` the icp / overlap_icp steps weight each pair by it
-    (3D only); a plugin method gets it in its options. Bad option values raise ConfigError;
-    a plugin that raises or returns something else than a pose raises PluginError.
+    (3D only); a plugin method gets it in its options. ``target_view`` is what the target
+    map's camera could have seen, in the target frame (``LocalMap.view``); with ``boundary:
+    target_view`` the built-in methods refine on the source's rock points inside it (cut at
+    each start pose and again at the refined pose: a rock the target's range window or image
+    edge cuts is seen whole by the source only, and its part with no counterpart pulls the
+    pose). Bad option values raise ConfigError; a plugin that raises or returns something else
+    than a pose raises PluginError.
     """
     c = resolve_config(cfg, overrides)
     refine = refiner(c, seed=seed, sigma=sigma)
@@ -302,8 +345,13 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
         starts = starts + constellation_candidates(
             src_r, tgt_r, T0, yaw_range_deg=c.grid.yaw_range_deg,
             max_offset_m=c.grid.max_offset_m, count=CONSTELLATION_CANDIDATES)
+    inputs = [inp] * len(starts)
     if refined_on == "init":
         refined = [Refinement(starts[0], 0, True)]
+    elif (refined_on == "obstacles" and c.method in METHODS and c.boundary == "target_view"
+            and target_view is not None):
+        pairs = [_refine_in_view(refine, inp, T_s, target_view) for T_s in starts]
+        refined, inputs = [p[0] for p in pairs], [p[1] for p in pairs]
     else:
         refined = [refine(inp, T_s) for T_s in starts]
     k = 0
@@ -335,7 +383,8 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     return RegistrationResult(T, overlap, len(kept_cells) / max(len(all_cells), 1),
                               int(best.iterations), rmse, bool(best.converged), c.method,
                               c.initializer, T_init, time.perf_counter() - t_start,
-                              refined_on=refined_on, refine_points=(len(src_r), len(tgt_r)),
+                              refined_on=refined_on,
+                              refine_points=(len(inputs[k].source), len(tgt_r)),
                               points=(len(src), len(tgt)), init_score=init_score, candidate=k,
                               rounds=best.rounds,
                               timings=Timings(thin_s, init_s, normals_s, refine_s),

@@ -3,7 +3,8 @@ environment, the benchmark and the pipeline's callers pick a method from.
 
 - ``study``: the study's own method exactly as described (overlap estimation around
   point-to-point Besl-McKay ICP, full maps registered first, the study's four shrinking
-  thresholds, no initialiser, no robust kernel, unweighted, on the whole maps it is given);
+  thresholds, no initialiser, no robust kernel, unweighted, on the whole maps it is given, none left out
+  at the view's boundary);
   Table 1 runs this;
 - ``default``: the caller's base configuration as it is (a scenario's ``registration``
   section; without one, ``RegistrationConfig()``);
@@ -33,7 +34,7 @@ NAMED = ("study", "default")
 STUDY: dict[str, Any] = dict(
     method="overlap_icp", inner="point_to_point", initializer="none", kernel="none",
     register_full_first=True, overlap_thresholds_m=[1.0, 0.5, 0.25, 0.1], weighting="none",
-    grid={"candidates": 1}, obstacles={"min_height_m": 0.0})
+    boundary="none", grid={"candidates": 1}, obstacles={"min_height_m": 0.0})
 
 
 def names() -> str:
