@@ -64,14 +64,17 @@ def test_default_pipeline_improves_on_odometry_and_estimates_overlap(three_pairs
 _RATES: dict[tuple[str, str], tuple[float, float]] = {}
 
 
-def rates(ps, key: str, cfg=None, **kw):
-    """(success rate, fraction of overlap estimates within 10 points), computed once per key."""
+def rates(ps, key: str, cfg=None, view: bool = False, **kw):
+    """(success rate, fraction of overlap estimates within 10 points), computed once per key;
+    ``view``: with each pair's target view and ``boundary: target_view``."""
     k = (str(id(ps)), key)
     if k not in _RATES:
         ok, ov = 0, []
         sigma = PointSigma.from_config(Scenario().camera)  # the camera's error model
         for p in ps:
-            r = register(p.source.points, p.target.points, p.T_init, cfg, sigma=sigma, **kw)
+            extra = {"target_view": p.target.view, "boundary": "target_view"} if view else {}
+            r = register(p.source.points, p.target.points, p.T_init, cfg, sigma=sigma, **kw,
+                         **extra)
             ok += is_success(pose_error(r.transform, p.T_true))
             ov.append(abs(r.overlap_cells - p.overlap_true))
         _RATES[k] = (ok / len(ps), float(np.mean(np.array(ov) < 0.10)))
@@ -102,6 +105,16 @@ def test_default_pipeline_30deg(pairs30):
     rate, _ = rates(pairs30, "default")
     print(f"default pipeline at 30 deg / 0.7 m: {rate:.2f}")
     assert rate >= 0.95
+
+
+@pytest.mark.heavy
+def test_the_target_view_cut_keeps_the_rates(pairs10, pairs30):
+    # the opt-in cut at the target camera's view (docs/registration.md) on the same pairs
+    # (level rover: the base frame is the level frame the views are in)
+    v10, _ = rates(pairs10, "view", view=True)
+    v30, _ = rates(pairs30, "view", view=True)
+    print(f"with the target-view cut: {v10:.2f} (10 deg), {v30:.2f} (30 deg)")
+    assert v10 >= 0.95 and v30 >= 0.95
 
 
 @pytest.mark.heavy
