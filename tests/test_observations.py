@@ -134,21 +134,51 @@ def test_sectors_give_the_nearest_tall_cell_by_plane_geometry():
     assert np.all(others == SECTOR_RANGE_M)
 
 
-def test_compact_mode_sees_csv_rocks_in_their_sectors(tmp_path):
+def test_sectors_measure_from_the_footprint_rectangle():
+    """The same grid, a 1.4 x 1.16 m footprint: a cell ahead reads its distance less the half
+    length, one at the side less the half width, one off the corner the distance to the corner,
+    one over the footprint 0 (plane geometry of a rectangle)."""
+    xs = np.arange(-16, 48) * 0.1 + 0.05
+    ys = np.arange(-32, 32) * 0.1 + 0.05
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    sr = SectorRanges(np.column_stack([X.ravel(), Y.ravel()]))
+    foot = (0.7, 0.58)
+
+    def one(i: int, j: int) -> np.ndarray:
+        h = np.zeros(X.shape)
+        h[16 + i, 32 + j] = 0.5
+        return sr(h.ravel(), np.ones(h.size, bool), foot)
+
+    assert one(20, 0)[0] == pytest.approx(2.05 - 0.7)                    # ahead
+    assert one(0, 10)[4] == pytest.approx(1.05 - 0.58)                   # left
+    assert one(12, 12)[2] == pytest.approx(math.hypot(1.25 - 0.7, 1.25 - 0.58))  # corner
+    assert one(3, 0)[0] == 0.0                                           # under the rover
+    assert one(-10, 0)[8] == pytest.approx(0.95 - 0.7)                   # behind
+    # a point footprint is the distance from the centre
+    h = np.zeros(X.shape)
+    h[16 + 20, 32] = 0.5
+    assert sr(h.ravel(), np.ones(h.size, bool))[0] == pytest.approx(math.hypot(2.05, 0.05))
+
+
+@pytest.mark.parametrize("mode", ["compact", "clearance"])
+def test_sector_modes_see_csv_rocks_in_their_sectors(tmp_path, mode):
     """A tall box 3 m ahead and one 2 m to the left: the sectors ahead (0) and left (4) read
-    the distance to their near faces (within a cell), the rest read the range."""
+    the distance to their near faces (within a cell) from the centre (``compact``) or from the
+    footprint's front and left side (``clearance``), the rest read the range."""
     csv = rocks_csv(tmp_path, [dict(x=8.5, y=8.0, d=0.6, h=0.5, shape="prism4"),
                                dict(x=6.0, y=10.0, d=0.6, h=0.5, shape="prism4")])
-    env = gym.make(V0, observation="compact", goal_distance_m=8.0, terrain={"rocks_csv": csv},
+    env = gym.make(V0, observation=mode, goal_distance_m=8.0, terrain={"rocks_csv": csv},
                    slip={"model": "none"}, pose="true")
     try:
         obs, _ = env.reset(seed=0, options=ALONG_X)
         base_x = env.unwrapped.physics.true_pose()[0, 3]
+        hx, hy = env.unwrapped.physics.footprint_half_m() if mode == "clearance" else (0, 0)
         s = obs[STATE_SIZE:]
         # the box's near face lies between its inscribed and circumscribed circles
-        ahead = 8.5 - base_x
+        ahead = 8.5 - base_x - hx
         assert ahead - 0.3 * math.sqrt(2) - 0.1 <= s[0] <= ahead - 0.3 * 0.7 + 0.1
-        assert 2.0 - 0.3 * math.sqrt(2) - 0.1 <= s[4] <= 2.0 - 0.3 * 0.7 + 0.1
+        side = 2.0 - hy
+        assert side - 0.3 * math.sqrt(2) - 0.1 <= s[4] <= side - 0.3 * 0.7 + 0.1
         clear = np.delete(s, [0, 1, 3, 4, 5, 15])  # neighbours may catch a box's corner
         assert np.all(clear == SECTOR_RANGE_M)
     finally:

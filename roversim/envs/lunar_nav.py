@@ -59,6 +59,8 @@ class LunarNavEnv(gym.Env):
       sin(bearing), speed, yaw_rate, roll, pitch, time_left]`` and, for 16 sectors of 22.5 deg
       (sector 0 dead ahead, counter-clockwise), the distance (m) to the nearest known cell
       higher than 0.15 m above the wheel plane, 3 m if none is nearer.
+    - ``"clearance"``, ``Box`` (26,): ``compact`` with the sector numbers measured from the
+      rover's footprint (the rectangle over the wheels' outer edges) instead of its centre.
     - ``"state"``, ``Box`` (10,): the first ten of ``compact``, without the map.
 
     The elevation map is fused from depth frames (the 640 x 480 stereo pair, depth decimated to

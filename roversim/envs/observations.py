@@ -25,6 +25,13 @@ every other array as a flat vector (an MLP).
   nearer; the patch reaches only ``PATCH_BEHIND_M`` (1.6 m) behind the rover, so the rear
   sectors see no farther than that. The polar obstacle histogram of the vector-field
   histogram method (Borenstein & Koren 1991) reduced to its nearest obstacle per sector.
+- ``"clearance"``, the same ``Box`` as ``compact`` with each sector's number measured from the
+  rover's footprint instead of its centre: the clearance (m) between the rectangle over the
+  wheels' outer edges (``Readings.footprint``) and the sector's nearest tall cell centre, 0 for
+  a cell over the footprint. Sectors still split the bearings from the centre. From the centre
+  0.6 m at the side is a wheel touching and 0.6 m ahead is room; from the footprint one number
+  means the same room in every direction (the rear sectors see at most 1.6 m less the half
+  length behind).
 - ``"state"``, a ``Box`` (``STATE_SIZE``,) ``float32``: the map left out (the control of a
   blind agent), ``[goal_x, goal_y, goal_distance, cos(bearing), sin(bearing), speed,
   yaw_rate, roll, pitch, time_left]`` (m, m, m, -, -, m/s, rad/s, rad, rad, -).
@@ -43,7 +50,8 @@ from gymnasium import spaces
 
 from roversim.envs.config import HIT_ROCK_HEIGHT_M, PATCH_HEIGHT_CLIP_M
 
-MODES = ("image", "metric", "compact", "state")
+MODES = ("image", "metric", "compact", "clearance", "state")
+SECTOR_MODES = ("compact", "clearance")
 IMAGE_STEP_M = 0.01
 IMAGE_ZERO = 128
 SECTORS = 16
@@ -63,6 +71,7 @@ class Readings:
     yaw_rate: float        # rad/s
     attitude: np.ndarray   # (2,) roll, pitch (rad)
     time_left: float       # fraction of the time limit left, in [0, 1]
+    footprint: tuple[float, float] = (0.0, 0.0)  # rover half length, half width (m)
 
 
 def encode_image_heights(heights_m: np.ndarray, known: np.ndarray) -> np.ndarray:
@@ -92,8 +101,17 @@ def patch_from_observation(obs: dict, cells: int) -> tuple[np.ndarray, np.ndarra
     return p[0], p[1] > 0.5
 
 
+def rectangle_gap(x: np.ndarray, y: np.ndarray, half_x: float, half_y: float) -> np.ndarray:
+    """Distance (m) from points ``(x, y)`` to a ``2 half_x`` x ``2 half_y`` rectangle centred
+    at the origin and aligned with the axes; 0 inside it (a point is the rectangle itself)."""
+    lx = np.maximum(np.abs(x) - half_x, 0.0)
+    ly = np.maximum(np.abs(y) - half_y, 0.0)
+    return np.hypot(lx, ly)
+
+
 class SectorRanges:
-    """Nearest obstacle per polar sector around the rover, from the patch (``compact``)."""
+    """Nearest obstacle per polar sector around the rover, from the patch: its distance from
+    the centre (``compact``) or its clearance from a footprint rectangle (``clearance``)."""
 
     def __init__(self, local_xy: np.ndarray, sectors: int = SECTORS,
                  range_m: float = SECTOR_RANGE_M, obstacle_m: float = HIT_ROCK_HEIGHT_M) -> None:
@@ -106,12 +124,23 @@ class SectorRanges:
         if np.any(counts == 0):
             raise ValueError("the patch is too small to hold a cell in every sector")
         self.starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
-        self.dist = np.minimum(np.hypot(x, y), range_m)[self.order]
+        self.x, self.y = x[self.order], y[self.order]
         self.range_m, self.obstacle_m = float(range_m), float(obstacle_m)
+        self._dist: dict[tuple[float, float], np.ndarray] = {}
 
-    def __call__(self, heights: np.ndarray, known: np.ndarray) -> np.ndarray:
+    def distances(self, footprint: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+        """Each cell's clearance from the footprint (half length, half width), capped at the
+        range, in the sectors' order (kept per footprint: a rover keeps its size)."""
+        key = (float(footprint[0]), float(footprint[1]))
+        d = self._dist.get(key)
+        if d is None:
+            d = self._dist[key] = np.minimum(rectangle_gap(self.x, self.y, *key), self.range_m)
+        return d
+
+    def __call__(self, heights: np.ndarray, known: np.ndarray,
+                 footprint: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
         obst = (known & (heights > self.obstacle_m)).ravel()[self.order]
-        d = np.where(obst, self.dist, self.range_m)
+        d = np.where(obst, self.distances(footprint), self.range_m)
         return np.minimum.reduceat(d, self.starts)
 
 
@@ -125,7 +154,7 @@ class Observer:
         self.mode, self.n = mode, int(cells)
         self.goal_bound, self.speed_bound = float(goal_bound), float(speed_bound)
         self.yaw_rate_bound = float(yaw_rate_bound)
-        self.sectors = SectorRanges(local_xy) if mode == "compact" else None
+        self.sectors = SectorRanges(local_xy) if mode in SECTOR_MODES else None
         self.space = self._space()
 
     # --- spaces ---------------------------------------------------------------------------------
@@ -159,7 +188,7 @@ class Observer:
             return spaces.Dict({"elevation": spaces.Box(low, high, dtype=np.float32),
                                 **self._vectors()})
         low, high = self._state_bounds()
-        if self.mode == "compact":
+        if self.mode in SECTOR_MODES:
             low = np.concatenate([low, np.zeros(SECTORS, np.float32)])
             high = np.concatenate([high, np.full(SECTORS, SECTOR_RANGE_M, np.float32)])
         return spaces.Box(low, high, dtype=np.float32)
@@ -189,5 +218,6 @@ class Observer:
         state = self._state(r)
         if self.mode == "state":
             return state
-        return np.concatenate([state, self.sectors(r.patch[0], r.patch[1] > 0.5)
+        foot = r.footprint if self.mode == "clearance" else (0.0, 0.0)
+        return np.concatenate([state, self.sectors(r.patch[0], r.patch[1] > 0.5, foot)
                                .astype(np.float32)])

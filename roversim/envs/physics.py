@@ -357,13 +357,18 @@ class NavPhysics:
         plane = T[2, 3] - self.rover.rest_height_m
         return self.sampler.patch(self.memory, T[0, 3], T[1, 3], yaw_of(T), plane)
 
+    def footprint_half_m(self) -> tuple[float, float]:
+        """Half length and half width (m) of the rover's footprint: the rectangle over the
+        wheels' outer edges, centred on the base frame."""
+        L = self.rover.body.layout
+        return (float(np.max(np.abs(L.wheel_xyz[:, 0]))) + L.wheel_radius,
+                float(np.max(np.abs(L.wheel_xyz[:, 1]))) + 0.5 * L.wheel_width)
+
     def clearance_m(self) -> float:
         """Gap between the rover's true footprint (wheel outer edges) and the nearest rock
         taller than ``HIT_ROCK_HEIGHT_M`` (negative when they overlap)."""
-        L = self.rover.body.layout
-        hx = float(np.max(np.abs(L.wheel_xyz[:, 0]))) + L.wheel_radius
-        hy = float(np.max(np.abs(L.wheel_xyz[:, 1]))) + 0.5 * L.wheel_width
-        return footprint_clearance(self.true_pose(), hx, hy, self.active.tall_xyr)
+        return footprint_clearance(self.true_pose(), *self.footprint_half_m(),
+                                   self.active.tall_xyr)
 
     @property
     def tipped(self) -> bool:

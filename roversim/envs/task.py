@@ -221,7 +221,8 @@ class NavTask:
             goal=g, speed=float(np.clip(self.speed, -self.speed_bound, self.speed_bound)),
             yaw_rate=float(np.clip(self.yaw_rate, -self.yaw_rate_bound, self.yaw_rate_bound)),
             attitude=np.array([roll, pitch]),
-            time_left=float(np.clip((limit - physics.t_s) / limit, 0.0, 1.0)))
+            time_left=float(np.clip((limit - physics.t_s) / limit, 0.0, 1.0)),
+            footprint=physics.footprint_half_m())
 
     def observation(self, physics) -> dict[str, np.ndarray] | np.ndarray:  # noqa: ANN001
         """The observation of the environment's mode (:mod:`roversim.envs.observations`)."""
