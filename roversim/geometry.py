@@ -66,3 +66,11 @@ def yaw_of(T: np.ndarray) -> float:
 def wrap_angle(a: float | np.ndarray) -> float | np.ndarray:
     """Wrap an angle to [-pi, pi)."""
     return (np.asarray(a) + np.pi) % (2.0 * np.pi) - np.pi
+
+
+def rectangle_distance(x: np.ndarray, y: np.ndarray, half_x: float, half_y: float) -> np.ndarray:
+    """Signed distance (m) from points ``(x, y)`` to the ``2 half_x`` x ``2 half_y`` rectangle
+    centred at the origin along the axes: the gap outside, minus the depth inside."""
+    lx = np.abs(x) - half_x
+    ly = np.abs(y) - half_y
+    return np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0)) + np.minimum(np.maximum(lx, ly), 0.0)

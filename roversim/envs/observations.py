@@ -49,6 +49,7 @@ import numpy as np
 from gymnasium import spaces
 
 from roversim.envs.config import HIT_ROCK_HEIGHT_M, PATCH_HEIGHT_CLIP_M
+from roversim.geometry import rectangle_distance
 
 MODES = ("image", "metric", "compact", "clearance", "state")
 SECTOR_MODES = ("compact", "clearance")
@@ -101,14 +102,6 @@ def patch_from_observation(obs: dict, cells: int) -> tuple[np.ndarray, np.ndarra
     return p[0], p[1] > 0.5
 
 
-def rectangle_gap(x: np.ndarray, y: np.ndarray, half_x: float, half_y: float) -> np.ndarray:
-    """Distance (m) from points ``(x, y)`` to a ``2 half_x`` x ``2 half_y`` rectangle centred
-    at the origin and aligned with the axes; 0 inside it (a point is the rectangle itself)."""
-    lx = np.maximum(np.abs(x) - half_x, 0.0)
-    ly = np.maximum(np.abs(y) - half_y, 0.0)
-    return np.hypot(lx, ly)
-
-
 class SectorRanges:
     """Nearest obstacle per polar sector around the rover, from the patch: its distance from
     the centre (``compact``) or its clearance from a footprint rectangle (``clearance``)."""
@@ -134,7 +127,8 @@ class SectorRanges:
         key = (float(footprint[0]), float(footprint[1]))
         d = self._dist.get(key)
         if d is None:
-            d = self._dist[key] = np.minimum(rectangle_gap(self.x, self.y, *key), self.range_m)
+            gap = np.maximum(rectangle_distance(self.x, self.y, *key), 0.0)
+            d = self._dist[key] = np.minimum(gap, self.range_m)
         return d
 
     def __call__(self, heights: np.ndarray, known: np.ndarray,

@@ -43,7 +43,7 @@ from roversim.envs.config import (
 )
 from roversim.envs.elevation import ElevationMemory, PatchSampler
 from roversim.envs.localization import make_localizer
-from roversim.geometry import rot_z, yaw_of
+from roversim.geometry import rectangle_distance, rot_z, yaw_of
 from roversim.rng import generator
 from roversim.rover.hazards import STUCK_PROGRESS_FRACTION
 from roversim.rover.start import exposed_height
@@ -133,6 +133,7 @@ class LoadedField:
     rocks: set[int]
     wheels: set[int]
     tall_xyr: np.ndarray
+    footprint: tuple[float, float]   # half length, half width of the rover (m)
 
     @property
     def field(self):  # noqa: ANN201
@@ -163,9 +164,7 @@ def footprint_clearance(T: np.ndarray, half_x: float, half_y: float,
     c, s = T[0, 0], T[1, 0]
     n = math.hypot(c, s) or 1.0
     c, s = c / n, s / n
-    lx = np.abs(c * dx + s * dy) - half_x
-    ly = np.abs(-s * dx + c * dy) - half_y
-    gap = np.hypot(np.maximum(lx, 0.0), np.maximum(ly, 0.0)) + np.minimum(np.maximum(lx, ly), 0.0)
+    gap = rectangle_distance(c * dx + s * dy, -s * dx + c * dy, half_x, half_y)
     return float(np.min(gap - rocks_xyr[:, 2]))
 
 
@@ -262,8 +261,11 @@ class NavPhysics:
         except BaseException:
             sim.close()
             raise
+        L = sim.rover.body.layout
+        footprint = (float(np.max(np.abs(L.wheel_xyz[:, 0]))) + L.wheel_radius,
+                     float(np.max(np.abs(L.wheel_xyz[:, 1]))) + 0.5 * L.wheel_width)
         self._pool[index] = LoadedField(seed, sim, camera, set(sim.world.rock_bodies),
-                                        set(sim.rover.body.layout.wheel_links), tall_xyr)
+                                        set(L.wheel_links), tall_xyr, footprint)
         self.active = self._pool[index]
         return True
 
@@ -359,10 +361,8 @@ class NavPhysics:
 
     def footprint_half_m(self) -> tuple[float, float]:
         """Half length and half width (m) of the rover's footprint: the rectangle over the
-        wheels' outer edges, centred on the base frame."""
-        L = self.rover.body.layout
-        return (float(np.max(np.abs(L.wheel_xyz[:, 0]))) + L.wheel_radius,
-                float(np.max(np.abs(L.wheel_xyz[:, 1]))) + 0.5 * L.wheel_width)
+        wheels' outer edges, centred on the base frame (read once, when the field is built)."""
+        return self.active.footprint
 
     def clearance_m(self) -> float:
         """Gap between the rover's true footprint (wheel outer edges) and the nearest rock
