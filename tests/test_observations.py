@@ -160,6 +160,52 @@ def test_sectors_measure_from_the_footprint_rectangle():
     assert sr(h.ravel(), np.ones(h.size, bool))[0] == pytest.approx(math.hypot(2.05, 0.05))
 
 
+def test_corridors_give_the_free_length_by_plane_geometry():
+    """The same grid, a 1.4 x 1.16 m footprint, corridors 0.2 m wider on each side (half width
+    0.78 m): a cell in a corridor reads its distance along the heading less the half length,
+    a cell just outside the corridor's edge does not count, a cell beside the footprint
+    blocks the corridor (0)."""
+    from roversim.envs.observations import CORRIDOR_MARGIN_M, CorridorRanges
+
+    xs = np.arange(-16, 48) * 0.1 + 0.05
+    ys = np.arange(-32, 32) * 0.1 + 0.05
+    X, Y = np.meshgrid(xs, ys, indexing="ij")
+    cr = CorridorRanges(np.column_stack([X.ravel(), Y.ravel()]))
+    foot = (0.7, 0.58)
+    half = foot[1] + CORRIDOR_MARGIN_M
+
+    def one(i: int, j: int) -> np.ndarray:
+        h = np.zeros(X.shape)
+        h[16 + i, 32 + j] = 0.5
+        return cr(h.ravel(), np.ones(h.size, bool), foot)
+
+    x, y = 2.05, 0.05                                       # 2 m ahead
+    d = one(20, 0)
+    assert d[0] == pytest.approx(x - 0.7)
+    th = math.radians(22.5)                                  # lateral 0.74 m: inside
+    assert -math.sin(th) * x + math.cos(th) * y < half
+    assert d[1] == pytest.approx(math.cos(th) * x + math.sin(th) * y - 0.7)
+    th = math.radians(-22.5)                                 # lateral 0.83 m: outside
+    assert abs(-math.sin(th) * x + math.cos(th) * y) > half
+    assert d[15] == SECTOR_RANGE_M
+    assert np.all(np.delete(d, [0, 1]) == SECTOR_RANGE_M)
+    d = one(14, 7)                                           # 1.45 m ahead, 0.75 m left: in
+    assert d[0] == pytest.approx(1.45 - 0.7)
+    d = one(14, 8)                                           # 0.85 m left: outside
+    assert d[0] == SECTOR_RANGE_M
+    th = math.radians(22.5)                                  # in the 22.5 deg corridor
+    assert d[1] == pytest.approx(math.cos(th) * 1.45 + math.sin(th) * 0.85 - 0.7)
+    assert d[4] == SECTOR_RANGE_M                            # 1.45 m off the left one's axis
+    d = one(3, 6)                                            # beside the footprint's front
+    assert d[0] == 0.0 and d[4] == 0.0
+    # the free length is capped at the range; an unknown cell does not count
+    h = np.zeros(X.shape)
+    h[16 + 20, 32] = 0.5
+    known = np.ones(h.size, bool)
+    known[(16 + 20) * 64 + 32] = False
+    assert np.all(cr(h.ravel(), known, foot) == SECTOR_RANGE_M)
+
+
 @pytest.mark.parametrize("mode", ["compact", "clearance"])
 def test_sector_modes_see_csv_rocks_in_their_sectors(tmp_path, mode):
     """A tall box 3 m ahead and one 2 m to the left: the sectors ahead (0) and left (4) read

@@ -1,4 +1,4 @@
-"""What the agent observes, in four modes: the same readings, shaped for different learners.
+"""What the agent observes, in six modes: the same readings, shaped for different learners.
 
 The task (:mod:`roversim.envs.task`) produces one set of readings per step (:class:`Readings`:
 the elevation patch in metres with its known-cell mask, the goal in the believed rover frame,
@@ -32,6 +32,16 @@ every other array as a flat vector (an MLP).
   0.6 m at the side is a wheel touching and 0.6 m ahead is room; from the footprint one number
   means the same room in every direction (the rear sectors see at most 1.6 m less the half
   length behind).
+- ``"corridor"``, the same ``Box`` as ``compact`` with each of the 16 numbers the free length
+  (m) of a straight corridor along the sector's centre heading (0, 22.5, ... degrees): how far
+  the rover could drive that way after turning to it on the spot. The corridor runs from the
+  rover's centre along the heading, ``CORRIDOR_MARGIN_M`` (0.2 m) wider than the footprint on
+  each side; its free length is the distance along it to the nearest known tall cell centre
+  in it, less the footprint's half length, 0 for a cell beside or over the footprint, capped
+  at ``SECTOR_RANGE_M``. The heuristic agent's corridor test (:mod:`roversim.envs.agents`)
+  made an observation: a sector's nearest rock may lie off to its side, out of the way, while
+  a corridor says whether the heading is drivable. The sweep of turning on the spot is not
+  checked; the rear corridors see at most 1.6 m less the half length.
 - ``"state"``, a ``Box`` (``STATE_SIZE``,) ``float32``: the map left out (the control of a
   blind agent), ``[goal_x, goal_y, goal_distance, cos(bearing), sin(bearing), speed,
   yaw_rate, roll, pitch, time_left]`` (m, m, m, -, -, m/s, rad/s, rad, rad, -).
@@ -51,12 +61,13 @@ from gymnasium import spaces
 from roversim.envs.config import HIT_ROCK_HEIGHT_M, PATCH_HEIGHT_CLIP_M
 from roversim.geometry import rectangle_distance
 
-MODES = ("image", "metric", "compact", "clearance", "state")
-SECTOR_MODES = ("compact", "clearance")
+MODES = ("image", "metric", "compact", "clearance", "corridor", "state")
+SECTOR_MODES = ("compact", "clearance", "corridor")
 IMAGE_STEP_M = 0.01
 IMAGE_ZERO = 128
 SECTORS = 16
 SECTOR_RANGE_M = 3.0
+CORRIDOR_MARGIN_M = 0.2
 STATE_KEYS = ("goal_x", "goal_y", "goal_distance", "cos_bearing", "sin_bearing", "speed",
               "yaw_rate", "roll", "pitch", "time_left")
 STATE_SIZE = len(STATE_KEYS)
@@ -138,6 +149,48 @@ class SectorRanges:
         return np.minimum.reduceat(d, self.starts)
 
 
+class CorridorRanges:
+    """Free length of a straight corridor as wide as the footprint plus a margin on each side,
+    along each sector's centre heading, from the patch (the ``corridor`` mode)."""
+
+    def __init__(self, local_xy: np.ndarray, sectors: int = SECTORS,
+                 range_m: float = SECTOR_RANGE_M, margin_m: float = CORRIDOR_MARGIN_M,
+                 obstacle_m: float = HIT_ROCK_HEIGHT_M) -> None:
+        self.x, self.y = local_xy[:, 0].astype(float), local_xy[:, 1].astype(float)
+        self.headings = 2.0 * math.pi / sectors * np.arange(sectors)
+        self.range_m, self.margin_m = float(range_m), float(margin_m)
+        self.obstacle_m = float(obstacle_m)
+        self._cells: dict[tuple[float, float], tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+
+    def cells(self, footprint: tuple[float, float]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The cells of every corridor (indices, free lengths to them, each corridor's start
+        in those arrays), kept per footprint."""
+        key = (float(footprint[0]), float(footprint[1]))
+        got = self._cells.get(key)
+        if got is None:
+            half_len, half_wid = key
+            idx, length, starts = [], [], []
+            for th in self.headings:
+                along = math.cos(th) * self.x + math.sin(th) * self.y
+                lateral = -math.sin(th) * self.x + math.cos(th) * self.y
+                inside = np.flatnonzero((np.abs(lateral) <= half_wid + self.margin_m)
+                                        & (along >= 0.0) & (along < half_len + self.range_m))
+                if inside.size == 0:
+                    raise ValueError("the patch is too small to hold a cell in every corridor")
+                starts.append(sum(a.size for a in idx))
+                idx.append(inside)
+                length.append(np.clip(along[inside] - half_len, 0.0, self.range_m))
+            got = self._cells[key] = (np.concatenate(idx), np.concatenate(length),
+                                      np.asarray(starts, np.int64))
+        return got
+
+    def __call__(self, heights: np.ndarray, known: np.ndarray,
+                 footprint: tuple[float, float] = (0.0, 0.0)) -> np.ndarray:
+        idx, length, starts = self.cells(footprint)
+        obst = (known & (heights > self.obstacle_m)).ravel()[idx]
+        return np.minimum.reduceat(np.where(obst, length, self.range_m), starts)
+
+
 class Observer:
     """The observation space of a mode and the observation of each step's readings."""
 
@@ -148,7 +201,11 @@ class Observer:
         self.mode, self.n = mode, int(cells)
         self.goal_bound, self.speed_bound = float(goal_bound), float(speed_bound)
         self.yaw_rate_bound = float(yaw_rate_bound)
-        self.sectors = SectorRanges(local_xy) if mode in SECTOR_MODES else None
+        self.sectors: SectorRanges | CorridorRanges | None = None
+        if mode == "corridor":
+            self.sectors = CorridorRanges(local_xy)
+        elif mode in SECTOR_MODES:
+            self.sectors = SectorRanges(local_xy)
         self.space = self._space()
 
     # --- spaces ---------------------------------------------------------------------------------
@@ -212,6 +269,6 @@ class Observer:
         state = self._state(r)
         if self.mode == "state":
             return state
-        foot = r.footprint if self.mode == "clearance" else (0.0, 0.0)
+        foot = r.footprint if self.mode in ("clearance", "corridor") else (0.0, 0.0)
         return np.concatenate([state, self.sectors(r.patch[0], r.patch[1] > 0.5, foot)
                                .astype(np.float32)])
