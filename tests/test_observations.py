@@ -206,11 +206,12 @@ def test_corridors_give_the_free_length_by_plane_geometry():
     assert np.all(cr(h.ravel(), known, foot) == SECTOR_RANGE_M)
 
 
-@pytest.mark.parametrize("mode", ["compact", "clearance"])
+@pytest.mark.parametrize("mode", ["compact", "clearance", "corridor"])
 def test_sector_modes_see_csv_rocks_in_their_sectors(tmp_path, mode):
-    """A tall box 3 m ahead and one 2 m to the left: the sectors ahead (0) and left (4) read
-    the distance to their near faces (within a cell) from the centre (``compact``) or from the
-    footprint's front and left side (``clearance``), the rest read the range."""
+    """A tall box ahead (x = 8.5 m) and one 2 m to the left: the sectors ahead (0) and left (4) read
+    the distance to their near faces (within a cell) from the centre (``compact``), from the
+    footprint's front and left side (``clearance``) or, along the corridors, less the half
+    length the rover would have facing them (``corridor``); the rest read the range."""
     csv = rocks_csv(tmp_path, [dict(x=8.5, y=8.0, d=0.6, h=0.5, shape="prism4"),
                                dict(x=6.0, y=10.0, d=0.6, h=0.5, shape="prism4")])
     env = gym.make(V0, observation=mode, goal_distance_m=8.0, terrain={"rocks_csv": csv},
@@ -218,7 +219,9 @@ def test_sector_modes_see_csv_rocks_in_their_sectors(tmp_path, mode):
     try:
         obs, _ = env.reset(seed=0, options=ALONG_X)
         base_x = env.unwrapped.physics.true_pose()[0, 3]
-        hx, hy = env.unwrapped.physics.footprint_half_m() if mode == "clearance" else (0, 0)
+        hx, hy = env.unwrapped.physics.footprint_half_m() if mode != "compact" else (0, 0)
+        if mode == "corridor":  # turned to face the left box, its half length points at it
+            hy = hx
         s = obs[STATE_SIZE:]
         # the box's near face lies between its inscribed and circumscribed circles
         ahead = 8.5 - base_x - hx
