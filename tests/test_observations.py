@@ -206,7 +206,28 @@ def test_corridors_give_the_free_length_by_plane_geometry():
     assert np.all(cr(h.ravel(), known, foot) == SECTOR_RANGE_M)
 
 
-@pytest.mark.parametrize("mode", ["compact", "clearance", "corridor"])
+def test_steering_takes_the_clear_corridor_nearest_the_goal():
+    """Hand-made free lengths: the goal's own heading when clear, else the clear one nearest
+    it (angles wrap at +/-180 deg), a nearer goal needs less room, nothing clear: the longest."""
+    from roversim.envs.observations import steering
+
+    th = np.radians(np.arange(-180.0, 180.0, 45.0))  # -180, -135, ..., 135
+    free = np.array([3.0, 3.0, 0.5, 1.0, 3.0, 0.2, 0.2, 3.0])  # at -180 ... 135 deg
+    assert steering(free, th, 0.0, 10.0) == (0.0, 3.0)                   # ahead is clear
+    h, f = steering(free, th, math.radians(50.0), 10.0)                  # 45 blocked -> 0
+    assert math.degrees(h) == pytest.approx(0.0) and f == 3.0
+    h, _ = steering(free, th, math.radians(100.0), 10.0)                 # 90 blocked -> 135
+    assert math.degrees(h) == pytest.approx(135.0)
+    h, _ = steering(free, th, math.radians(-100.0), 10.0)                # -90 blocked: -135
+    assert math.degrees(h) == pytest.approx(-135.0)
+    h, f = steering(free, th, math.radians(-80.0), 0.9)                  # a goal 0.9 m away:
+    assert math.degrees(h) == pytest.approx(-45.0) and f == 1.0          # 1 m of room will do
+    h, f = steering(np.array([0.5, 0.2, 2.0, 2.0, 0.1, 0.0, 0.0, 0.3]), th, math.radians(60.0), 10.0)
+    assert math.degrees(h) == pytest.approx(-45.0) and f == 2.0          # -90 and -45 tie: nearer
+    assert steering(np.full(8, 3.0), th, math.radians(179.0), 10.0)[0] == pytest.approx(-math.pi)
+
+
+@pytest.mark.parametrize("mode", ["compact", "clearance", "corridor", "steering"])
 def test_sector_modes_see_csv_rocks_in_their_sectors(tmp_path, mode):
     """A tall box ahead (x = 8.5 m) and one 2 m to the left: the sectors ahead (0) and left (4) read
     the distance to their near faces (within a cell) from the centre (``compact``), from the
@@ -220,9 +241,9 @@ def test_sector_modes_see_csv_rocks_in_their_sectors(tmp_path, mode):
         obs, _ = env.reset(seed=0, options=ALONG_X)
         base_x = env.unwrapped.physics.true_pose()[0, 3]
         hx, hy = env.unwrapped.physics.footprint_half_m() if mode != "compact" else (0, 0)
-        if mode == "corridor":  # turned to face the left box, its half length points at it
+        if mode in ("corridor", "steering"):  # turned to face the left box: its half length
             hy = hx
-        s = obs[STATE_SIZE:]
+        s = obs[STATE_SIZE:STATE_SIZE + SECTORS]
         # the box's near face lies between its inscribed and circumscribed circles
         ahead = 8.5 - base_x - hx
         assert ahead - 0.3 * math.sqrt(2) - 0.1 <= s[0] <= ahead - 0.3 * 0.7 + 0.1

@@ -124,7 +124,8 @@ class NavConfig(Strict):
     camera_decimation: int = Field(4, ge=1, le=64)
     panorama_views: int = Field(8, ge=0, le=64)
     patch_cells: int = Field(64, ge=8, le=1024)
-    observation: Literal["image", "metric", "compact", "clearance", "corridor", "state"] = "image"
+    observation: Literal["image", "metric", "compact", "clearance", "corridor", "steering",
+                         "state"] = "image"
     # the task's reward weights, and the rock contact an episode tolerates in all (seconds;
     # None: no limit) before it ends as failed (a traverse's hazard rule)
     reward: RewardConfig = Field(default_factory=RewardConfig)

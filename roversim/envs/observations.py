@@ -1,4 +1,4 @@
-"""What the agent observes, in six modes: the same readings, shaped for different learners.
+"""What the agent observes, in seven modes: the same readings, shaped for different learners.
 
 The task (:mod:`roversim.envs.task`) produces one set of readings per step (:class:`Readings`:
 the elevation patch in metres with its known-cell mask, the goal in the believed rover frame,
@@ -42,6 +42,14 @@ every other array as a flat vector (an MLP).
   made an observation: a sector's nearest rock may lie off to its side, out of the way, while
   a corridor says whether the heading is drivable. The sweep of turning on the spot is not
   checked; the rear corridors see at most 1.6 m less the half length.
+- ``"steering"``, a ``Box`` (``STATE_SIZE + SECTORS + 3``,): the ``corridor`` numbers, then
+  the steering direction the map suggests, ``[cos(delta), sin(delta), free length]``: of
+  ``STEERING_HEADINGS`` = 48 corridors (every 7.5 degrees, measured as the ``corridor`` ones),
+  ``delta`` is the clear one nearest the goal's bearing (clear: free for the range, or for the
+  goal's distance when the goal is nearer); when none is clear, the one free the longest
+  (then nearest the goal). The vector-field-histogram rule of steering into the free valley
+  nearest the target direction (Borenstein & Koren 1991), as the heuristic agent steers; the
+  policy still chooses speed and turn rate, and may ignore it.
 - ``"state"``, a ``Box`` (``STATE_SIZE``,) ``float32``: the map left out (the control of a
   blind agent), ``[goal_x, goal_y, goal_distance, cos(bearing), sin(bearing), speed,
   yaw_rate, roll, pitch, time_left]`` (m, m, m, -, -, m/s, rad/s, rad, rad, -).
@@ -61,13 +69,15 @@ from gymnasium import spaces
 from roversim.envs.config import HIT_ROCK_HEIGHT_M, PATCH_HEIGHT_CLIP_M
 from roversim.geometry import rectangle_distance
 
-MODES = ("image", "metric", "compact", "clearance", "corridor", "state")
-SECTOR_MODES = ("compact", "clearance", "corridor")
+MODES = ("image", "metric", "compact", "clearance", "corridor", "steering", "state")
+SECTOR_MODES = ("compact", "clearance", "corridor", "steering")
+CORRIDOR_MODES = ("corridor", "steering")
 IMAGE_STEP_M = 0.01
 IMAGE_ZERO = 128
 SECTORS = 16
 SECTOR_RANGE_M = 3.0
 CORRIDOR_MARGIN_M = 0.2
+STEERING_HEADINGS = 48
 STATE_KEYS = ("goal_x", "goal_y", "goal_distance", "cos_bearing", "sin_bearing", "speed",
               "yaw_rate", "roll", "pitch", "time_left")
 STATE_SIZE = len(STATE_KEYS)
@@ -191,6 +201,19 @@ class CorridorRanges:
         return np.minimum.reduceat(np.where(obst, length, self.range_m), starts)
 
 
+def steering(free_m: np.ndarray, headings: np.ndarray, goal_bearing: float, goal_distance: float,
+             range_m: float = SECTOR_RANGE_M) -> tuple[float, float]:
+    """The ``steering`` mode's suggestion from corridor free lengths: (heading, free length) of
+    the clear corridor nearest the goal's bearing, or of the longest-free one if none is clear."""
+    err = np.abs((headings - goal_bearing + math.pi) % (2.0 * math.pi) - math.pi)
+    clear = free_m >= min(range_m, goal_distance)
+    if clear.any():
+        k = int(np.argmin(np.where(clear, err, np.inf)))
+    else:
+        k = int(np.lexsort((err, -free_m))[0])
+    return float(headings[k]), float(free_m[k])
+
+
 class Observer:
     """The observation space of a mode and the observation of each step's readings."""
 
@@ -202,7 +225,8 @@ class Observer:
         self.goal_bound, self.speed_bound = float(goal_bound), float(speed_bound)
         self.yaw_rate_bound = float(yaw_rate_bound)
         self.sectors: SectorRanges | CorridorRanges | None = None
-        if mode == "corridor":
+        self.fine = CorridorRanges(local_xy, STEERING_HEADINGS) if mode == "steering" else None
+        if mode in CORRIDOR_MODES:
             self.sectors = CorridorRanges(local_xy)
         elif mode in SECTOR_MODES:
             self.sectors = SectorRanges(local_xy)
@@ -242,6 +266,9 @@ class Observer:
         if self.mode in SECTOR_MODES:
             low = np.concatenate([low, np.zeros(SECTORS, np.float32)])
             high = np.concatenate([high, np.full(SECTORS, SECTOR_RANGE_M, np.float32)])
+        if self.mode == "steering":
+            low = np.concatenate([low, np.array([-1.0, -1.0, 0.0], np.float32)])
+            high = np.concatenate([high, np.array([1.0, 1.0, SECTOR_RANGE_M], np.float32)])
         return spaces.Box(low, high, dtype=np.float32)
 
     # --- observations -----------------------------------------------------------------------
@@ -269,6 +296,12 @@ class Observer:
         state = self._state(r)
         if self.mode == "state":
             return state
-        foot = r.footprint if self.mode in ("clearance", "corridor") else (0.0, 0.0)
-        return np.concatenate([state, self.sectors(r.patch[0], r.patch[1] > 0.5, foot)
-                               .astype(np.float32)])
+        foot = r.footprint if self.mode in ("clearance", *CORRIDOR_MODES) else (0.0, 0.0)
+        heights, known = r.patch[0], r.patch[1] > 0.5
+        parts = [state, self.sectors(heights, known, foot).astype(np.float32)]
+        if self.fine is not None:
+            heading, free = steering(self.fine(heights, known, foot), self.fine.headings,
+                                     math.atan2(float(r.goal[1]), float(r.goal[0])),
+                                     math.hypot(float(r.goal[0]), float(r.goal[1])))
+            parts.append(np.array([math.cos(heading), math.sin(heading), free], np.float32))
+        return np.concatenate(parts)
