@@ -42,7 +42,7 @@ class LunarNavEnv(gym.Env):
 
     ## Observation Space
 
-    The keyword ``observation`` picks one of six modes of the same readings
+    The keyword ``observation`` picks one of seven modes of the same readings
     (``roversim.envs.observations`` gives each exactly; fresh arrays every call):
     - ``"image"`` (default), ``Dict``: ``elevation`` ``uint8`` (2, 64, 64), channel 0 the height
       of 10 cm cells of the rover's local elevation map above its believed wheel plane as
@@ -64,6 +64,9 @@ class LunarNavEnv(gym.Env):
     - ``"corridor"``, ``Box`` (26,): ``compact`` with each sector number the free length (m) of
       a straight corridor along the sector's centre heading, 0.2 m wider than the footprint
       on each side: how far the rover could drive that way after turning to it on the spot.
+    - ``"steering"``, ``Box`` (29,): ``corridor`` and the map's steering suggestion,
+      ``[cos(delta), sin(delta), free length]``: of 48 corridors every 7.5 deg, the clear one
+      nearest the goal's bearing (else the one free the longest).
     - ``"state"``, ``Box`` (10,): the first ten of ``compact``, without the map.
 
     The elevation map is fused from depth frames (the 640 x 480 stereo pair, depth decimated to
