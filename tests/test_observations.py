@@ -82,11 +82,12 @@ def test_image_codes_heights_at_one_centimetre_per_level():
 
 
 def test_modes_show_the_same_readings(tmp_path):
-    """One episode, four modes: the image decodes to the metric patch within half a level,
-    the state vector is the head of the compact one and matches the dict's vectors."""
+    """One episode, every mode: the image decodes to the metric patch within half a level,
+    the state vector is the head of the compact one and matches the dict's vectors; the task's
+    observations in all modes at once (one env) equal each mode's own env."""
     csv = rocks_csv(tmp_path, [dict(x=9.5, y=8.0, d=0.8, h=0.4, shape="cylinder")])
     kw = dict(goal_distance_m=8.0, terrain={"rocks_csv": csv}, slip={"model": "none"})
-    obs = {}
+    obs, together = {}, {}
     for mode in MODES:
         env = gym.make(V0, observation=mode, **kw)
         try:
@@ -94,8 +95,16 @@ def test_modes_show_the_same_readings(tmp_path):
             for _ in range(3):
                 o, *_ = env.step(np.array([0.5, 0.1], np.float32))
             obs[mode] = o
+            if mode == "state":  # the one mode whose own readings leave out the patch
+                together = env.unwrapped.task.observations(env.unwrapped.physics, MODES)
         finally:
             env.close()
+    for mode in MODES:
+        a, b = obs[mode], together[mode]
+        if isinstance(a, dict):
+            assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a)
+        else:
+            assert a.dtype == b.dtype and np.array_equal(a, b)
     m = obs["metric"]["elevation"].reshape(2, 64, 64)
     h, known = decode_image_heights(obs["image"]["elevation"])
     assert np.array_equal(known, m[1] > 0.5)

@@ -21,7 +21,9 @@ drawn from a generator seeded by the episode's seed, so an evaluation repeats ex
 deterministic (the Gaussian's mean). Stochastic was chosen on the default task's three
 policies and evaluation seeds 1,000,000-049, where the mean action stalled in front of rocks
 (113 of 150 goals deterministic, 126 stochastic). A run can start from an earlier run's policy
-and observation statistics (``init``): the curriculum's rungs one after the other.
+and observation statistics (``init``): the curriculum's rungs one after the other; or from a
+policy cloned from the heuristic agent's demonstrations (``demos``,
+:mod:`roversim.baselines.imitation`).
 """
 
 from __future__ import annotations
@@ -90,6 +92,7 @@ class TrainingRun:
     episodes: list[dict] = field(default_factory=list)
     wall_s: float = 0.0
     steps: int = 0
+    clone: dict | None = None
 
 
 def check_init(init: Path, observation: str) -> None:
@@ -112,11 +115,13 @@ def check_init(init: Path, observation: str) -> None:
 
 def train(rung: str, observation: str, steps: int, seed: int,
           progress: Callable[[int, list[dict]], None] | None = None,
-          init: Path | None = None, **overrides: Any) -> TrainingRun:
+          init: Path | None = None, demos: Any = None, **overrides: Any) -> TrainingRun:
     """Train PPO for ``steps`` environment steps; training episodes are reset with seeds
     derived from ``seed`` (Gymnasium's generator after ``reset(seed=seed)``). With ``init`` (a
     folder of :func:`save`) the policy, its optimiser state and the observation statistics
-    continue from that run, on this rung."""
+    continue from that run, on this rung; with ``demos``
+    (:class:`roversim.baselines.imitation.Demonstrations`) a new policy is first cloned from
+    them (:func:`roversim.baselines.imitation.clone`)."""
     require_sb3()
     import torch
     from stable_baselines3 import PPO
@@ -125,6 +130,7 @@ def train(rung: str, observation: str, steps: int, seed: int,
     from stable_baselines3.common.vec_env import DummyVecEnv, VecNormalize
 
     torch.set_num_threads(1)
+    clone_record = None
     env = Monitor(make_env(rung, observation, **overrides),
                   info_keywords=("is_success", "contact_steps", "collisions", "end"))
     venv = DummyVecEnv([lambda: env])
@@ -135,13 +141,17 @@ def train(rung: str, observation: str, steps: int, seed: int,
         policy = "MultiInputPolicy" if isinstance(env.observation_space, gym.spaces.Dict) \
             else "MlpPolicy"
         model = PPO(policy, vecnorm, seed=seed, verbose=0, device="cpu")
+        if demos is not None:
+            from roversim.baselines.imitation import clone
+
+            clone_record = clone(model, vecnorm, demos, observation, seed)
     else:
         check_init(init, observation)
         vecnorm = VecNormalize.load(str(init / "vecnormalize.pkl"), venv)
         vecnorm.training = True
         model = PPO.load(init / "model.zip", env=vecnorm, device="cpu")
         model.set_random_seed(seed)
-    run = TrainingRun(model, vecnorm)
+    run = TrainingRun(model, vecnorm, clone=clone_record)
 
     class _Episodes(BaseCallback):
         def _on_step(self) -> bool:

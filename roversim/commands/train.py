@@ -58,6 +58,9 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--init", default=None, metavar="RUN_DIR",
                    help="start from this `roversim train` folder's policy and observation "
                         "statistics (same observation mode) instead of from scratch")
+    p.add_argument("--demos", default=None, metavar="FILE",
+                   help="first clone the policy from these heuristic demonstrations "
+                        "(`roversim train-demos`' demos.npz; a vector observation mode)")
     _eval_flags(p, compare="heuristic,random")
     p.set_defaults(func=run)
     e = sub.add_parser("train-eval", help="evaluate a `roversim train` policy on other seeded "
@@ -70,6 +73,16 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
     r.add_argument("runs", nargs="+", help="folders written by `roversim train`")
     r.add_argument("--out", required=True, help="output folder (created)")
     r.set_defaults(func=report)
+    d = sub.add_parser("train-demos", help="record the heuristic agent's episodes on a rung in "
+                                           "every vector observation mode: demos.npz")
+    d.add_argument("--rung", default="dense", help=f"curriculum rung: {', '.join(RUNG_IDS)} "
+                                                   "(default dense)")
+    d.add_argument("--episodes", type=int, default=100, metavar="N",
+                   help="episodes to record (default 100)")
+    d.add_argument("--seed", type=int, default=0, metavar="S",
+                   help="seed of the episodes (default 0)")
+    d.add_argument("--out", required=True, help="output folder (created)")
+    d.set_defaults(func=demos_run)
 
 
 def _eval_flags(p: argparse.ArgumentParser, compare: str) -> None:
@@ -121,8 +134,19 @@ def _check(args: argparse.Namespace) -> None:
     _check_eval(args)
     from roversim.baselines.ppo import check_init
 
+    if args.demos is not None and args.init is not None:
+        raise ConfigError("clones a new policy; it cannot continue an earlier run",
+                          key="--demos", allowed="--demos or --init, not both")
     if args.init is not None:
         check_init(Path(args.init), args.observation)
+    args.demonstrations = None
+    if args.demos is not None:
+        from roversim.baselines.imitation import VECTOR_MODES, load
+
+        if args.observation not in VECTOR_MODES:
+            raise ConfigError("cloning takes a vector observation", key="--observation",
+                              value=args.observation, allowed=", ".join(VECTOR_MODES))
+        args.demonstrations = load(Path(args.demos))
 
 
 def _write_rows(path: Path, rows: list[dict]) -> None:
@@ -216,7 +240,7 @@ def run(args: argparse.Namespace) -> int:
                   f"success of the last {len(last)} {100 * rate:.0f} %")
 
     tr = ppo.train(args.rung, args.observation, args.steps, args.seed, progress=progress,
-                   init=init)
+                   init=init, demos=args.demonstrations)
     curve = ppo.learning_curve(tr.episodes)
     seeds, evals, summaries = _evaluate(args, "roversim train", args.rung, args.observation,
                                         tr.model, tr.vecnorm)
@@ -227,6 +251,7 @@ def run(args: argparse.Namespace) -> int:
                "steps_per_s": round(tr.steps / tr.wall_s, 1) if tr.wall_s else None,
                "final_training_success_rate": curve[-1]["success_rate"] if curve else None,
                "init": _init_record(init),
+               "demos": None if args.demos is None else {"file": str(args.demos), **tr.clone},
                "eval_seeds": [seeds[0], seeds[-1]] if seeds else [],
                "eval_policy": args.eval_policy,
                "eval": summaries, "recipe": ppo.__doc__.split("\n\n")[1],
@@ -303,4 +328,41 @@ def report(args: argparse.Namespace) -> int:
         say(args, f"roversim train-report: ppo success {100 * p['mean_success_rate']:.0f} % "
                   f"(per run {', '.join(f'{100 * r:.0f}' for r in p['per_run_success_rate'])} %); "
                   f"wrote {out}")
+    return 0
+
+
+def demos_run(args: argparse.Namespace) -> int:
+    """``roversim train-demos``: the heuristic agent's episodes as demonstrations."""
+    if args.rung not in RUNG_IDS:
+        raise ConfigError("unknown rung", key="--rung", value=args.rung,
+                          allowed=", ".join(RUNG_IDS))
+    if not 1 <= args.episodes <= 100_000:
+        raise ConfigError("out of range", key="--episodes", value=args.episodes,
+                          allowed="1 to 100000")
+    if not 0 <= args.seed < 2**62:
+        raise ConfigError("out of range", key="--seed", value=args.seed, allowed="0 to 2^62")
+    from roversim.baselines import imitation
+
+    out = out_dir(args)
+    say(args, f"roversim train-demos: the heuristic agent on {args.episodes} episodes of "
+              f"{RUNG_IDS[args.rung]}, seed {args.seed}")
+
+    def progress(done: int, steps: int, successes: int) -> None:
+        if done % 10 == 0 or done == args.episodes:
+            say(args, f"roversim train-demos: {done}/{args.episodes} episodes, {steps} steps, "
+                      f"{successes} goals")
+
+    d = imitation.collect(args.rung, args.episodes, args.seed, progress)
+    k = int(d.success.sum())
+    lo, hi = wilson_interval(k, d.episodes)
+    summary = {"rung": args.rung, "env": RUNG_IDS[args.rung], "episodes": d.episodes,
+               "seed": args.seed, "steps": int(len(d.actions)), "modes": list(d.obs),
+               "teacher": "heuristic", "successes": k, "success_ci95": [lo, hi],
+               "ends": {e: d.end.count(e) for e in sorted(set(d.end))},
+               "versions": versions()}
+    with staged_out_dir(out, "train-demos") as stage:
+        imitation.save(d, stage / "demos.npz")
+        write_json(stage / "demos.json", summary)
+    say(args, f"roversim train-demos: {len(d.actions)} steps, heuristic {k}/{d.episodes} goals; "
+              f"wrote {out}")
     return 0

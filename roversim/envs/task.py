@@ -163,6 +163,7 @@ class NavTask:
         self.yaw_rate_bound = float(max(4.0 * wmax, math.pi))
         self.observer = Observer(cfg.observation, cfg.patch_cells, make_patch_sampler(cfg).local,
                                  self.goal_bound, self.speed_bound, self.yaw_rate_bound)
+        self._observers = {cfg.observation: self.observer}
         self.observation_space = self.observer.space
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.episode: Episode | None = None
@@ -210,14 +211,17 @@ class NavTask:
         c, s = math.cos(psi), math.sin(psi)
         return np.array([c * dx + s * dy, -s * dx + c * dy])
 
-    def readings(self, physics) -> Readings:  # noqa: ANN001
-        """This step's readings: patch, goal from the believed pose, odometry, gyro, attitude."""
+    def readings(self, physics, patch: bool | None = None) -> Readings:  # noqa: ANN001
+        """This step's readings: patch, goal from the believed pose, odometry, gyro, attitude
+        (the patch left empty when not needed: by default in the ``state`` mode)."""
         T = physics.estimated_pose()
         g = np.clip(self.goal_in_rover_frame(T), -self.goal_bound, self.goal_bound)
         roll, pitch, _ = rpy_from_matrix(physics.odom_pose()[:3, :3])
         limit = self.episode.time_limit_s
+        if patch is None:
+            patch = self.observer.mode != "state"
         return Readings(
-            patch=physics.patch() if self.observer.mode != "state" else np.zeros((2, 1, 1)),
+            patch=physics.patch() if patch else np.zeros((2, 1, 1)),
             goal=g, speed=float(np.clip(self.speed, -self.speed_bound, self.speed_bound)),
             yaw_rate=float(np.clip(self.yaw_rate, -self.yaw_rate_bound, self.yaw_rate_bound)),
             attitude=np.array([roll, pitch]),
@@ -227,6 +231,23 @@ class NavTask:
     def observation(self, physics) -> dict[str, np.ndarray] | np.ndarray:  # noqa: ANN001
         """The observation of the environment's mode (:mod:`roversim.envs.observations`)."""
         return self.observer.observe(self.readings(physics))
+
+    def observations(self, physics, modes: tuple[str, ...]  # noqa: ANN001
+                     ) -> dict[str, dict[str, np.ndarray] | np.ndarray]:
+        """This step's observation in each of ``modes``, from one set of readings: what an
+        environment in that mode would return now (a teacher reading the map while a student
+        learns on another mode)."""
+        need_patch = any(m != "state" for m in modes)
+        r = self.readings(physics, patch=need_patch)
+        out = {}
+        for m in modes:
+            obs = self._observers.get(m)
+            if obs is None:
+                obs = self._observers[m] = Observer(
+                    m, self.cfg.patch_cells, make_patch_sampler(self.cfg).local,
+                    self.goal_bound, self.speed_bound, self.yaw_rate_bound)
+            out[m] = obs.observe(r)
+        return out
 
     # --- after a step ------------------------------------------------------------------------
 
