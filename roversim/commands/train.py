@@ -12,6 +12,11 @@ end), ``episodes.csv`` (every training episode), ``eval.csv`` (every evaluation 
 ``curve.png``, ``model.zip`` and ``vecnormalize.pkl`` (the policy and its observation
 statistics: ``PPO.load`` and ``VecNormalize.load``).
 
+``roversim train-demos --rung dense --episodes 100 --seed S --out DIR`` records the heuristic
+agent's episodes in every vector observation mode (``demos.npz``, ``demos.json``:
+:mod:`roversim.baselines.imitation`); ``roversim train --demos DIR/demos.npz`` starts PPO from a
+policy cloned from them (``--steps 0``: the cloned policy evaluated as it is).
+
 ``roversim train-eval RUN_DIR --eval-seed S --out DIR`` plays a trained policy again on other
 seeded episodes (or with the other ``--eval-policy``), beside ``--compare`` agents: ``eval.json``
 and ``eval.csv``, the same records as a training run's.
@@ -60,7 +65,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                         "statistics (same observation mode) instead of from scratch")
     p.add_argument("--demos", default=None, metavar="FILE",
                    help="first clone the policy from these heuristic demonstrations "
-                        "(`roversim train-demos`' demos.npz; a vector observation mode)")
+                        "(`roversim train-demos`' demos.npz; a vector observation mode); "
+                        "--steps 0 evaluates the cloned policy without training")
     _eval_flags(p, compare="heuristic,random")
     p.set_defaults(func=run)
     e = sub.add_parser("train-eval", help="evaluate a `roversim train` policy on other seeded "
@@ -126,9 +132,11 @@ def _check(args: argparse.Namespace) -> None:
     if args.observation not in MODES:
         raise ConfigError("unknown observation mode", key="--observation",
                           value=args.observation, allowed=", ".join(MODES))
-    if not 1 <= args.steps <= MAX_STEPS:
+    fewest = 0 if args.demos is not None else 1  # 0: the cloned policy as it is
+    if not fewest <= args.steps <= MAX_STEPS:
         raise ConfigError("out of range", key="--steps", value=args.steps,
-                          allowed=f"1 to {MAX_STEPS}")
+                          allowed=f"{fewest} to {MAX_STEPS}"
+                          + (" (0 with --demos)" if fewest else ""))
     if args.seed < 0:
         raise ConfigError("must be >= 0", key="--seed", value=args.seed)
     _check_eval(args)

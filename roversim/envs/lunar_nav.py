@@ -118,7 +118,7 @@ class LunarNavEnv(gym.Env):
     - ``camera`` (``CameraConfig`` keys), ``camera_decimation`` (4: the sensor resolution is
       ``camera.width_px / 4`` x ``camera.height_px / 4``), ``patch_cells`` (64),
       ``panorama_views`` (8), ``observation`` (``"image"``; ``"metric"``, ``"compact"``,
-      ``"state"``);
+      ``"clearance"``, ``"corridor"``, ``"steering"``, ``"state"``);
     - ``reward`` (``RewardConfig`` keys), ``contact_budget_s`` (None);
     - ``threads`` (0): 0 leaves the libraries their defaults (Embree casts on every core, BLAS
       its own threads); ``n`` > 0 casts on ``n`` threads and limits this process's BLAS to
