@@ -68,7 +68,7 @@ class Demonstrations:
 def collect(rung: str, episodes: int, seed: int,
             progress: Callable[[int, int, int], None] | None = None) -> Demonstrations:
     """Play the heuristic agent on ``episodes`` episodes of ``rung`` (see module docstring)."""
-    from roversim.baselines.ppo import make_env
+    from roversim.baselines.envs import make_env
     from roversim.envs.agents import HeuristicAgent
 
     env = make_env(rung, "image")

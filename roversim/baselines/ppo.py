@@ -37,8 +37,8 @@ from typing import Any, Callable
 import gymnasium as gym
 import numpy as np
 
+from roversim.baselines.envs import make_env
 from roversim.envs.agents import EpisodeResult, HeuristicAgent, RandomAgent, run_episode
-from roversim.envs.curriculum import RUNG_IDS
 from roversim.errors import ConfigError
 from roversim.rng import derive_seed
 
@@ -67,14 +67,6 @@ def learner_versions() -> dict[str, str | None]:
         except PackageNotFoundError:
             out[name] = None
     return out
-
-
-def make_env(rung: str, observation: str, seed: int | None = None, **overrides: Any) -> gym.Env:
-    """One environment of a rung, on one core."""
-    env = gym.make(RUNG_IDS[rung], observation=observation, threads=1, **overrides)
-    if seed is not None:
-        env.reset(seed=seed)
-    return env
 
 
 def _norm_keys(space: gym.Space) -> list[str] | None:
