@@ -161,9 +161,8 @@ class NavTask:
         wmax = math.radians(MAX_YAW_RATE_DEG_S)
         self.speed_bound = float(4.0 * vmax)
         self.yaw_rate_bound = float(max(4.0 * wmax, math.pi))
-        self.observer = Observer(cfg.observation, cfg.patch_cells, make_patch_sampler(cfg).local,
-                                 self.goal_bound, self.speed_bound, self.yaw_rate_bound)
-        self._observers = {cfg.observation: self.observer}
+        self._observers: dict[str, Observer] = {}
+        self.observer = self._observer(cfg.observation)
         self.observation_space = self.observer.space
         self.action_space = spaces.Box(-1.0, 1.0, (2,), np.float32)
         self.episode: Episode | None = None
@@ -239,15 +238,16 @@ class NavTask:
         learns on another mode)."""
         need_patch = any(m != "state" for m in modes)
         r = self.readings(physics, patch=need_patch)
-        out = {}
-        for m in modes:
-            obs = self._observers.get(m)
-            if obs is None:
-                obs = self._observers[m] = Observer(
-                    m, self.cfg.patch_cells, make_patch_sampler(self.cfg).local,
-                    self.goal_bound, self.speed_bound, self.yaw_rate_bound)
-            out[m] = obs.observe(r)
-        return out
+        return {m: self._observer(m).observe(r) for m in modes}
+
+    def _observer(self, mode: str) -> Observer:
+        """The observer of ``mode`` (built once per task)."""
+        obs = self._observers.get(mode)
+        if obs is None:
+            obs = self._observers[mode] = Observer(
+                mode, self.cfg.patch_cells, make_patch_sampler(self.cfg).local,
+                self.goal_bound, self.speed_bound, self.yaw_rate_bound)
+        return obs
 
     # --- after a step ------------------------------------------------------------------------
 
