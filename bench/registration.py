@@ -18,14 +18,19 @@ Metrics (medians over 3 pairs x 3 repeats, all single-threaded where we control 
   search, k-d tree and normals, overlap-estimation refinement);
 - ``ms_rough``, ``ms_open3d_icp_rough``, ``ratio_rough_vs_open3d_icp``: the same comparison on
   the rough-ground pairs (acceptance: 3 or less);
+- ``ms_study_numpy``: the same study's method in its NumPy loop (``overlap_icp(...,
+  backend="numpy")``, the reference the compiled loop is tested against), side by side;
+  ``study_speedup_vs_numpy`` = ``ms_study_numpy / ms_study``;
 - ``study_tree_passes``: k-d tree passes (``NNTree.nearest`` calls, each over one map's points)
-  the study's method makes on a default pair, and ``ms_study_floor``: those passes times one
-  pass of the source through the target's tree, the part of ``ms_study`` no implementation of
-  the same iterations can avoid.
+  the NumPy loop makes on a default pair, and ``ms_study_floor``: those passes times one pass of
+  the source through the target's small_gicp tree - what any loop that searches every point on
+  every iteration must spend (the compiled loop searches only the points whose remembered
+  candidates no longer prove their nearest neighbour).
 """
 
 from __future__ import annotations
 
+import functools
 import statistics
 import time
 from unittest import mock
@@ -34,9 +39,10 @@ import numpy as np
 
 from roversim.config import GroundConfig, Scenario
 from roversim.experiments.pairs import make_pair
-from roversim.mapping.registration import correspondences, preset, register
+from roversim.mapping.registration import api, correspondences, preset, register
 from roversim.mapping.registration.correspondences import as_points, voxel_sample
 from roversim.mapping.registration.open3d_icp import open3d_point_to_point_once
+from roversim.mapping.registration.overlap_icp import overlap_icp
 from roversim.rng import generator
 from roversim.sensors import PointSigma
 from roversim.terrain.field import generate_field
@@ -80,7 +86,7 @@ def _study_floor(src: np.ndarray, tgt: np.ndarray, T_init: np.ndarray, s_thin: n
         calls["n"] += 1
         calls["points"] += len(points)
         return inner(self, points, max_distance)
-    with mock.patch.object(correspondences.NNTree, "nearest", counting):
+    with mock.patch.object(correspondences.NNTree, "nearest", counting), _numpy_loop():
         register(src, tgt, T_init, cfg)
     s = s_thin
     tree = correspondences.build_tree(t_thin)
@@ -92,12 +98,17 @@ def _study_floor(src: np.ndarray, tgt: np.ndarray, T_init: np.ndarray, s_thin: n
     return calls["n"], 1000 * statistics.median(one) * calls["points"] / len(s)
 
 
+def _numpy_loop() -> mock._patch:
+    """Within it, ``register()`` runs overlap estimation in its NumPy loop."""
+    return mock.patch.object(api, "overlap_icp", functools.partial(overlap_icp, backend="numpy"))
+
+
 def run() -> dict[str, float]:
     scen = Scenario()
     field = generate_field(scen.terrain, 7)
     cfg = scen.registration
     sigma = PointSigma.from_config(scen.camera)
-    ours, study, o3d_ms, npts, floors = [], [], [], [], []
+    ours, study, study_np, o3d_ms, npts, floors = [], [], [], [], [], []
     stages: dict[str, list[float]] = {"thin": [], "init": [], "normals": [], "refine": []}
     for k in range(PAIRS):
         pair = make_pair(field, scen.camera, generator(7, "bench_registration", k))
@@ -116,6 +127,10 @@ def run() -> dict[str, float]:
             t0 = time.perf_counter()
             register(src, tgt, pair.T_init, preset("study"))
             study.append(time.perf_counter() - t0)
+            with _numpy_loop():
+                t0 = time.perf_counter()
+                register(src, tgt, pair.T_init, preset("study"))
+                study_np.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             open3d_point_to_point_once(s_thin, t_thin, pair.T_init, 1.0,
                                        cfg.stopping.max_iterations)
@@ -123,7 +138,9 @@ def run() -> dict[str, float]:
     ms = 1000 * statistics.median(ours)
     ms_o3d = 1000 * statistics.median(o3d_ms)
     ms_r, ms_o3d_r = _rough(scen)
-    return {"ms": ms, "ms_study": 1000 * statistics.median(study), "ms_open3d_icp": ms_o3d,
+    ms_study, ms_study_np = (1000 * statistics.median(v) for v in (study, study_np))
+    return {"ms": ms, "ms_study": ms_study, "ms_study_numpy": ms_study_np,
+            "study_speedup_vs_numpy": ms_study_np / ms_study, "ms_open3d_icp": ms_o3d,
             "ratio_vs_open3d_icp": ms / ms_o3d, "points": float(statistics.median(npts)),
             **{f"ms_{k}": 1000 * statistics.median(v) for k, v in stages.items()},
             "ms_rough": ms_r, "ms_open3d_icp_rough": ms_o3d_r,

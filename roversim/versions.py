@@ -17,7 +17,7 @@ from functools import lru_cache
 #: distributions whose versions decide the numbers (``small_gicp``'s metadata name is
 #: ``small_gicp``; ``open3d`` is also published as ``open3d-cpu``)
 DISTRIBUTIONS = ("roversim", "numpy", "scipy", "pybullet", "open3d", "small_gicp", "trimesh",
-                 "manifold3d", "pydantic", "gymnasium")
+                 "manifold3d", "pydantic", "gymnasium", "numba", "llvmlite")
 
 
 def _dist_version(name: str) -> str | None:

@@ -6,7 +6,10 @@ sweep and 200 steps of a seeded ``LunarNav-v0`` episode with the heuristic agent
 their results to ``OUT/digest.json`` (a few minutes on 2 cores). ``python tools/regression.py
 compare A/digest.json B/digest.json`` compares two digests key by key and exits 1 on a
 difference. Wall times, software versions and the rover model's install path are left out,
-and NaN equals NaN (JSON text equality). Check out the old commit in a second worktree and
+and NaN equals NaN (JSON text equality). ``compare A B --atol X`` also accepts numbers (and
+numeric strings, as CSV rows hold them) that differ by at most ``X``, for changes that reorder
+floating-point sums; everything else (counts, flags, verdicts, text) must still be equal, and
+the largest difference seen is printed per key. Check out the old commit in a second worktree and
 point ``PYTHONPATH`` at it to make the "before" digest.
 """
 
@@ -78,12 +81,52 @@ def digest(out: Path) -> None:
           f"slip trials, {len(d['nav_episode'])} env steps")
 
 
-def compare(a: Path, b: Path) -> int:
+def _num(v: Any) -> float | None:
+    if isinstance(v, bool) or v is None:
+        return None
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return None
+
+
+def _diff(a: Any, b: Any, atol: float) -> float | None:
+    """The largest numeric difference between ``a`` and ``b`` if they agree within ``atol``
+    everywhere else, else None."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        if a.keys() != b.keys():
+            return None
+        parts = [_diff(a[k], b[k], atol) for k in a]
+    elif isinstance(a, list) and isinstance(b, list):
+        if len(a) != len(b):
+            return None
+        parts = [_diff(x, y, atol) for x, y in zip(a, b)]
+    elif a == b:
+        return 0.0
+    else:
+        x, y = _num(a), _num(b)
+        if x is None or y is None or isinstance(a, str) != isinstance(b, str):
+            return None
+        if x != x and y != y:  # NaN and NaN
+            return 0.0
+        d = abs(x - y)
+        return d if d <= atol else None
+    return None if any(p is None for p in parts) else max(parts, default=0.0)
+
+
+def compare(a: Path, b: Path, atol: float = 0.0) -> int:
     da, db = (json.loads(p.read_text()) for p in (a, b))
-    same = {k: json.dumps(clean(da[k]), sort_keys=True) == json.dumps(clean(db.get(k)), sort_keys=True)
-            for k in da}
-    print(same)
-    return 0 if all(same.values()) else 1
+    out: dict[str, Any] = {}
+    for k in da:
+        x, y = clean(da[k]), clean(db.get(k))
+        if json.dumps(x, sort_keys=True) == json.dumps(y, sort_keys=True):
+            out[k] = True
+        elif atol > 0 and (d := _diff(x, y, atol)) is not None:
+            out[k] = f"within {d:.1e}"
+        else:
+            out[k] = False
+    print(out)
+    return 0 if all(v is not False for v in out.values()) else 1
 
 
 if __name__ == "__main__":
@@ -91,5 +134,7 @@ if __name__ == "__main__":
         digest(Path(sys.argv[2]))
     elif len(sys.argv) == 4 and sys.argv[1] == "compare":
         raise SystemExit(compare(Path(sys.argv[2]), Path(sys.argv[3])))
+    elif len(sys.argv) == 6 and sys.argv[1] == "compare" and sys.argv[4] == "--atol":
+        raise SystemExit(compare(Path(sys.argv[2]), Path(sys.argv[3]), float(sys.argv[5])))
     else:
         raise SystemExit(__doc__)

@@ -48,6 +48,17 @@ class NNTree:
         self.backend = ("small_gicp" if _sg is not None else "scipy") if backend == "auto" else backend
         self._sg = _sg.KdTree(self.points, num_threads=1) if self.backend == "small_gicp" else None
         self._ck: cKDTree | None = None
+        self._compiled = None
+
+    @property
+    def compiled(self):  # noqa: ANN201 - a kdtree.KdTree (imports Numba on first use)
+        """The same points in the compiled k-d tree (``kdtree``), built on first use, for the
+        loops that run in compiled code."""
+        if self._compiled is None:
+            from roversim.mapping.registration import kdtree
+
+            self._compiled = kdtree.build(self.points)
+        return self._compiled
 
     @property
     def scipy(self) -> cKDTree:

@@ -36,6 +36,7 @@ from roversim.mapping.registration.icp import (
 )
 
 INNER_STEPS = ("point_to_point", "point_to_plane", "gicp")
+BACKENDS = ("auto", "compiled", "numpy")
 
 
 @dataclass(frozen=True)
@@ -110,7 +111,7 @@ def overlap_icp(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
                 normals: np.ndarray | None = None,
                 estimate_radius: float | None = None,
                 cleaner: CleanerNormals | None = None,
-                weights: PairWeights | None = None) -> OverlapResult:
+                weights: PairWeights | None = None, backend: str = "auto") -> OverlapResult:
     """Register ``source`` to ``target`` from ``T0`` by iterative overlap estimation.
 
     ``thresholds`` shrink round by round; the last one is repeated until the kept sets change by
@@ -121,14 +122,27 @@ def overlap_icp(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
     ``cleaner`` lets the point-to-plane step take each pair's cleaner normal, ``weights``
     weight the pairs by the points' errors (both indexed like the full maps; see
     ``icp.iterate``).
+    ``backend``: the study's case (point-to-point, unweighted, ``2d`` or ``3d``) runs compiled
+    (``overlap_compiled``) under ``auto`` and ``compiled``; ``numpy`` keeps this loop, the
+    reference the compiled one is tested against.
     """
     if inner not in INNER_STEPS:
         raise ValueError(f"inner must be one of {INNER_STEPS}, got {inner!r}")
+    if backend not in BACKENDS:
+        raise ValueError(f"backend must be one of {BACKENDS}, got {backend!r}")
     if inner == "point_to_plane" and normals is None:
         raise ValueError("point_to_plane needs target normals")
     thresholds = tuple(float(t) for t in thresholds)
     target_tree = build_tree(target) if target_tree is None else target_tree
     source_tree = build_tree(source) if source_tree is None else source_tree
+    compiled = (inner == "point_to_point" and weights is None and dof in ("2d", "3d")
+                and len(source) > 0 and len(target) > 0
+                and isinstance(target_tree, NNTree) and isinstance(source_tree, NNTree))
+    if compiled and backend != "numpy":
+        return _compiled(source, target, T0, thresholds, dof, stopping, register_full_first,
+                         target_tree, source_tree, estimate_radius)
+    if backend == "compiled":
+        raise ValueError("the compiled loop runs point-to-point, unweighted, 2d or 3d only")
     all_t = np.arange(len(target))
     T = np.array(T0, dtype=np.float64)
     iters = 0
@@ -176,3 +190,26 @@ def overlap_icp(source: np.ndarray, target: np.ndarray, T0: np.ndarray, *,
     Ti = invert(T)
     tm = overlap_mask(target @ Ti[:3, :3].T + Ti[:3, 3], source_tree, thr)
     return OverlapResult(T, float(sm.mean()), float(tm.mean()), iters, rounds, converged, history)
+
+
+def _compiled(source: np.ndarray, target: np.ndarray, T0: np.ndarray,
+              thresholds: tuple[float, ...], dof: str, stopping: Stopping,
+              register_full_first: bool, target_tree: NNTree, source_tree: NNTree,
+              estimate_radius: float | None) -> OverlapResult:
+    """:func:`overlap_icp` in compiled code (``overlap_compiled``), the same result."""
+    from roversim.mapping.registration.overlap_compiled import DOF_CODES, overlap_p2p
+
+    radius = thresholds[-1] if estimate_radius is None else float(estimate_radius)
+    out = overlap_p2p(np.ascontiguousarray(source, dtype=np.float64),
+                      np.ascontiguousarray(target, dtype=np.float64),
+                      source_tree.compiled, target_tree.compiled,
+                      np.ascontiguousarray(T0, dtype=np.float64),
+                      np.asarray(thresholds, dtype=np.float64), DOF_CODES[dof],
+                      int(stopping.max_iterations), int(stopping.max_rounds),
+                      float(stopping.tol_m), float(stopping.set_tol), bool(register_full_first),
+                      float(radius))
+    T, ov, ov_t, iters, rounds, converged, h_r, h_thr, h_kept, h_it, h_mv = out
+    history = [Round(int(r), None if np.isnan(th) else float(th), float(k), int(n), float(m))
+               for r, th, k, n, m in zip(h_r, h_thr, h_kept, h_it, h_mv)]
+    return OverlapResult(T, float(ov), float(ov_t), int(iters), int(rounds), bool(converged),
+                         history)

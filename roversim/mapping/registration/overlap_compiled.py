@@ -1,0 +1,309 @@
+"""The study's method, compiled: iterative overlap estimation around point-to-point ICP in Numba.
+
+The same algorithm as :func:`roversim.mapping.registration.overlap_icp.overlap_icp` with
+``inner="point_to_point"`` and no weights (Hasegawa & Kunii 2006; Besl & McKay 1992), step for
+step: the full maps registered first, then rounds that delete each map's points without a
+counterpart within the round's threshold and register the rest, the last threshold repeated
+until the kept sets and the pose stop changing. Every nearest neighbour is exact (the compiled
+k-d tree of :mod:`roversim.mapping.registration.kdtree`, warm-started from the previous
+iteration's neighbour, the trimmed target a mask on the full map's tree), so the pairs are the
+NumPy loop's; only the order of the floating-point sums differs (sequential here, BLAS there),
+which moves a pose by about 1e-15 relative - and, rarely, enough to flip a near-tied
+neighbour and end a few iterations apart (``docs/benchmarks.md`` gives the measured agreement).
+
+Why: the study's method on a thousand-point map makes about a hundred k-d tree passes, and the
+Python and NumPy calls around each pass cost as much as the pass; a Monte Carlo study of
+thousands of registrations (the study's Table 1) spends most of its time here.
+Degrees of freedom ``2d`` and ``3d`` (x, y, z and yaw); ``6dof`` stays with the NumPy loop.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from roversim.mapping.registration import kdtree as kd
+from roversim.mapping.registration.kdtree import KdTree
+
+MIN_PAIRS = 6  # icp.MIN_PAIRS: fewer points than this and a registration does not run
+MIN_KEPT = 10  # overlap_icp: a round keeping fewer points on either side ends the estimation
+SLACK_M = 1e-9  # rounding allowance of the remembered-candidates test (m)
+CANDIDATES = 4  # nearest points remembered per source point between searches
+DOF_CODES = {"2d": 0, "3d": 1}
+
+
+@njit(cache=True)
+def _rigid_mul(Ra: np.ndarray, ta: np.ndarray, Rb: np.ndarray, tb: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray]:
+    """(Ra, ta) after (Rb, tb): the rotation and translation of ``A @ B``."""
+    R = np.zeros((3, 3))
+    t = np.zeros(3)
+    for i in range(3):
+        for j in range(3):
+            R[i, j] = Ra[i, 0] * Rb[0, j] + Ra[i, 1] * Rb[1, j] + Ra[i, 2] * Rb[2, j]
+        t[i] = Ra[i, 0] * tb[0] + Ra[i, 1] * tb[1] + Ra[i, 2] * tb[2] + ta[i]
+    return R, t
+
+
+@njit(cache=True)
+def _corners(pts: np.ndarray, rows: np.ndarray) -> np.ndarray:
+    """The 8 corners of the box around ``pts[rows]``, in ``icp.bbox_corners``' order."""
+    lo = np.full(3, np.inf)
+    hi = np.full(3, -np.inf)
+    for k in rows:
+        for d in range(3):
+            lo[d] = min(lo[d], pts[k, d])
+            hi[d] = max(hi[d], pts[k, d])
+    c = np.empty((8, 3))
+    n = 0
+    for a in (lo[0], hi[0]):
+        for b in (lo[1], hi[1]):
+            for z in (lo[2], hi[2]):
+                c[n, 0], c[n, 1], c[n, 2] = a, b, z
+                n += 1
+    return c
+
+
+@njit(cache=True)
+def _increment(R: np.ndarray, t: np.ndarray, dR: np.ndarray, dt: np.ndarray,
+               corners: np.ndarray) -> float:
+    """How far the increment (dR, dt) moves the corners carried by (R, t): ``icp.increment_size``."""
+    best = 0.0
+    for k in range(8):
+        m = np.empty(3)
+        for i in range(3):
+            m[i] = (corners[k, 0] * R[i, 0] + corners[k, 1] * R[i, 1] + corners[k, 2] * R[i, 2]
+                    + t[i])
+        s = 0.0
+        for i in range(3):
+            v = dR[i, 0] * m[0] + dR[i, 1] * m[1] + dR[i, 2] * m[2] + dt[i] - m[i]
+            s += v * v
+        best = max(best, s)
+    return math.sqrt(best)
+
+
+@njit(cache=True)
+def _icp(source: np.ndarray, rows: np.ndarray, tree: KdTree, active: np.ndarray,
+         counts: np.ndarray, masked: bool, n_target: int, R: np.ndarray, t: np.ndarray,
+         dof: int, max_iterations: int, tol_m: float, stack: np.ndarray, stack_d2: np.ndarray
+         ) -> tuple[np.ndarray, np.ndarray, int]:
+    """Point-to-point ICP of ``source[rows]`` to the (active) tree points from (R, t):
+    ``icp.iterate`` with no distance cap. Returns the pose and the iterations run."""
+    k = rows.shape[0]
+    if k < MIN_PAIRS or n_target < MIN_PAIRS:
+        return R, t, 0
+    corners = _corners(source, rows)
+    cand = np.empty((k, CANDIDATES), np.int64)  # each point's nearest at its last search
+    n_cand = np.zeros(k, np.int64)
+    reach = np.full(k, -np.inf)  # every other point was at least this far then (m)
+    moved_at = np.zeros(k)  # the motion bound accumulated at that search
+    moved = 0.0  # every source point has moved at most this far since the loop began
+    spread = np.full(k, np.inf)  # reach minus nearest at the last candidate search
+    step = 0.0  # the last iteration's motion bound
+    out_i = np.empty(CANDIDATES, np.int64)
+    out_d2 = np.empty(CANDIDATES)
+    p = np.empty((k, 3))
+    x = np.empty((k, 3))
+    pts = tree.points
+    it = 0
+    for it in range(1, max_iterations + 1):  # noqa: B007 -- `it` is returned (iterations run)
+        for j in range(k):
+            s = rows[j]
+            for i in range(3):
+                p[j, i] = (source[s, 0] * R[i, 0] + source[s, 1] * R[i, 1]
+                           + source[s, 2] * R[i, 2] + t[i])
+            px, py, pz = p[j, 0], p[j, 1], p[j, 2]
+            # the nearest of the remembered candidates, and whether it is surely the nearest:
+            # a point outside them was at least `reach` away and has come at most `moved -
+            # moved_at` closer
+            b, e2 = -1, np.inf
+            for c in range(n_cand[j]):
+                i = cand[j, c]
+                dx, dy, dz = pts[i, 0] - px, pts[i, 1] - py, pts[i, 2] - pz
+                d2 = dx * dx + dy * dy + dz * dz
+                if d2 < e2:
+                    b, e2 = i, d2
+            if b < 0 or not math.sqrt(e2) + SLACK_M < reach[j] - (moved - moved_at[j]):
+                if 2.0 * step < spread[j]:  # the candidates would last: search them again
+                    n = kd.nearest_k(tree, px, py, pz, active, counts, masked, stack,
+                                     stack_d2, out_i, out_d2)
+                    b = out_i[0]
+                    n_cand[j] = n
+                    cand[j, :n] = out_i[:n]
+                    if n == CANDIDATES:
+                        reach[j] = math.sqrt(out_d2[n - 1])
+                        spread[j] = reach[j] - math.sqrt(out_d2[0])
+                    else:
+                        reach[j] = spread[j] = np.inf
+                    moved_at[j] = moved
+                else:  # moving fast: the nearest alone, bounded by the best candidate
+                    b, e2 = kd.nearest_one(tree, px, py, pz, b, e2, active, counts, masked,
+                                           stack, stack_d2)
+                    n_cand[j] = 1
+                    cand[j, 0] = b
+                    reach[j] = -np.inf
+                    spread[j] = 2.0 * spread[j]  # try the candidates again soon
+            x[j, 0], x[j, 1], x[j, 2] = pts[b, 0], pts[b, 1], pts[b, 2]
+        # best_fit_transform (uniform weights, yaw only): means, then the centred x-y sums
+        mp = np.zeros(3)
+        mx = np.zeros(3)
+        for j in range(k):
+            for i in range(3):
+                mp[i] += p[j, i]
+                mx[i] += x[j, i]
+        for i in range(3):
+            mp[i] /= k
+            mx[i] /= k
+        c00 = c01 = c10 = c11 = 0.0
+        for j in range(k):
+            a0, a1 = p[j, 0] - mp[0], p[j, 1] - mp[1]
+            b0, b1 = x[j, 0] - mx[0], x[j, 1] - mx[1]
+            c00 += a0 * b0
+            c01 += a0 * b1
+            c10 += a1 * b0
+            c11 += a1 * b1
+        yaw = math.atan2(c01 - c10, c00 + c11)
+        cy, sy = math.cos(yaw), math.sin(yaw)
+        dR = np.array([[cy, -sy, 0.0], [sy, cy, 0.0], [0.0, 0.0, 1.0]])
+        dt = np.empty(3)
+        for i in range(3):
+            dt[i] = mx[i] - (dR[i, 0] * mp[0] + dR[i, 1] * mp[1] + dR[i, 2] * mp[2])
+        if dof == 0:
+            dt[2] = 0.0
+        inc = _increment(R, t, dR, dt, corners)
+        moved += inc
+        step = inc
+        R, t = _rigid_mul(dR, dt, R, t)
+        if inc < tol_m:
+            break
+    return R, t, it
+
+
+@njit(cache=True)
+def _masks(source: np.ndarray, target: np.ndarray, s_tree: KdTree, t_tree: KdTree,
+           R: np.ndarray, t: np.ndarray, radius: float, stack: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """Which source points have a target point within ``radius`` at (R, t), and which target
+    points a source point (``correspondences.overlap_mask`` both ways)."""
+    ns, nt = source.shape[0], target.shape[0]
+    sm = np.empty(ns, np.bool_)
+    for j in range(ns):
+        q = np.empty(3)
+        for i in range(3):
+            q[i] = source[j, 0] * R[i, 0] + source[j, 1] * R[i, 1] + source[j, 2] * R[i, 2] + t[i]
+        sm[j] = kd.any_within(t_tree, q[0], q[1], q[2], radius, stack)
+    Ri = R.T.copy()
+    ti = np.empty(3)
+    for i in range(3):
+        ti[i] = -(Ri[i, 0] * t[0] + Ri[i, 1] * t[1] + Ri[i, 2] * t[2])
+    tm = np.empty(nt, np.bool_)
+    for j in range(nt):
+        q = np.empty(3)
+        for i in range(3):
+            q[i] = (target[j, 0] * Ri[i, 0] + target[j, 1] * Ri[i, 1] + target[j, 2] * Ri[i, 2]
+                    + ti[i])
+        tm[j] = kd.any_within(s_tree, q[0], q[1], q[2], radius, stack)
+    return sm, tm
+
+
+@njit(cache=True)
+def overlap_p2p(source: np.ndarray, target: np.ndarray, s_tree: KdTree, t_tree: KdTree,
+                T0: np.ndarray, thresholds: np.ndarray, dof: int, max_iterations: int,
+                max_rounds: int, tol_m: float, set_tol: float, register_full_first: bool,
+                estimate_radius: float) -> tuple:
+    """The whole estimation (see the module). Returns the pose, the final kept fractions of
+    source and target, the iterations, the rounds, convergence and the rounds' history as
+    arrays (round, threshold (NaN: the full maps), kept source fraction, iterations, motion)."""
+    ns, nt = source.shape[0], target.shape[0]
+    stack = np.empty(kd.STACK, np.int64)
+    stack_d2 = np.empty(kd.STACK)
+    R = T0[:3, :3].copy()
+    t = T0[:3, 3].copy()
+    all_s = np.arange(ns)
+    nomask = np.zeros(0, np.bool_)
+    nocount = np.zeros(0, np.int64)
+    h_round = np.zeros(max_rounds + 1, np.int64)
+    h_thr = np.zeros(max_rounds + 1)
+    h_kept = np.zeros(max_rounds + 1)
+    h_iter = np.zeros(max_rounds + 1, np.int64)
+    h_move = np.zeros(max_rounds + 1)
+    nh = 0
+    iters = 0
+    if register_full_first:
+        R, t, n = _icp(source, all_s, t_tree, nomask, nocount, False, nt, R, t, dof,
+                       max_iterations, tol_m, stack, stack_d2)
+        iters += n
+        h_round[0], h_thr[0], h_kept[0], h_iter[0] = 0, np.nan, 1.0, n
+        nh = 1
+    # tree order of the target's rows, for the trimmed target's mask
+    t_pos = np.empty(nt, np.int64)
+    for i in range(nt):
+        t_pos[t_tree.rows[i]] = i
+    prev_s = np.zeros(ns, np.bool_)
+    prev_t = np.zeros(nt, np.bool_)
+    have_prev = False
+    converged = False
+    rounds = 0
+    nthr = thresholds.shape[0]
+    for rnd in range(1, max_rounds + 1):
+        rounds = rnd
+        thr = thresholds[min(rnd - 1, nthr - 1)]
+        sm, tm = _masks(source, target, s_tree, t_tree, R, t, thr, stack)
+        ks, kt_ = 0, 0
+        for v in sm:
+            ks += v
+        for v in tm:
+            kt_ += v
+        if ks < MIN_KEPT or kt_ < MIN_KEPT:
+            break
+        rows = np.flatnonzero(sm)
+        active = np.zeros(nt, np.bool_)
+        for j in range(nt):
+            if tm[j]:
+                active[t_pos[j]] = True
+        counts = kd.active_counts(t_tree, active)
+        Rn, tn, n = _icp(source, rows, t_tree, active, counts, True, kt_, R, t, dof,
+                         max_iterations, tol_m, stack, stack_d2)
+        iters += n
+        # the round's motion: T_new @ inv(T), over the kept target's box
+        Ri = R.T.copy()
+        ti = np.empty(3)
+        for i in range(3):
+            ti[i] = -(Ri[i, 0] * t[0] + Ri[i, 1] * t[1] + Ri[i, 2] * t[2])
+        dR, dt = _rigid_mul(Rn, tn, Ri, ti)
+        eye = np.eye(3)
+        zero = np.zeros(3)
+        moved = _increment(eye, zero, dR, dt, _corners(target, np.flatnonzero(tm)))
+        R, t = Rn, tn
+        h_round[nh], h_thr[nh], h_kept[nh], h_iter[nh], h_move[nh] = rnd, thr, ks / ns, n, moved
+        nh += 1
+        last = rnd >= nthr
+        if last and have_prev:
+            ds = 0
+            for j in range(ns):
+                ds += sm[j] != prev_s[j]
+            dtc = 0
+            for j in range(nt):
+                dtc += tm[j] != prev_t[j]
+            if ds / ns + dtc / nt <= set_tol and moved < 10.0 * tol_m:
+                converged = True
+                break
+        if last:
+            prev_s, prev_t = sm, tm
+            have_prev = True
+    sm, tm = _masks(source, target, s_tree, t_tree, R, t, estimate_radius, stack)
+    ks, kt_ = 0, 0
+    for v in sm:
+        ks += v
+    for v in tm:
+        kt_ += v
+    T = np.eye(4)
+    T[:3, :3] = R
+    T[:3, 3] = t
+    return (T, ks / ns, kt_ / nt, iters, rounds, converged, h_round[:nh], h_thr[:nh],
+            h_kept[:nh], h_iter[:nh], h_move[:nh])
+
+
+__all__ = ["DOF_CODES", "overlap_p2p"]
