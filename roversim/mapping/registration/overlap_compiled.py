@@ -209,13 +209,18 @@ def _masks(source: np.ndarray, target: np.ndarray, s_tree: KdTree, t_tree: KdTre
 
 
 @njit(cache=True)
-def overlap_p2p(source: np.ndarray, target: np.ndarray, s_tree: KdTree, t_tree: KdTree,
-                T0: np.ndarray, thresholds: np.ndarray, dof: int, max_iterations: int,
-                max_rounds: int, tol_m: float, set_tol: float, register_full_first: bool,
-                estimate_radius: float) -> tuple:
-    """The whole estimation (see the module). Returns the pose, the final kept fractions of
-    source and target, the iterations, the rounds, convergence and the rounds' history as
-    arrays (round, threshold (NaN: the full maps), kept source fraction, iterations, motion)."""
+def overlap_p2p(s_tree: KdTree, t_tree: KdTree, T0: np.ndarray, thresholds: np.ndarray,
+                dof: int, max_iterations: int, max_rounds: int, tol_m: float, set_tol: float,
+                register_full_first: bool, estimate_radius: float) -> tuple:
+    """The whole estimation (see the module) of the source map (``s_tree``'s points) to the
+    target (``t_tree``'s). Returns the pose, the final kept fractions of source and target, the
+    iterations, the rounds, convergence and the rounds' history as arrays (round, threshold
+    (NaN: the full maps), kept source fraction, iterations, motion).
+
+    Both maps are visited in their trees' order, which keeps consecutive searches in the same
+    part of the other tree (a map of 12,000 points and its tree outgrow a core's cache); the
+    order changes only the order of the sums."""
+    source, target = s_tree.points, t_tree.points
     ns, nt = source.shape[0], target.shape[0]
     stack = np.empty(kd.STACK, np.int64)
     stack_d2 = np.empty(kd.STACK)
@@ -237,10 +242,6 @@ def overlap_p2p(source: np.ndarray, target: np.ndarray, s_tree: KdTree, t_tree: 
         iters += n
         h_round[0], h_thr[0], h_kept[0], h_iter[0] = 0, np.nan, 1.0, n
         nh = 1
-    # tree order of the target's rows, for the trimmed target's mask
-    t_pos = np.empty(nt, np.int64)
-    for i in range(nt):
-        t_pos[t_tree.rows[i]] = i
     prev_s = np.zeros(ns, np.bool_)
     prev_t = np.zeros(nt, np.bool_)
     have_prev = False
@@ -259,12 +260,8 @@ def overlap_p2p(source: np.ndarray, target: np.ndarray, s_tree: KdTree, t_tree: 
         if ks < MIN_KEPT or kt_ < MIN_KEPT:
             break
         rows = np.flatnonzero(sm)
-        active = np.zeros(nt, np.bool_)
-        for j in range(nt):
-            if tm[j]:
-                active[t_pos[j]] = True
-        counts = kd.active_counts(t_tree, active)
-        Rn, tn, n = _icp(source, rows, t_tree, active, counts, True, kt_, R, t, dof,
+        counts = kd.active_counts(t_tree, tm)  # the target in tree order: its mask is tm
+        Rn, tn, n = _icp(source, rows, t_tree, tm, counts, True, kt_, R, t, dof,
                          max_iterations, tol_m, stack, stack_d2)
         iters += n
         # the round's motion: T_new @ inv(T), over the kept target's box

@@ -200,9 +200,7 @@ def _compiled(source: np.ndarray, target: np.ndarray, T0: np.ndarray,
     from roversim.mapping.registration.overlap_compiled import DOF_CODES, overlap_p2p
 
     radius = thresholds[-1] if estimate_radius is None else float(estimate_radius)
-    out = overlap_p2p(np.ascontiguousarray(source, dtype=np.float64),
-                      np.ascontiguousarray(target, dtype=np.float64),
-                      source_tree.compiled, target_tree.compiled,
+    out = overlap_p2p(source_tree.compiled, target_tree.compiled,
                       np.ascontiguousarray(T0, dtype=np.float64),
                       np.asarray(thresholds, dtype=np.float64), DOF_CODES[dof],
                       int(stopping.max_iterations), int(stopping.max_rounds),
