@@ -4,12 +4,19 @@ The same algorithm as :func:`roversim.mapping.registration.overlap_icp.overlap_i
 ``inner="point_to_point"`` and no weights (Hasegawa & Kunii 2006; Besl & McKay 1992), step for
 step: the full maps registered first, then rounds that delete each map's points without a
 counterpart within the round's threshold and register the rest, the last threshold repeated
-until the kept sets and the pose stop changing. Every nearest neighbour is exact (the compiled
-k-d tree of :mod:`roversim.mapping.registration.kdtree`, warm-started from the previous
-iteration's neighbour, the trimmed target a mask on the full map's tree), so the pairs are the
-NumPy loop's; only the order of the floating-point sums differs (sequential here, BLAS there),
-which moves a pose by about 1e-15 relative - and, rarely, enough to flip a near-tied
+until the kept sets and the pose stop changing. Every nearest neighbour is exact, so the pairs
+are the NumPy loop's: the compiled k-d tree of :mod:`roversim.mapping.registration.kdtree`
+(the trimmed target a mask on the full map's tree) is searched only when needed - each source
+point remembers its ``CANDIDATES`` nearest target points and how far every other one was at
+its last search, and while the nearest candidate stays nearer than that distance less how far
+the point has moved since (the triangle inequality), it is the nearest neighbour; the same
+memory answers most overlap tests (a candidate within the threshold, or every other point
+surely beyond it). Only the order of the floating-point sums differs (sequential here, BLAS
+there), which moves a pose by about 1e-15 relative - and, rarely, enough to flip a near-tied
 neighbour and end a few iterations apart (``docs/benchmarks.md`` gives the measured agreement).
+Remembering candidates between searches of an ICP is the idea of cached k-d tree search
+(Nuchter, Lingemann & Hertzberg 2007, "Cached k-d tree search for ICP algorithms"), made exact
+here by the distance bound.
 
 Why: the study's method on a thousand-point map makes about a hundred k-d tree passes, and the
 Python and NumPy calls around each pass cost as much as the pass; a Monte Carlo study of
@@ -85,23 +92,44 @@ def _increment(R: np.ndarray, t: np.ndarray, dR: np.ndarray, dt: np.ndarray,
 
 
 @njit(cache=True)
+def _best_active(pts: np.ndarray, cand: np.ndarray, n: int, active: np.ndarray, masked: bool,
+                 px: float, py: float, pz: float) -> tuple[int, float]:
+    """The nearest active point among ``cand[:n]`` and its squared distance (-1, inf: none)."""
+    b, e2 = -1, np.inf
+    for c in range(n):
+        i = cand[c]
+        if masked and not active[i]:
+            continue
+        dx, dy, dz = pts[i, 0] - px, pts[i, 1] - py, pts[i, 2] - pz
+        d2 = dx * dx + dy * dy + dz * dz
+        if d2 < e2:
+            b, e2 = i, d2
+    return b, e2
+
+
+@njit(cache=True)
 def _icp(source: np.ndarray, rows: np.ndarray, tree: KdTree, active: np.ndarray,
          counts: np.ndarray, masked: bool, n_target: int, R: np.ndarray, t: np.ndarray,
-         dof: int, max_iterations: int, tol_m: float, stack: np.ndarray, stack_d2: np.ndarray
+         dof: int, max_iterations: int, tol_m: float, mem: tuple, all_corners: np.ndarray,
+         round_: int, stack: np.ndarray, stack_d2: np.ndarray
          ) -> tuple[np.ndarray, np.ndarray, int]:
     """Point-to-point ICP of ``source[rows]`` to the (active) tree points from (R, t):
-    ``icp.iterate`` with no distance cap. Returns the pose and the iterations run."""
+    ``icp.iterate`` with no distance cap. Returns the pose and the iterations run.
+
+    ``mem`` (see :func:`_memory`) remembers, per source point, its ``CANDIDATES`` nearest
+    target points at its last search and how far every other one was then (``reach``): of the
+    whole target (``of_round`` -1, valid in every round) or of the round ``round_``'s active
+    points (valid in that round alone), and where the point was then (``at``). By the
+    triangle inequality no other point can have come nearer than ``reach`` less the distance
+    the point has moved since, so the nearest active candidate is the nearest active point
+    while it is nearer than that; only otherwise does a point search the tree again.
+    ``motion[1]``: the last iteration's largest motion (``all_corners``: the whole source's
+    box), which says whether renewed candidates would last."""
+    cand, n_cand, reach, at, spread, motion, of_round = mem
     k = rows.shape[0]
     if k < MIN_PAIRS or n_target < MIN_PAIRS:
         return R, t, 0
     corners = _corners(source, rows)
-    cand = np.empty((k, CANDIDATES), np.int64)  # each point's nearest at its last search
-    n_cand = np.zeros(k, np.int64)
-    reach = np.full(k, -np.inf)  # every other point was at least this far then (m)
-    moved_at = np.zeros(k)  # the motion bound accumulated at that search
-    moved = 0.0  # every source point has moved at most this far since the loop began
-    spread = np.full(k, np.inf)  # reach minus nearest at the last candidate search
-    step = 0.0  # the last iteration's motion bound
     out_i = np.empty(CANDIDATES, np.int64)
     out_d2 = np.empty(CANDIDATES)
     p = np.empty((k, 3))
@@ -109,42 +137,40 @@ def _icp(source: np.ndarray, rows: np.ndarray, tree: KdTree, active: np.ndarray,
     pts = tree.points
     it = 0
     for it in range(1, max_iterations + 1):  # noqa: B007 -- `it` is returned (iterations run)
+        step = motion[1]
         for j in range(k):
             s = rows[j]
             for i in range(3):
                 p[j, i] = (source[s, 0] * R[i, 0] + source[s, 1] * R[i, 1]
                            + source[s, 2] * R[i, 2] + t[i])
             px, py, pz = p[j, 0], p[j, 1], p[j, 2]
-            # the nearest of the remembered candidates, and whether it is surely the nearest:
-            # a point outside them was at least `reach` away and has come at most `moved -
-            # moved_at` closer
+            valid = of_round[s] == -1 or of_round[s] == round_
             b, e2 = -1, np.inf
-            for c in range(n_cand[j]):
-                i = cand[j, c]
-                dx, dy, dz = pts[i, 0] - px, pts[i, 1] - py, pts[i, 2] - pz
-                d2 = dx * dx + dy * dy + dz * dz
-                if d2 < e2:
-                    b, e2 = i, d2
-            if b < 0 or not math.sqrt(e2) + SLACK_M < reach[j] - (moved - moved_at[j]):
-                if 2.0 * step < spread[j]:  # the candidates would last: search them again
-                    n = kd.nearest_k(tree, px, py, pz, active, counts, masked, stack,
-                                     stack_d2, out_i, out_d2)
-                    b = out_i[0]
-                    n_cand[j] = n
-                    cand[j, :n] = out_i[:n]
-                    if n == CANDIDATES:
-                        reach[j] = math.sqrt(out_d2[n - 1])
-                        spread[j] = reach[j] - math.sqrt(out_d2[0])
-                    else:
-                        reach[j] = spread[j] = np.inf
-                    moved_at[j] = moved
-                else:  # moving fast: the nearest alone, bounded by the best candidate
-                    b, e2 = kd.nearest_one(tree, px, py, pz, b, e2, active, counts, masked,
-                                           stack, stack_d2)
-                    n_cand[j] = 1
-                    cand[j, 0] = b
-                    reach[j] = -np.inf
-                    spread[j] = 2.0 * spread[j]  # try the candidates again soon
+            if valid:
+                b, e2 = _best_active(pts, cand[s], n_cand[s], active, masked, px, py, pz)
+            ok = False
+            if b >= 0:
+                dx, dy, dz = px - at[s, 0], py - at[s, 1], pz - at[s, 2]
+                ok = math.sqrt(e2) + SLACK_M < reach[s] - math.sqrt(dx * dx + dy * dy + dz * dz)
+            if not ok and 2.0 * step < spread[s]:  # the candidates would last: renew them
+                n = kd.nearest_k(tree, px, py, pz, active, counts, masked, stack, stack_d2,
+                                 out_i, out_d2)
+                n_cand[s] = n
+                cand[s, :n] = out_i[:n]
+                of_round[s] = round_ if masked else -1
+                if n == CANDIDATES:
+                    reach[s] = math.sqrt(out_d2[n - 1])
+                    spread[s] = reach[s] - math.sqrt(out_d2[0])
+                else:
+                    reach[s] = spread[s] = np.inf
+                at[s, 0], at[s, 1], at[s, 2] = px, py, pz
+                b, e2 = _best_active(pts, cand[s], n, active, masked, px, py, pz)
+                ok = b >= 0 and math.sqrt(e2) + SLACK_M < reach[s]
+            elif not ok:  # moving fast: try the candidates again a little later
+                spread[s] *= 2.0
+            if not ok:  # the nearest active point, bounded by the best candidate
+                b, e2 = kd.nearest_one(tree, px, py, pz, b, e2, active, counts, masked,
+                                       stack, stack_d2)
             x[j, 0], x[j, 1], x[j, 2] = pts[b, 0], pts[b, 1], pts[b, 2]
         # best_fit_transform (uniform weights, yaw only): means, then the centred x-y sums
         mp = np.zeros(3)
@@ -173,8 +199,7 @@ def _icp(source: np.ndarray, rows: np.ndarray, tree: KdTree, active: np.ndarray,
         if dof == 0:
             dt[2] = 0.0
         inc = _increment(R, t, dR, dt, corners)
-        moved += inc
-        step = inc
+        motion[1] = _increment(R, t, dR, dt, all_corners)  # every source point's bound
         R, t = _rigid_mul(dR, dt, R, t)
         if inc < tol_m:
             break
@@ -182,18 +207,43 @@ def _icp(source: np.ndarray, rows: np.ndarray, tree: KdTree, active: np.ndarray,
 
 
 @njit(cache=True)
+def _memory(n: int) -> tuple:
+    """Empty candidate memory for ``n`` source points (see :func:`_icp`)."""
+    return (np.empty((n, CANDIDATES), np.int64), np.zeros(n, np.int64), np.full(n, -np.inf),
+            np.zeros((n, 3)), np.full(n, np.inf), np.zeros(2), np.full(n, -1, np.int64))
+
+
+@njit(cache=True)
 def _masks(source: np.ndarray, target: np.ndarray, s_tree: KdTree, t_tree: KdTree,
-           R: np.ndarray, t: np.ndarray, radius: float, stack: np.ndarray
+           R: np.ndarray, t: np.ndarray, radius: float, mem: tuple, stack: np.ndarray
            ) -> tuple[np.ndarray, np.ndarray]:
     """Which source points have a target point within ``radius`` at (R, t), and which target
-    points a source point (``correspondences.overlap_mask`` both ways)."""
+    points a source point (``correspondences.overlap_mask`` both ways). A source point's
+    remembered candidates answer when one lies within the radius, or when every other target
+    point is surely beyond it; otherwise the tree does."""
+    cand, n_cand, reach, at, _, _, of_round = mem
     ns, nt = source.shape[0], target.shape[0]
+    pts = t_tree.points
     sm = np.empty(ns, np.bool_)
     for j in range(ns):
         q = np.empty(3)
         for i in range(3):
             q[i] = source[j, 0] * R[i, 0] + source[j, 1] * R[i, 1] + source[j, 2] * R[i, 2] + t[i]
-        sm[j] = kd.any_within(t_tree, q[0], q[1], q[2], radius, stack)
+        hit = False
+        for c in range(n_cand[j]):
+            b = cand[j, c]
+            dx, dy, dz = pts[b, 0] - q[0], pts[b, 1] - q[1], pts[b, 2] - q[2]
+            if math.sqrt(dx * dx + dy * dy + dz * dz) <= radius:
+                hit = True
+                break
+        if hit:
+            sm[j] = True
+        elif of_round[j] == -1 and n_cand[j] > 0 and reach[j] - math.sqrt(
+                (q[0] - at[j, 0]) ** 2 + (q[1] - at[j, 1]) ** 2 + (q[2] - at[j, 2]) ** 2
+        ) - SLACK_M > radius:
+            sm[j] = False
+        else:
+            sm[j] = kd.any_within(t_tree, q[0], q[1], q[2], radius, stack)
     Ri = R.T.copy()
     ti = np.empty(3)
     for i in range(3):
@@ -227,6 +277,8 @@ def overlap_p2p(s_tree: KdTree, t_tree: KdTree, T0: np.ndarray, thresholds: np.n
     R = T0[:3, :3].copy()
     t = T0[:3, 3].copy()
     all_s = np.arange(ns)
+    mem = _memory(ns)
+    all_corners = _corners(source, all_s)
     nomask = np.zeros(0, np.bool_)
     nocount = np.zeros(0, np.int64)
     h_round = np.zeros(max_rounds + 1, np.int64)
@@ -238,7 +290,7 @@ def overlap_p2p(s_tree: KdTree, t_tree: KdTree, T0: np.ndarray, thresholds: np.n
     iters = 0
     if register_full_first:
         R, t, n = _icp(source, all_s, t_tree, nomask, nocount, False, nt, R, t, dof,
-                       max_iterations, tol_m, stack, stack_d2)
+                       max_iterations, tol_m, mem, all_corners, 0, stack, stack_d2)
         iters += n
         h_round[0], h_thr[0], h_kept[0], h_iter[0] = 0, np.nan, 1.0, n
         nh = 1
@@ -251,7 +303,7 @@ def overlap_p2p(s_tree: KdTree, t_tree: KdTree, T0: np.ndarray, thresholds: np.n
     for rnd in range(1, max_rounds + 1):
         rounds = rnd
         thr = thresholds[min(rnd - 1, nthr - 1)]
-        sm, tm = _masks(source, target, s_tree, t_tree, R, t, thr, stack)
+        sm, tm = _masks(source, target, s_tree, t_tree, R, t, thr, mem, stack)
         ks, kt_ = 0, 0
         for v in sm:
             ks += v
@@ -262,7 +314,7 @@ def overlap_p2p(s_tree: KdTree, t_tree: KdTree, T0: np.ndarray, thresholds: np.n
         rows = np.flatnonzero(sm)
         counts = kd.active_counts(t_tree, tm)  # the target in tree order: its mask is tm
         Rn, tn, n = _icp(source, rows, t_tree, tm, counts, True, kt_, R, t, dof,
-                         max_iterations, tol_m, stack, stack_d2)
+                         max_iterations, tol_m, mem, all_corners, rnd, stack, stack_d2)
         iters += n
         # the round's motion: T_new @ inv(T), over the kept target's box
         Ri = R.T.copy()
@@ -290,7 +342,7 @@ def overlap_p2p(s_tree: KdTree, t_tree: KdTree, T0: np.ndarray, thresholds: np.n
         if last:
             prev_s, prev_t = sm, tm
             have_prev = True
-    sm, tm = _masks(source, target, s_tree, t_tree, R, t, estimate_radius, stack)
+    sm, tm = _masks(source, target, s_tree, t_tree, R, t, estimate_radius, mem, stack)
     ks, kt_ = 0, 0
     for v in sm:
         ks += v
