@@ -61,8 +61,7 @@ def test_within_and_k_nearest_match_brute_force() -> None:
         assert n == 5
         np.testing.assert_allclose(np.sqrt(out_d2), want, rtol=0, atol=1e-12)
         assert act_tree[out_i].all()
-        j, d2 = kd.nearest_one(tree, *q[k], -1, np.inf, act_tree, counts, True, stack, stack_d2,
-                               out_i[:1], out_d2[:1])
+        j, d2 = kd.nearest_one(tree, *q[k], -1, np.inf, act_tree, counts, True, stack, stack_d2)
         assert tree.rows[j] == np.flatnonzero(active)[np.argmin(dist[k][active])]
 
 

@@ -137,48 +137,80 @@ def active_counts(tree: KdTree, active: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True, inline="always")
-def push_children(tree: KdTree, node: int, x: float, y: float, z: float, bound: float,
-                  counts: np.ndarray, masked: bool, stack: np.ndarray, stack_d2: np.ndarray,
-                  top: int) -> int:
-    """Push the children of ``node`` whose boxes lie nearer than ``bound`` (and hold an active
-    point, when ``masked``), the nearer one on top so that it is searched first; returns the
-    new stack height."""
-    a, b = tree.left[node], tree.right[node]
-    da = box_d2(tree.lo, tree.hi, a, x, y, z)
-    db = box_d2(tree.lo, tree.hi, b, x, y, z)
-    if masked:
-        if counts[a] == 0:
-            da = np.inf
-        if counts[b] == 0:
-            db = np.inf
-    if da > db:
-        a, b, da, db = b, a, db, da
-    if db < bound:
-        stack[top] = b
-        stack_d2[top] = db
-        top += 1
-    if da < bound:
-        stack[top] = a
-        stack_d2[top] = da
-        top += 1
-    return top
+def nearest_one(tree: KdTree, x: float, y: float, z: float, best_i: int, best2: float,
+                active: np.ndarray, counts: np.ndarray, masked: bool, stack: np.ndarray,
+                stack_d2: np.ndarray) -> tuple[int, float]:
+    """The nearest (active) point to ``(x, y, z)``, in tree order, and its squared distance.
+
+    ``best_i`` / ``best2``: a known point and its squared distance (``-1`` / ``inf`` for none);
+    only a strictly nearer point replaces it. ``masked``: skip points where ``active`` is False
+    (``counts`` from :func:`active_counts`). ``stack`` / ``stack_d2``: scratch of ``STACK``
+    entries (the caller's, so a query allocates nothing)."""
+    pts, lo, hi = tree.points, tree.lo, tree.hi
+    left, right, start, end = tree.left, tree.right, tree.start, tree.end
+    stack[0] = 0
+    stack_d2[0] = box_d2(lo, hi, 0, x, y, z)
+    top = 1
+    while top > 0:
+        top -= 1
+        if stack_d2[top] >= best2:
+            continue
+        node = stack[top]
+        a = left[node]
+        if a < 0:
+            for i in range(start[node], end[node]):
+                if masked and not active[i]:
+                    continue
+                dx = pts[i, 0] - x
+                dy = pts[i, 1] - y
+                dz = pts[i, 2] - z
+                d2 = dx * dx + dy * dy + dz * dz
+                if d2 < best2:
+                    best2 = d2
+                    best_i = i
+            continue
+        b = right[node]
+        da = box_d2(lo, hi, a, x, y, z)
+        db = box_d2(lo, hi, b, x, y, z)
+        if masked:
+            if counts[a] == 0:
+                da = np.inf
+            if counts[b] == 0:
+                db = np.inf
+        if da <= db:  # the nearer child on top: searched first
+            if db < best2:
+                stack[top] = b
+                stack_d2[top] = db
+                top += 1
+            if da < best2:
+                stack[top] = a
+                stack_d2[top] = da
+                top += 1
+        else:
+            if da < best2:
+                stack[top] = a
+                stack_d2[top] = da
+                top += 1
+            if db < best2:
+                stack[top] = b
+                stack_d2[top] = db
+                top += 1
+    return best_i, best2
 
 
 @njit(cache=True)
 def nearest_k(tree: KdTree, x: float, y: float, z: float, active: np.ndarray,
               counts: np.ndarray, masked: bool, stack: np.ndarray, stack_d2: np.ndarray,
-              out_i: np.ndarray, out_d2: np.ndarray, found: int = 0) -> int:
+              out_i: np.ndarray, out_d2: np.ndarray) -> int:
     """The ``len(out_i)`` nearest (active) points to ``(x, y, z)``, nearest first, in tree order
     into ``out_i`` and their squared distances into ``out_d2``; returns how many were found
     (fewer only when the tree has fewer active points). Every other point is at least as far
-    as the last one found. ``found``: how many known points the lists already hold (sorted),
-    which bound the search; only a strictly nearer point displaces one. ``masked``: skip
-    points where ``active`` is False (``counts`` from :func:`active_counts`). ``stack`` /
-    ``stack_d2``: scratch of ``STACK`` entries (the caller's, so a query allocates nothing)."""
+    as the last one found."""
     pts, lo, hi = tree.points, tree.lo, tree.hi
-    left, start, end = tree.left, tree.start, tree.end
+    left, right, start, end = tree.left, tree.right, tree.start, tree.end
     k = out_i.shape[0]
-    worst = out_d2[k - 1] if found == k else np.inf
+    found = 0
+    worst = np.inf
     stack[0] = 0
     stack_d2[0] = box_d2(lo, hi, 0, x, y, z)
     top = 1
@@ -210,35 +242,37 @@ def nearest_k(tree: KdTree, x: float, y: float, z: float, active: np.ndarray,
                 if found == k:
                     worst = out_d2[k - 1]
             continue
-        top = push_children(tree, node, x, y, z, worst, counts, masked, stack, stack_d2, top)
+        b = right[node]
+        da = box_d2(lo, hi, a, x, y, z)
+        db = box_d2(lo, hi, b, x, y, z)
+        if masked:
+            if counts[a] == 0:
+                da = np.inf
+            if counts[b] == 0:
+                db = np.inf
+        if da > db:  # the nearer child on top: searched first
+            a, b, da, db = b, a, db, da
+        if db < worst:
+            stack[top] = b
+            stack_d2[top] = db
+            top += 1
+        if da < worst:
+            stack[top] = a
+            stack_d2[top] = da
+            top += 1
     return found
 
 
 @njit(cache=True, inline="always")
-def nearest_one(tree: KdTree, x: float, y: float, z: float, best_i: int, best2: float,
-                active: np.ndarray, counts: np.ndarray, masked: bool, stack: np.ndarray,
-                stack_d2: np.ndarray, out_i: np.ndarray, out_d2: np.ndarray
-                ) -> tuple[int, float]:
-    """The nearest (active) point to ``(x, y, z)``, in tree order, and its squared distance
-    (:func:`nearest_k` for one point; ``out_i`` / ``out_d2`` one-entry scratch). ``best_i`` /
-    ``best2``: a known point and its squared distance (``-1`` / ``inf`` for none)."""
-    out_i[0], out_d2[0] = best_i, best2
-    n = nearest_k(tree, x, y, z, active, counts, masked, stack, stack_d2, out_i, out_d2,
-                  1 if best_i >= 0 else 0)
-    return (out_i[0], out_d2[0]) if n else (-1, np.inf)
-
-
-@njit(cache=True, inline="always")
 def any_within(tree: KdTree, x: float, y: float, z: float, radius: float,
-               stack: np.ndarray, stack_d2: np.ndarray) -> bool:
+               stack: np.ndarray) -> bool:
     """Whether some point lies within ``radius`` of ``(x, y, z)`` (``sqrt(d2) <= radius``, as a
     nearest-neighbour distance compared with a bound)."""
     pts, lo, hi = tree.points, tree.lo, tree.hi
     left, start, end = tree.left, tree.start, tree.end
     bound = radius * radius * (1.0 + 1e-9) + 1e-300  # prune only boxes surely beyond
-    if box_d2(lo, hi, 0, x, y, z) >= bound:
+    if box_d2(lo, hi, 0, x, y, z) > bound:
         return False
-    nocount = np.zeros(0, np.int64)
     stack[0] = 0
     top = 1
     while top > 0:
@@ -253,7 +287,17 @@ def any_within(tree: KdTree, x: float, y: float, z: float, radius: float,
                 if math.sqrt(dx * dx + dy * dy + dz * dz) <= radius:
                     return True
             continue
-        top = push_children(tree, node, x, y, z, bound, nocount, False, stack, stack_d2, top)
+        b = tree.right[node]
+        da = box_d2(lo, hi, a, x, y, z)
+        db = box_d2(lo, hi, b, x, y, z)
+        if da > db:  # the nearer child on top
+            a, b, da, db = b, a, db, da
+        if db <= bound:
+            stack[top] = b
+            top += 1
+        if da <= bound:
+            stack[top] = a
+            top += 1
     return False
 
 
@@ -267,11 +311,9 @@ def nearest_all(tree: KdTree, queries: np.ndarray) -> tuple[np.ndarray, np.ndarr
     nocount = np.zeros(0, np.int64)
     stack = np.empty(STACK, np.int64)
     stack_d2 = np.empty(STACK)
-    one_i = np.empty(1, np.int64)
-    one_d2 = np.empty(1)
     for k in range(n):
         i, d2 = nearest_one(tree, queries[k, 0], queries[k, 1], queries[k, 2], -1, np.inf,
-                            none, nocount, False, stack, stack_d2, one_i, one_d2)
+                            none, nocount, False, stack, stack_d2)
         idx[k] = tree.rows[i]
         dist[k] = math.sqrt(d2)
     return dist, idx
@@ -283,10 +325,8 @@ def within_all(tree: KdTree, queries: np.ndarray, radius: float) -> np.ndarray:
     n = queries.shape[0]
     out = np.empty(n, np.bool_)
     stack = np.empty(STACK, np.int64)
-    stack_d2 = np.empty(STACK)
     for k in range(n):
-        out[k] = any_within(tree, queries[k, 0], queries[k, 1], queries[k, 2], radius, stack,
-                            stack_d2)
+        out[k] = any_within(tree, queries[k, 0], queries[k, 1], queries[k, 2], radius, stack)
     return out
 
 

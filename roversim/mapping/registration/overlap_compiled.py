@@ -132,8 +132,6 @@ def _icp(source: np.ndarray, rows: np.ndarray, tree: KdTree, active: np.ndarray,
     corners = _corners(source, rows)
     out_i = np.empty(CANDIDATES, np.int64)
     out_d2 = np.empty(CANDIDATES)
-    one_i = np.empty(1, np.int64)
-    one_d2 = np.empty(1)
     p = np.empty((k, 3))
     x = np.empty((k, 3))
     pts = tree.points
@@ -172,7 +170,7 @@ def _icp(source: np.ndarray, rows: np.ndarray, tree: KdTree, active: np.ndarray,
                 spread[s] *= 2.0
             if not ok:  # the nearest active point, bounded by the best candidate
                 b, e2 = kd.nearest_one(tree, px, py, pz, b, e2, active, counts, masked,
-                                       stack, stack_d2, one_i, one_d2)
+                                       stack, stack_d2)
             x[j, 0], x[j, 1], x[j, 2] = pts[b, 0], pts[b, 1], pts[b, 2]
         # best_fit_transform (uniform weights, yaw only): means, then the centred x-y sums
         mp = np.zeros(3)
@@ -209,15 +207,6 @@ def _icp(source: np.ndarray, rows: np.ndarray, tree: KdTree, active: np.ndarray,
 
 
 @njit(cache=True)
-def _count(mask: np.ndarray) -> int:
-    """How many entries of a boolean mask are set."""
-    k = 0
-    for v in mask:
-        k += v
-    return k
-
-
-@njit(cache=True)
 def _memory(n: int) -> tuple:
     """Empty candidate memory for ``n`` source points (see :func:`_icp`)."""
     return (np.empty((n, CANDIDATES), np.int64), np.zeros(n, np.int64), np.full(n, -np.inf),
@@ -226,8 +215,8 @@ def _memory(n: int) -> tuple:
 
 @njit(cache=True)
 def _masks(source: np.ndarray, target: np.ndarray, s_tree: KdTree, t_tree: KdTree,
-           R: np.ndarray, t: np.ndarray, radius: float, mem: tuple, stack: np.ndarray,
-           stack_d2: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+           R: np.ndarray, t: np.ndarray, radius: float, mem: tuple, stack: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray]:
     """Which source points have a target point within ``radius`` at (R, t), and which target
     points a source point (``correspondences.overlap_mask`` both ways). A source point's
     remembered candidates answer when one lies within the radius, or when every other target
@@ -254,7 +243,7 @@ def _masks(source: np.ndarray, target: np.ndarray, s_tree: KdTree, t_tree: KdTre
         ) - SLACK_M > radius:
             sm[j] = False
         else:
-            sm[j] = kd.any_within(t_tree, q[0], q[1], q[2], radius, stack, stack_d2)
+            sm[j] = kd.any_within(t_tree, q[0], q[1], q[2], radius, stack)
     Ri = R.T.copy()
     ti = np.empty(3)
     for i in range(3):
@@ -265,7 +254,7 @@ def _masks(source: np.ndarray, target: np.ndarray, s_tree: KdTree, t_tree: KdTre
         for i in range(3):
             q[i] = (target[j, 0] * Ri[i, 0] + target[j, 1] * Ri[i, 1] + target[j, 2] * Ri[i, 2]
                     + ti[i])
-        tm[j] = kd.any_within(s_tree, q[0], q[1], q[2], radius, stack, stack_d2)
+        tm[j] = kd.any_within(s_tree, q[0], q[1], q[2], radius, stack)
     return sm, tm
 
 
@@ -314,8 +303,12 @@ def overlap_p2p(s_tree: KdTree, t_tree: KdTree, T0: np.ndarray, thresholds: np.n
     for rnd in range(1, max_rounds + 1):
         rounds = rnd
         thr = thresholds[min(rnd - 1, nthr - 1)]
-        sm, tm = _masks(source, target, s_tree, t_tree, R, t, thr, mem, stack, stack_d2)
-        ks, kt_ = _count(sm), _count(tm)
+        sm, tm = _masks(source, target, s_tree, t_tree, R, t, thr, mem, stack)
+        ks, kt_ = 0, 0
+        for v in sm:
+            ks += v
+        for v in tm:
+            kt_ += v
         if ks < MIN_KEPT or kt_ < MIN_KEPT:
             break
         rows = np.flatnonzero(sm)
@@ -349,9 +342,12 @@ def overlap_p2p(s_tree: KdTree, t_tree: KdTree, T0: np.ndarray, thresholds: np.n
         if last:
             prev_s, prev_t = sm, tm
             have_prev = True
-    sm, tm = _masks(source, target, s_tree, t_tree, R, t, estimate_radius, mem, stack,
-                    stack_d2)
-    ks, kt_ = _count(sm), _count(tm)
+    sm, tm = _masks(source, target, s_tree, t_tree, R, t, estimate_radius, mem, stack)
+    ks, kt_ = 0, 0
+    for v in sm:
+        ks += v
+    for v in tm:
+        kt_ += v
     T = np.eye(4)
     T[:3, :3] = R
     T[:3, 3] = t
