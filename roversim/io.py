@@ -12,7 +12,6 @@ import tempfile
 from pathlib import Path
 from typing import Any, Iterator, TextIO
 
-import matplotlib.pyplot as plt
 import numpy as np
 
 #: the process umask, read once (os.umask can only be read by setting it)
@@ -104,6 +103,7 @@ def read_ply(path: str | Path) -> tuple[np.ndarray, np.ndarray | None]:
 
 def save_figure(fig: Any, path: str | Path, dpi: int = 120) -> None:
     """Save a matplotlib figure atomically as PNG and close it."""
+    import matplotlib.pyplot as plt  # on first use: a sweep's workers never plot
 
     with atomic_writer(path, "wb") as f:
         fig.savefig(f, format="png", dpi=dpi, bbox_inches="tight")

@@ -16,7 +16,6 @@ import math
 from collections.abc import Hashable, Iterable, Sequence
 
 import numpy as np
-from scipy.stats import t as student_t
 
 Z95 = 1.959963984540054
 
@@ -54,6 +53,8 @@ def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, flo
     """Mean and its Student-t interval (two-sided ``level``): for a handful of samples, where
     the normal interval of :func:`mean_interval` is too narrow (n = 4: t = 3.18, not 1.96)."""
     n, m, sd = _mean_sd(values)
+    from scipy.stats import t as student_t  # on first use: scipy.stats takes 0.9 s to import
+
     half = float(student_t.ppf(0.5 + level / 2.0, n - 1)) * sd / math.sqrt(n) if n > 1 else math.nan
     return m, m - half, m + half
 
