@@ -135,6 +135,13 @@ if __name__ == "__main__":
     elif len(sys.argv) == 4 and sys.argv[1] == "compare":
         raise SystemExit(compare(Path(sys.argv[2]), Path(sys.argv[3])))
     elif len(sys.argv) == 6 and sys.argv[1] == "compare" and sys.argv[4] == "--atol":
-        raise SystemExit(compare(Path(sys.argv[2]), Path(sys.argv[3]), float(sys.argv[5])))
+        try:
+            atol = float(sys.argv[5])
+        except ValueError:
+            atol = -1.0
+        if not atol >= 0.0:
+            print(f"regression.py: --atol {sys.argv[5]!r}: allowed a number >= 0", file=sys.stderr)
+            raise SystemExit(2)
+        raise SystemExit(compare(Path(sys.argv[2]), Path(sys.argv[3]), atol))
     else:
         raise SystemExit(__doc__)

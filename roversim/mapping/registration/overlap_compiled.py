@@ -123,9 +123,9 @@ def _icp(source: np.ndarray, rows: np.ndarray, tree: KdTree, active: np.ndarray,
     triangle inequality no other point can have come nearer than ``reach`` less the distance
     the point has moved since, so the nearest active candidate is the nearest active point
     while it is nearer than that; only otherwise does a point search the tree again.
-    ``motion[1]``: the last iteration's largest motion (``all_corners``: the whole source's
+    ``last_step[0]``: the last iteration's largest motion (``all_corners``: the whole source's
     box), which says whether renewed candidates would last."""
-    cand, n_cand, reach, at, spread, motion, of_round = mem
+    cand, n_cand, reach, at, spread, last_step, of_round = mem
     k = rows.shape[0]
     if k < MIN_PAIRS or n_target < MIN_PAIRS:
         return R, t, 0
@@ -137,7 +137,7 @@ def _icp(source: np.ndarray, rows: np.ndarray, tree: KdTree, active: np.ndarray,
     pts = tree.points
     it = 0
     for it in range(1, max_iterations + 1):  # noqa: B007 -- `it` is returned (iterations run)
-        step = motion[1]
+        step = last_step[0]
         for j in range(k):
             s = rows[j]
             for i in range(3):
@@ -199,7 +199,7 @@ def _icp(source: np.ndarray, rows: np.ndarray, tree: KdTree, active: np.ndarray,
         if dof == 0:
             dt[2] = 0.0
         inc = _increment(R, t, dR, dt, corners)
-        motion[1] = _increment(R, t, dR, dt, all_corners)  # every source point's bound
+        last_step[0] = _increment(R, t, dR, dt, all_corners)  # every source point's bound
         R, t = _rigid_mul(dR, dt, R, t)
         if inc < tol_m:
             break
@@ -207,10 +207,19 @@ def _icp(source: np.ndarray, rows: np.ndarray, tree: KdTree, active: np.ndarray,
 
 
 @njit(cache=True)
+def _count(mask: np.ndarray) -> int:
+    """How many entries of a boolean mask are set."""
+    k = 0
+    for v in mask:
+        k += v
+    return k
+
+
+@njit(cache=True)
 def _memory(n: int) -> tuple:
     """Empty candidate memory for ``n`` source points (see :func:`_icp`)."""
     return (np.empty((n, CANDIDATES), np.int64), np.zeros(n, np.int64), np.full(n, -np.inf),
-            np.zeros((n, 3)), np.full(n, np.inf), np.zeros(2), np.full(n, -1, np.int64))
+            np.zeros((n, 3)), np.full(n, np.inf), np.zeros(1), np.full(n, -1, np.int64))
 
 
 @njit(cache=True)
@@ -304,11 +313,7 @@ def overlap_p2p(s_tree: KdTree, t_tree: KdTree, T0: np.ndarray, thresholds: np.n
         rounds = rnd
         thr = thresholds[min(rnd - 1, nthr - 1)]
         sm, tm = _masks(source, target, s_tree, t_tree, R, t, thr, mem, stack)
-        ks, kt_ = 0, 0
-        for v in sm:
-            ks += v
-        for v in tm:
-            kt_ += v
+        ks, kt_ = _count(sm), _count(tm)
         if ks < MIN_KEPT or kt_ < MIN_KEPT:
             break
         rows = np.flatnonzero(sm)
@@ -343,11 +348,7 @@ def overlap_p2p(s_tree: KdTree, t_tree: KdTree, T0: np.ndarray, thresholds: np.n
             prev_s, prev_t = sm, tm
             have_prev = True
     sm, tm = _masks(source, target, s_tree, t_tree, R, t, estimate_radius, mem, stack)
-    ks, kt_ = 0, 0
-    for v in sm:
-        ks += v
-    for v in tm:
-        kt_ += v
+    ks, kt_ = _count(sm), _count(tm)
     T = np.eye(4)
     T[:3, :3] = R
     T[:3, 3] = t
