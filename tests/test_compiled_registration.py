@@ -11,8 +11,10 @@ from scipy.spatial import cKDTree
 from roversim.geometry import invert, pose, yaw_of
 from roversim.mapping.ground_filter import _quantile_ground
 from roversim.mapping.registration import kdtree as kd
+from roversim.mapping.registration import overlap_compiled as oc
 from roversim.mapping.registration.correspondences import build_tree
 from roversim.mapping.registration.overlap_icp import Stopping, overlap_icp
+from roversim.threads import THREADS_ENV
 
 
 def _rocks(rng: np.random.Generator, n_rocks: int = 40, size: float = 6.0) -> np.ndarray:
@@ -76,11 +78,11 @@ def test_tree_of_one_point_and_of_repeated_points() -> None:
         kd.build(np.zeros((0, 3)))
 
 
-def _pair(seed: int, yaw_deg: float, shift: tuple[float, float]
+def _pair(seed: int, yaw_deg: float, shift: tuple[float, float], n_rocks: int = 60
           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Two overlapping windows of one rock map with noise: (source, target, T_true, T0)."""
     rng = np.random.default_rng(seed)
-    world = _rocks(rng, n_rocks=60, size=8.0)
+    world = _rocks(rng, n_rocks=n_rocks, size=8.0)
     tgt = world[world[:, 0] < 7.5] + rng.normal(0, 0.004, (np.count_nonzero(world[:, 0] < 7.5), 3))
     T_true = pose(1.2, 0.3, 0.0, 0.0, 0.0, np.radians(4.0))  # source frame -> target frame
     src_w = world[world[:, 0] > 0.5]
@@ -123,6 +125,23 @@ def test_compiled_planar_and_stopping_variants_equal_numpy() -> None:
         b = overlap_icp(s, t, T0, backend="compiled", **kw)
         np.testing.assert_allclose(b.T, a.T, rtol=0, atol=1e-9)
         assert (b.iterations, b.rounds) == (a.iterations, a.rounds)
+
+
+def test_compiled_on_several_threads_equals_numpy_loop(monkeypatch: pytest.MonkeyPatch) -> None:
+    """Maps above ``PARALLEL_MIN`` pair and mask in contiguous ranges on several threads: the
+    same pose, iterations and overlap as the NumPy loop, and bit-identical for any count."""
+    src, tgt, _, T0 = _pair(7, 12.0, (0.3, -0.2), n_rocks=160)
+    assert min(len(src), len(tgt)) >= oc.PARALLEL_MIN
+    ref = overlap_icp(src, tgt, T0, estimate_radius=0.05, backend="numpy")
+    poses = []
+    for threads in ("1", "2", "3"):
+        monkeypatch.setenv(THREADS_ENV, threads)
+        b = overlap_icp(src, tgt, T0, estimate_radius=0.05, backend="compiled")
+        np.testing.assert_allclose(b.T, ref.T, rtol=0, atol=1e-9)
+        assert (b.iterations, b.rounds, b.overlap, b.overlap_target) == (
+            ref.iterations, ref.rounds, ref.overlap, ref.overlap_target)
+        poses.append(b.T)
+    assert all(np.array_equal(poses[0], T) for T in poses[1:])
 
 
 def test_backend_choice_is_checked() -> None:

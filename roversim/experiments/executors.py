@@ -24,8 +24,8 @@ from roversim.progress import bar
 # one thread per worker for BLAS and OpenMP: read when a process imports numpy, so set before
 # the workers start (they inherit it)
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
-# and for roversim's ray casts (roversim.sensors.embree.THREADS_ENV): read when a caster is
-# built, so set in the workers alone (the coordinator keeps casting on every core)
+# and for roversim's ray casts and compiled loops (roversim.threads.THREADS_ENV): read when
+# used, so set in the workers alone (the coordinator keeps every core)
 WORKER_VARS = (*THREAD_VARS, "ROVERSIM_THREADS")
 
 

@@ -9,10 +9,9 @@ Surveyor VII field on 2 cores); a caster is built once and reused for every fram
 bounding box meets a box: exact for any ray that stays inside that box (a camera anywhere in
 the box's interior shrunk by the maximum ray length).
 
-Threads: a caster casts on ``nthreads`` threads; the default, ``THREADS_ENV`` from the
-environment or else 0, means every core. Sweep workers set ``ROVERSIM_THREADS=1`` (one core
-per worker: the pool provides the parallelism, and two workers each casting on every core only
-contend). Ray casts are exact: the thread count changes no result.
+Threads: a caster casts on ``nthreads`` threads; the default,
+:func:`roversim.threads.default_threads` (``$ROVERSIM_THREADS``, else 0), means every core;
+sweep workers cast on one. Ray casts are exact: the thread count changes no result.
 
 Embree works in float32. To keep sub-millimetre accuracy far from the origin, vertices and ray
 origins are shifted by the centre of the mesh (in float64) before the cast.
@@ -20,25 +19,16 @@ origins are shifted by the centre of the mesh (in float64) before the cast.
 
 from __future__ import annotations
 
-import os
 import weakref
 from typing import TYPE_CHECKING
 
 import numpy as np
 
 from roversim._open3d import o3d
+from roversim.threads import default_threads
 
 if TYPE_CHECKING:
     from roversim.world import World
-
-
-THREADS_ENV = "ROVERSIM_THREADS"
-
-
-def default_threads() -> int:
-    """Threads a new caster casts on: ``$ROVERSIM_THREADS`` when set (0 = every core)."""
-    v = os.environ.get(THREADS_ENV, "")
-    return int(v) if v.isdigit() else 0
 
 
 class EmbreeCaster:

@@ -29,7 +29,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from roversim.mapping.registration import kdtree as kd
 from roversim.mapping.registration.kdtree import KdTree
@@ -38,6 +38,7 @@ MIN_PAIRS = 6  # icp.MIN_PAIRS: fewer points than this and a registration does n
 MIN_KEPT = 10  # overlap_icp: a round keeping fewer points on either side ends the estimation
 SLACK_M = 1e-9  # rounding allowance of the remembered-candidates test (m)
 CANDIDATES = 4  # nearest points remembered per source point between searches
+PARALLEL_MIN = 4000  # fewer rows than this pair on one thread (a parallel launch costs more)
 DOF_CODES = {"2d": 0, "3d": 1}
 
 
@@ -108,10 +109,72 @@ def _best_active(pts: np.ndarray, cand: np.ndarray, n: int, active: np.ndarray, 
 
 
 @njit(cache=True)
+def _pair_rows(lo: int, hi: int, source: np.ndarray, rows: np.ndarray, R: np.ndarray,
+               t: np.ndarray, tree: KdTree, active: np.ndarray, counts: np.ndarray,
+               masked: bool, mem: tuple, round_: int, step: float, p: np.ndarray,
+               x: np.ndarray, stack: np.ndarray, stack_d2: np.ndarray, out_i: np.ndarray,
+               out_d2: np.ndarray) -> None:
+    """One ICP iteration's pairs for ``rows[lo:hi]``: ``p[j]`` the source point ``rows[j]``
+    at (R, t), ``x[j]`` its nearest active target point (see :func:`_icp` for the memory).
+    Each row touches only its own point's memory, so disjoint ranges can run at once."""
+    cand, n_cand, reach, at, spread, _, of_round = mem
+    pts = tree.points
+    for j in range(lo, hi):
+        s = rows[j]
+        for i in range(3):
+            p[j, i] = (source[s, 0] * R[i, 0] + source[s, 1] * R[i, 1]
+                       + source[s, 2] * R[i, 2] + t[i])
+        px, py, pz = p[j, 0], p[j, 1], p[j, 2]
+        valid = of_round[s] == -1 or of_round[s] == round_
+        b, e2 = -1, np.inf
+        if valid:
+            b, e2 = _best_active(pts, cand[s], n_cand[s], active, masked, px, py, pz)
+        ok = False
+        if b >= 0:
+            dx, dy, dz = px - at[s, 0], py - at[s, 1], pz - at[s, 2]
+            ok = math.sqrt(e2) + SLACK_M < reach[s] - math.sqrt(dx * dx + dy * dy + dz * dz)
+        if not ok and 2.0 * step < spread[s]:  # the candidates would last: renew them
+            n = kd.nearest_k(tree, px, py, pz, active, counts, masked, stack, stack_d2,
+                             out_i, out_d2)
+            n_cand[s] = n
+            cand[s, :n] = out_i[:n]
+            of_round[s] = round_ if masked else -1
+            if n == CANDIDATES:
+                reach[s] = math.sqrt(out_d2[n - 1])
+                spread[s] = reach[s] - math.sqrt(out_d2[0])
+            else:
+                reach[s] = spread[s] = np.inf
+            at[s, 0], at[s, 1], at[s, 2] = px, py, pz
+            b, e2 = _best_active(pts, cand[s], n, active, masked, px, py, pz)
+            ok = b >= 0 and math.sqrt(e2) + SLACK_M < reach[s]
+        elif not ok:  # moving fast: try the candidates again a little later
+            spread[s] *= 2.0
+        if not ok:  # the nearest active point, bounded by the best candidate
+            b, e2 = kd.nearest_one(tree, px, py, pz, b, e2, active, counts, masked,
+                                   stack, stack_d2)
+        x[j, 0], x[j, 1], x[j, 2] = pts[b, 0], pts[b, 1], pts[b, 2]
+
+
+@njit(cache=True, parallel=True)
+def _pair_chunks(chunks: int, source: np.ndarray, rows: np.ndarray, R: np.ndarray,
+                 t: np.ndarray, tree: KdTree, active: np.ndarray, counts: np.ndarray,
+                 masked: bool, mem: tuple, round_: int, step: float, p: np.ndarray,
+                 x: np.ndarray) -> None:
+    """:func:`_pair_rows` over all rows in ``chunks`` contiguous ranges on Numba's threads,
+    each with its own search scratch: the same pairs as one range (every search is exact and
+    reads only its own point's memory)."""
+    k = rows.shape[0]
+    for c in prange(chunks):
+        _pair_rows(c * k // chunks, (c + 1) * k // chunks, source, rows, R, t, tree, active,
+                   counts, masked, mem, round_, step, p, x, np.empty(kd.STACK, np.int64),
+                   np.empty(kd.STACK), np.empty(CANDIDATES, np.int64), np.empty(CANDIDATES))
+
+
+@njit(cache=True)
 def _icp(source: np.ndarray, rows: np.ndarray, tree: KdTree, active: np.ndarray,
          counts: np.ndarray, masked: bool, n_target: int, R: np.ndarray, t: np.ndarray,
          dof: int, max_iterations: int, tol_m: float, mem: tuple, all_corners: np.ndarray,
-         round_: int, stack: np.ndarray, stack_d2: np.ndarray
+         round_: int, stack: np.ndarray, stack_d2: np.ndarray, chunks: int
          ) -> tuple[np.ndarray, np.ndarray, int]:
     """Point-to-point ICP of ``source[rows]`` to the (active) tree points from (R, t):
     ``icp.iterate`` with no distance cap. Returns the pose and the iterations run.
@@ -125,7 +188,7 @@ def _icp(source: np.ndarray, rows: np.ndarray, tree: KdTree, active: np.ndarray,
     while it is nearer than that; only otherwise does a point search the tree again.
     ``last_step[0]``: the last iteration's largest motion (``all_corners``: the whole source's
     box), which says whether renewed candidates would last."""
-    cand, n_cand, reach, at, spread, last_step, of_round = mem
+    last_step = mem[5]
     k = rows.shape[0]
     if k < MIN_PAIRS or n_target < MIN_PAIRS:
         return R, t, 0
@@ -134,44 +197,14 @@ def _icp(source: np.ndarray, rows: np.ndarray, tree: KdTree, active: np.ndarray,
     out_d2 = np.empty(CANDIDATES)
     p = np.empty((k, 3))
     x = np.empty((k, 3))
-    pts = tree.points
     it = 0
     for it in range(1, max_iterations + 1):  # noqa: B007 -- `it` is returned (iterations run)
-        step = last_step[0]
-        for j in range(k):
-            s = rows[j]
-            for i in range(3):
-                p[j, i] = (source[s, 0] * R[i, 0] + source[s, 1] * R[i, 1]
-                           + source[s, 2] * R[i, 2] + t[i])
-            px, py, pz = p[j, 0], p[j, 1], p[j, 2]
-            valid = of_round[s] == -1 or of_round[s] == round_
-            b, e2 = -1, np.inf
-            if valid:
-                b, e2 = _best_active(pts, cand[s], n_cand[s], active, masked, px, py, pz)
-            ok = False
-            if b >= 0:
-                dx, dy, dz = px - at[s, 0], py - at[s, 1], pz - at[s, 2]
-                ok = math.sqrt(e2) + SLACK_M < reach[s] - math.sqrt(dx * dx + dy * dy + dz * dz)
-            if not ok and 2.0 * step < spread[s]:  # the candidates would last: renew them
-                n = kd.nearest_k(tree, px, py, pz, active, counts, masked, stack, stack_d2,
-                                 out_i, out_d2)
-                n_cand[s] = n
-                cand[s, :n] = out_i[:n]
-                of_round[s] = round_ if masked else -1
-                if n == CANDIDATES:
-                    reach[s] = math.sqrt(out_d2[n - 1])
-                    spread[s] = reach[s] - math.sqrt(out_d2[0])
-                else:
-                    reach[s] = spread[s] = np.inf
-                at[s, 0], at[s, 1], at[s, 2] = px, py, pz
-                b, e2 = _best_active(pts, cand[s], n, active, masked, px, py, pz)
-                ok = b >= 0 and math.sqrt(e2) + SLACK_M < reach[s]
-            elif not ok:  # moving fast: try the candidates again a little later
-                spread[s] *= 2.0
-            if not ok:  # the nearest active point, bounded by the best candidate
-                b, e2 = kd.nearest_one(tree, px, py, pz, b, e2, active, counts, masked,
-                                       stack, stack_d2)
-            x[j, 0], x[j, 1], x[j, 2] = pts[b, 0], pts[b, 1], pts[b, 2]
+        if chunks > 1 and k >= PARALLEL_MIN:
+            _pair_chunks(chunks, source, rows, R, t, tree, active, counts, masked, mem, round_,
+                         last_step[0], p, x)
+        else:
+            _pair_rows(0, k, source, rows, R, t, tree, active, counts, masked, mem, round_,
+                       last_step[0], p, x, stack, stack_d2, out_i, out_d2)
         # best_fit_transform (uniform weights, yaw only): means, then the centred x-y sums
         mp = np.zeros(3)
         mx = np.zeros(3)
@@ -223,54 +256,87 @@ def _memory(n: int) -> tuple:
 
 
 @njit(cache=True)
-def _masks(source: np.ndarray, target: np.ndarray, s_tree: KdTree, t_tree: KdTree,
-           R: np.ndarray, t: np.ndarray, radius: float, mem: tuple, stack: np.ndarray
-           ) -> tuple[np.ndarray, np.ndarray]:
-    """Which source points have a target point within ``radius`` at (R, t), and which target
-    points a source point (``correspondences.overlap_mask`` both ways). A source point's
-    remembered candidates answer when one lies within the radius, or when every other target
-    point is surely beyond it; otherwise the tree does."""
+def _source_mask(lo: int, hi: int, source: np.ndarray, t_tree: KdTree, R: np.ndarray,
+                 t: np.ndarray, radius: float, mem: tuple, stack: np.ndarray, sm: np.ndarray
+                 ) -> None:
+    """``sm[lo:hi]``: which of those source points have a target point within ``radius`` at
+    (R, t). A point's remembered candidates answer when one lies within the radius, or when
+    every other target point is surely beyond it; otherwise the tree does."""
     cand, n_cand, reach, at, _, _, of_round = mem
-    ns, nt = source.shape[0], target.shape[0]
     pts = t_tree.points
-    sm = np.empty(ns, np.bool_)
-    for j in range(ns):
-        q = np.empty(3)
-        for i in range(3):
-            q[i] = source[j, 0] * R[i, 0] + source[j, 1] * R[i, 1] + source[j, 2] * R[i, 2] + t[i]
+    for j in range(lo, hi):
+        q0 = source[j, 0] * R[0, 0] + source[j, 1] * R[0, 1] + source[j, 2] * R[0, 2] + t[0]
+        q1 = source[j, 0] * R[1, 0] + source[j, 1] * R[1, 1] + source[j, 2] * R[1, 2] + t[1]
+        q2 = source[j, 0] * R[2, 0] + source[j, 1] * R[2, 1] + source[j, 2] * R[2, 2] + t[2]
         hit = False
         for c in range(n_cand[j]):
             b = cand[j, c]
-            dx, dy, dz = pts[b, 0] - q[0], pts[b, 1] - q[1], pts[b, 2] - q[2]
+            dx, dy, dz = pts[b, 0] - q0, pts[b, 1] - q1, pts[b, 2] - q2
             if math.sqrt(dx * dx + dy * dy + dz * dz) <= radius:
                 hit = True
                 break
         if hit:
             sm[j] = True
         elif of_round[j] == -1 and n_cand[j] > 0 and reach[j] - math.sqrt(
-                (q[0] - at[j, 0]) ** 2 + (q[1] - at[j, 1]) ** 2 + (q[2] - at[j, 2]) ** 2
+                (q0 - at[j, 0]) ** 2 + (q1 - at[j, 1]) ** 2 + (q2 - at[j, 2]) ** 2
         ) - SLACK_M > radius:
             sm[j] = False
         else:
-            sm[j] = kd.any_within(t_tree, q[0], q[1], q[2], radius, stack)
+            sm[j] = kd.any_within(t_tree, q0, q1, q2, radius, stack)
+
+
+@njit(cache=True)
+def _target_mask(lo: int, hi: int, target: np.ndarray, s_tree: KdTree, Ri: np.ndarray,
+                 ti: np.ndarray, radius: float, stack: np.ndarray, tm: np.ndarray) -> None:
+    """``tm[lo:hi]``: which of those target points have a source point within ``radius``,
+    the target taken to the source's frame by (Ri, ti)."""
+    for j in range(lo, hi):
+        q0 = target[j, 0] * Ri[0, 0] + target[j, 1] * Ri[0, 1] + target[j, 2] * Ri[0, 2] + ti[0]
+        q1 = target[j, 0] * Ri[1, 0] + target[j, 1] * Ri[1, 1] + target[j, 2] * Ri[1, 2] + ti[1]
+        q2 = target[j, 0] * Ri[2, 0] + target[j, 1] * Ri[2, 1] + target[j, 2] * Ri[2, 2] + ti[2]
+        tm[j] = kd.any_within(s_tree, q0, q1, q2, radius, stack)
+
+
+@njit(cache=True, parallel=True)
+def _mask_chunks(chunks: int, source: np.ndarray, target: np.ndarray, s_tree: KdTree,
+                 t_tree: KdTree, R: np.ndarray, t: np.ndarray, Ri: np.ndarray, ti: np.ndarray,
+                 radius: float, mem: tuple, sm: np.ndarray, tm: np.ndarray) -> None:
+    """Both masks in ``chunks`` contiguous ranges on Numba's threads (each entry is
+    independent of the others, so the same masks as one range)."""
+    ns, nt = source.shape[0], target.shape[0]
+    for c in prange(chunks):
+        stack = np.empty(kd.STACK, np.int64)
+        _source_mask(c * ns // chunks, (c + 1) * ns // chunks, source, t_tree, R, t, radius, mem,
+                     stack, sm)
+        _target_mask(c * nt // chunks, (c + 1) * nt // chunks, target, s_tree, Ri, ti, radius,
+                     stack, tm)
+
+
+@njit(cache=True)
+def _masks(source: np.ndarray, target: np.ndarray, s_tree: KdTree, t_tree: KdTree,
+           R: np.ndarray, t: np.ndarray, radius: float, mem: tuple, stack: np.ndarray,
+           chunks: int) -> tuple[np.ndarray, np.ndarray]:
+    """Which source points have a target point within ``radius`` at (R, t), and which target
+    points a source point (``correspondences.overlap_mask`` both ways)."""
+    ns, nt = source.shape[0], target.shape[0]
     Ri = R.T.copy()
     ti = np.empty(3)
     for i in range(3):
         ti[i] = -(Ri[i, 0] * t[0] + Ri[i, 1] * t[1] + Ri[i, 2] * t[2])
+    sm = np.empty(ns, np.bool_)
     tm = np.empty(nt, np.bool_)
-    for j in range(nt):
-        q = np.empty(3)
-        for i in range(3):
-            q[i] = (target[j, 0] * Ri[i, 0] + target[j, 1] * Ri[i, 1] + target[j, 2] * Ri[i, 2]
-                    + ti[i])
-        tm[j] = kd.any_within(s_tree, q[0], q[1], q[2], radius, stack)
+    if chunks > 1 and ns + nt >= 2 * PARALLEL_MIN:
+        _mask_chunks(chunks, source, target, s_tree, t_tree, R, t, Ri, ti, radius, mem, sm, tm)
+    else:
+        _source_mask(0, ns, source, t_tree, R, t, radius, mem, stack, sm)
+        _target_mask(0, nt, target, s_tree, Ri, ti, radius, stack, tm)
     return sm, tm
 
 
 @njit(cache=True)
 def overlap_p2p(s_tree: KdTree, t_tree: KdTree, T0: np.ndarray, thresholds: np.ndarray,
                 dof: int, max_iterations: int, max_rounds: int, tol_m: float, set_tol: float,
-                register_full_first: bool, estimate_radius: float) -> tuple:
+                register_full_first: bool, estimate_radius: float, chunks: int = 1) -> tuple:
     """The whole estimation (see the module) of the source map (``s_tree``'s points) to the
     target (``t_tree``'s). Returns the pose, the final kept fractions of source and target, the
     iterations, the rounds, convergence and the rounds' history as arrays (round, threshold
@@ -299,7 +365,7 @@ def overlap_p2p(s_tree: KdTree, t_tree: KdTree, T0: np.ndarray, thresholds: np.n
     iters = 0
     if register_full_first:
         R, t, n = _icp(source, all_s, t_tree, nomask, nocount, False, nt, R, t, dof,
-                       max_iterations, tol_m, mem, all_corners, 0, stack, stack_d2)
+                       max_iterations, tol_m, mem, all_corners, 0, stack, stack_d2, chunks)
         iters += n
         h_round[0], h_thr[0], h_kept[0], h_iter[0] = 0, np.nan, 1.0, n
         nh = 1
@@ -312,14 +378,14 @@ def overlap_p2p(s_tree: KdTree, t_tree: KdTree, T0: np.ndarray, thresholds: np.n
     for rnd in range(1, max_rounds + 1):
         rounds = rnd
         thr = thresholds[min(rnd - 1, nthr - 1)]
-        sm, tm = _masks(source, target, s_tree, t_tree, R, t, thr, mem, stack)
+        sm, tm = _masks(source, target, s_tree, t_tree, R, t, thr, mem, stack, chunks)
         ks, kt_ = _count(sm), _count(tm)
         if ks < MIN_KEPT or kt_ < MIN_KEPT:
             break
         rows = np.flatnonzero(sm)
         counts = kd.active_counts(t_tree, tm)  # the target in tree order: its mask is tm
         Rn, tn, n = _icp(source, rows, t_tree, tm, counts, True, kt_, R, t, dof,
-                         max_iterations, tol_m, mem, all_corners, rnd, stack, stack_d2)
+                         max_iterations, tol_m, mem, all_corners, rnd, stack, stack_d2, chunks)
         iters += n
         # the round's motion: T_new @ inv(T), over the kept target's box
         Ri = R.T.copy()
@@ -347,7 +413,8 @@ def overlap_p2p(s_tree: KdTree, t_tree: KdTree, T0: np.ndarray, thresholds: np.n
         if last:
             prev_s, prev_t = sm, tm
             have_prev = True
-    sm, tm = _masks(source, target, s_tree, t_tree, R, t, estimate_radius, mem, stack)
+    sm, tm = _masks(source, target, s_tree, t_tree, R, t, estimate_radius, mem, stack,
+                    chunks)
     ks, kt_ = _count(sm), _count(tm)
     T = np.eye(4)
     T[:3, :3] = R

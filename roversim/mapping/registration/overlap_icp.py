@@ -198,6 +198,7 @@ def _compiled(source: np.ndarray, target: np.ndarray, T0: np.ndarray,
               estimate_radius: float | None) -> OverlapResult:
     """:func:`overlap_icp` in compiled code (``overlap_compiled``), the same result."""
     from roversim.mapping.registration.overlap_compiled import DOF_CODES, overlap_p2p
+    from roversim.threads import compiled_threads
 
     radius = thresholds[-1] if estimate_radius is None else float(estimate_radius)
     out = overlap_p2p(source_tree.compiled, target_tree.compiled,
@@ -205,7 +206,7 @@ def _compiled(source: np.ndarray, target: np.ndarray, T0: np.ndarray,
                       np.asarray(thresholds, dtype=np.float64), DOF_CODES[dof],
                       int(stopping.max_iterations), int(stopping.max_rounds),
                       float(stopping.tol_m), float(stopping.set_tol), bool(register_full_first),
-                      float(radius))
+                      float(radius), compiled_threads())
     T, ov, ov_t, iters, rounds, converged, h_r, h_thr, h_kept, h_it, h_mv = out
     history = [Round(int(r), None if np.isnan(th) else float(th), float(k), int(n), float(m))
                for r, th, k, n, m in zip(h_r, h_thr, h_kept, h_it, h_mv)]

@@ -1,0 +1,31 @@
+"""How many threads roversim's own parallel work uses: ray casts and the compiled registration.
+
+``$ROVERSIM_THREADS`` when set (0 or unset: every core). Sweep workers set it to 1: the pool
+provides the parallelism, and two workers each running on every core only contend. Neither the
+ray casts nor the compiled registration depend on the thread count for their results.
+"""
+
+from __future__ import annotations
+
+import os
+
+THREADS_ENV = "ROVERSIM_THREADS"
+
+
+def default_threads() -> int:
+    """``$ROVERSIM_THREADS`` as a number (0 = every core; unset or not a number: 0)."""
+    v = os.environ.get(THREADS_ENV, "")
+    return int(v) if v.isdigit() else 0
+
+
+def compiled_threads() -> int:
+    """Threads for the compiled (Numba) loops: ``$ROVERSIM_THREADS``, or every thread Numba has.
+
+    Numba's threading layer is chosen once per process; unless the user chose one
+    (``NUMBA_THREADING_LAYER``), OpenMP and Numba's own work queue come before TBB, whose probe
+    warns when an older TBB (such as one bundled by another wheel) is on the path."""
+    import numba
+
+    if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
+        numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
+    return default_threads() or numba.get_num_threads()
