@@ -140,3 +140,13 @@ def kill_coordinator_mid_sweep(scenario: Path, out: Path, *, workers: int, after
         for k, start in kids.items():  # also any that left the group (a new session)
             if alive(k, start):
                 os.kill(k, signal.SIGKILL)
+
+
+def task_with_pid(k: int) -> tuple[int, int, str]:
+    """A pool task for the executor tests: its input, the process that ran it and the thread
+    setting it ran under (module-level, so spawned workers can import it)."""
+    import os
+    import time
+
+    time.sleep(0.01 * (k % 3))  # uneven tasks, as a sweep's
+    return k, os.getpid(), os.environ.get("ROVERSIM_THREADS", "")

@@ -11,8 +11,9 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import socket
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from contextlib import contextmanager
 from typing import Any
 
 from tqdm import tqdm
@@ -20,13 +21,17 @@ from tqdm import tqdm
 from roversim.errors import ConfigError
 from roversim.experiments.parent_watch import die_with_parent
 from roversim.progress import bar
+from roversim.threads import THREADS_ENV
 
 # one thread per worker for BLAS and OpenMP: read when a process imports numpy, so set before
 # the workers start (they inherit it)
 THREAD_VARS = ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")
 # and for roversim's ray casts and compiled loops (roversim.threads.THREADS_ENV): read when
-# used, so set in the workers alone (the coordinator keeps every core)
+# used, so set in the workers (the coordinator sets it while it works beside them)
 WORKER_VARS = (*THREAD_VARS, "ROVERSIM_THREADS")
+
+
+_END = object()  # no task left
 
 
 def _single_threaded_env(names: tuple[str, ...] = THREAD_VARS) -> None:
@@ -49,39 +54,89 @@ def _progress(total: int, desc: str, enabled: bool) -> tqdm:
 def run_local(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callable[[Any], None],
               workers: int, *, desc: str = "trials", progress: bool = True,
               weight: Callable[[Any], int] = lambda t: 1) -> None:
-    """Run tasks in the calling process (workers == 1) or a spawn-started process pool whose
-    workers end within a fraction of a second if this process dies (``parent_watch``)."""
+    """Run tasks on ``workers`` cores: the calling process, plus ``workers - 1`` processes of a
+    spawn-started pool whose workers end within a fraction of a second if this process dies
+    (``parent_watch``).
+
+    The calling process works too: it has imported everything already, so it runs tasks from
+    the first second while the pool's workers start (about 2 s each), and it keeps the pool's
+    queue topped up between its own tasks; at the end it takes back the queued tasks no worker
+    has started, so no core idles while another works through a queue. Alone (``workers ==
+    1``) it casts and runs compiled loops on every core; beside a pool, on one (``ROVERSIM_THREADS=1``, BLAS on one thread)."""
     bar = _progress(sum(weight(t) for t in tasks), desc, progress)
+
+    def run_here(t: Any) -> None:
+        on_result(fn(t))
+        bar.update(weight(t))
+
     try:
-        if workers <= 1:
+        if workers <= 1 or len(tasks) <= 1:
             for t in tasks:
-                on_result(fn(t))
-                bar.update(weight(t))
+                run_here(t)
             return
         _single_threaded_env()
 
         ctx = mp.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=workers, mp_context=ctx,
-                                 initializer=_worker_init, initargs=(os.getpid(),)) as pool:
-            pending: dict[Any, Any] = {}
-            it = iter(tasks)
-            limit = 2 * workers
-            for t in it:
-                pending[pool.submit(fn, t)] = t
-                if len(pending) >= limit:
-                    break
-            while pending:
-                done, _ = wait(pending, return_when=FIRST_COMPLETED)
-                for fut in done:
-                    t = pending.pop(fut)
-                    on_result(fut.result())
-                    bar.update(weight(t))
-                for t in it:
-                    pending[pool.submit(fn, t)] = t
-                    if len(pending) >= limit:
+        pool = ProcessPoolExecutor(max_workers=workers - 1, mp_context=ctx,
+                                   initializer=_worker_init, initargs=(os.getpid(),))
+        try:
+            with _one_thread_here():
+                pending: dict[Any, Any] = {}
+                it = iter(tasks)
+                limit = 4 * (workers - 1)  # the pool busy while this process runs a task
+
+                def collect(timeout: float | None) -> None:
+                    done, _ = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
+                    for fut in done:
+                        t = pending.pop(fut)
+                        on_result(fut.result())
+                        bar.update(weight(t))
+
+                def steal() -> Any:
+                    """The last queued task the pool has not started (``_END``: none)."""
+                    for fut in reversed(list(pending)):
+                        if fut.cancel():
+                            return pending.pop(fut)
+                    return _END
+
+                while True:
+                    for t in it if len(pending) < limit else ():
+                        pending[pool.submit(fn, t)] = t
+                        if len(pending) >= limit:
+                            break
+                    collect(0)
+                    t = next(it, _END)
+                    if t is _END:  # near the end: take back what the pool has not started
+                        t = steal()
+                    if t is not _END:
+                        run_here(t)
+                    elif pending:
+                        collect(None)
+                    else:
                         break
+        except BaseException:
+            pool.shutdown(wait=True)
+            raise
+        pool.shutdown(wait=False)  # every result is in: the workers exit while the caller reports
     finally:
         bar.close()
+
+
+@contextmanager
+def _one_thread_here() -> Iterator[None]:
+    """This process's casts, compiled loops and BLAS on one thread, as a pool worker's."""
+    from threadpoolctl import threadpool_limits
+
+    before = os.environ.get(THREADS_ENV)
+    os.environ[THREADS_ENV] = "1"
+    try:
+        with threadpool_limits(limits=1):
+            yield
+    finally:
+        if before is None:
+            os.environ.pop(THREADS_ENV, None)
+        else:
+            os.environ[THREADS_ENV] = before
 
 
 ADDRESS_TIMEOUT_S = 5.0

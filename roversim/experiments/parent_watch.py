@@ -8,8 +8,8 @@ the worker's initializer, prevents that two ways:
 - on Linux, ``prctl(PR_SET_PDEATHSIG, SIGKILL)``: the kernel kills the worker the moment the
   thread that started it ends. The pool starts its workers from the thread that submits
   (without ``max_tasks_per_child`` it never starts one from its manager thread), and that
-  thread stays in ``executors.run_local`` until the pool is shut down, so this fires only when
-  the coordinator dies, even while the worker is deep in C code that holds the GIL;
+  thread stays in ``executors.run_local`` until every result is in, so this fires only when
+  the coordinator dies (or has all it asked for), even while the worker is deep in C code that holds the GIL;
 - everywhere, a daemon thread that polls ``os.getppid()`` every ``POLL_S`` and calls
   ``os._exit`` when the parent is no longer the coordinator (an orphan is re-parented).
 

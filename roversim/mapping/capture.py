@@ -21,10 +21,7 @@ import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Iterable
 
-import matplotlib
 import numpy as np
-from matplotlib import colormaps
-from matplotlib.image import imsave
 
 from roversim.geometry import rpy_from_matrix
 from roversim.io import atomic_writer, write_ply
@@ -127,8 +124,11 @@ def plan_stations(camera_cfg: CameraConfig, localmap_cfg: LocalMapConfig, distan
 
 def depth_png_bytes(depth: np.ndarray, vmin: float, vmax: float) -> bytes:
     """A PNG of a depth image: viridis from ``vmin`` to ``vmax`` metres, black where NaN."""
+    import matplotlib  # on first use: a sweep's workers capture maps but never draw them
 
     matplotlib.use("Agg")
+    from matplotlib import colormaps
+    from matplotlib.image import imsave
 
     x = np.clip((np.asarray(depth, float) - vmin) / max(vmax - vmin, 1e-9), 0.0, 1.0)
     rgba = colormaps["viridis"](np.nan_to_num(x, nan=0.0))

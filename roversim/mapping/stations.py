@@ -20,8 +20,6 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from roversim.arrays import col_max, col_min
-
 if TYPE_CHECKING:
     from roversim.mapping.localmap import LocalMap
     from roversim.sensors.camera import CameraModel
@@ -87,39 +85,45 @@ def predicted_overlap(model: CameraModel, base_height_m: float, spacing_m: float
                       _pts: np.ndarray | None = None) -> float:
     """Overlap of two flat-ground captures ``spacing_m`` apart along the heading."""
     pts = flat_ground_points(model, base_height_m) if _pts is None else _pts
-    return _overlap_at(pts, spacing_m, resolution, _phase_cells(pts, resolution))
+    return _ShiftedOverlap(pts, resolution)(spacing_m)
 
 
-def _phase_cells(pts: np.ndarray, resolution: float) -> list[np.ndarray]:
-    """The first capture's cells (i, j) at each grid phase (they do not depend on the spacing)."""
-    return [_cell_ij(pts + [fx * resolution, fy * resolution, 0.0], resolution)
-            for fx, fy in _PHASES]
+class _ShiftedOverlap:
+    """:func:`cell_overlap` of a flat-ground capture shifted by ``s`` along x with itself, per
+    grid phase, averaged. The cells are counted on a dense grid over both captures: the same
+    counts as sorted unique keys, a fraction of the time (the bisection of
+    :func:`station_spacing` asks ~11 spacings). What does not depend on ``s`` is kept: each
+    phase's x coordinates, and the rows j (a shift along x leaves them alone)."""
+
+    def __init__(self, pts: np.ndarray, resolution: float) -> None:
+        self.res = resolution
+        self.phases = []
+        for fx, fy in _PHASES:
+            x = pts[:, 0] + fx * resolution  # the x of ``pts + [fx res, fy res, 0]``
+            before = _cell_ij(pts + [fx * resolution, fy * resolution, 0.0], resolution)
+            j = before[:, 1] - int(before[:, 1].min())
+            i = before[:, 0]
+            self.phases.append((x, i, j, int(j.max()) + 1))
+
+    def __call__(self, s: float) -> float:
+        vals = []
+        for x, i_before, j, nj in self.phases:
+            i_cur = np.floor((x + s) / self.res).astype(np.int64)
+            lo = min(int(i_before.min()), int(i_cur.min()))
+            ni = max(int(i_before.max()), int(i_cur.max())) - lo + 1
+            grid = np.zeros(ni * nj, np.uint8)
+            grid[(i_before - lo) * nj + j] = 1
+            mine = np.zeros_like(grid)
+            mine[(i_cur - lo) * nj + j] = 1
+            n_cur = int(np.count_nonzero(mine))
+            vals.append(float("nan") if n_cur == 0 else
+                        float(np.count_nonzero(mine & grid)) / n_cur)
+        return float(np.mean(vals))
 
 
 def _cell_ij(points: np.ndarray, resolution: float) -> np.ndarray:
     """(N, 2) int64 cell indices (i, j) of x, y: what :func:`cell_keys` packs."""
     return np.floor(points[:, :2] / resolution).astype(np.int64)
-
-
-def _overlap_at(pts: np.ndarray, spacing_m: float, resolution: float,
-                prev: list[np.ndarray]) -> float:
-    """:func:`cell_overlap` of the shifted capture with the first one, per phase, averaged:
-    the cells counted on a dense grid over both (the same counts as the sorted unique keys,
-    a fraction of the time: the bisection of :func:`station_spacing` calls this ~11 times)."""
-    vals = []
-    for (fx, fy), before in zip(_PHASES, prev):
-        shift = np.array([fx * resolution, fy * resolution, 0.0])
-        cur = _cell_ij(pts + shift + [spacing_m, 0.0, 0.0], resolution)
-        lo = np.minimum(col_min(before), col_min(cur))
-        span = np.maximum(col_max(before), col_max(cur)) - lo + 1
-        grid = np.zeros(int(span[0] * span[1]), np.uint8)
-        grid[(before[:, 0] - lo[0]) * span[1] + (before[:, 1] - lo[1])] = 1
-        mine = np.zeros_like(grid)
-        mine[(cur[:, 0] - lo[0]) * span[1] + (cur[:, 1] - lo[1])] = 1
-        n_cur = int(np.count_nonzero(mine))
-        vals.append(float("nan") if n_cur == 0 else
-                    float(np.count_nonzero(mine & grid)) / n_cur)
-    return float(np.mean(vals))
 
 
 def station_spacing(model: CameraModel, target_overlap: float = 0.7, base_height_m: float = 0.0,
@@ -135,10 +139,10 @@ def station_spacing(model: CameraModel, target_overlap: float = 0.7, base_height
     if len(pts) == 0:
         raise ValueError("the camera sees no ground within its range window")
     lo, hi = 0.0, float(np.ptp(pts[:, 0])) + 2 * resolution  # overlap(hi) = 0
-    prev = _phase_cells(pts, resolution)
+    overlap = _ShiftedOverlap(pts, resolution)
     while hi - lo > tol_m:
         mid = 0.5 * (lo + hi)
-        if _overlap_at(pts, mid, resolution, prev) > target_overlap:
+        if overlap(mid) > target_overlap:
             lo = mid
         else:
             hi = mid

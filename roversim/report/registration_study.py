@@ -27,12 +27,11 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-import matplotlib.pyplot as plt
 import numpy as np
 
-import roversim.report  # noqa: F401  (Agg backend)
 from roversim.io import save_figure, write_json, write_text
 from roversim.mapping.metrics import SUCCESS_ERROR_M, SUCCESS_YAW_DEG
+from roversim.report import subplots  # pyplot on first use, Agg backend
 from roversim.report.provenance import versions_line
 from roversim.report.trial_rows import cell_float, unique_trials
 from roversim.rng import generator
@@ -286,7 +285,7 @@ def plot_convergence(summary: dict[str, Any], path: Path) -> None:
               for g in summary["groups"]]
     shapes = list(dict.fromkeys(g["shape"] for g in groups))
     methods = list(dict.fromkeys(g["method"] for g in groups))
-    fig, ax = plt.subplots(figsize=(max(6, 1.2 * len(shapes) * max(1, len(methods)) / 1.5), 4.5))
+    fig, ax = subplots(figsize=(max(6, 1.2 * len(shapes) * max(1, len(methods)) / 1.5), 4.5))
     width = 0.8 / max(1, len(methods))
     for j, m in enumerate(methods):
         xs, ys, lo, hi, inf = [], [], [], [], []
@@ -333,7 +332,7 @@ def plot_differences(summary: dict[str, Any], path: Path) -> None:
     keys = sorted(label, key=lambda k: next(d["difference"] for d in diffs
                                             if (d["condition"], d["method"]) == k
                                             and d["criterion"] == main))
-    fig, ax = plt.subplots(figsize=(7.5, max(3.0, 0.32 * len(keys) + 1.2)))
+    fig, ax = subplots(figsize=(7.5, max(3.0, 0.32 * len(keys) + 1.2)))
     for off, crit, style in ((-0.15, main, "o"), (0.15, trans, "s")):
         ys, xs, lo, hi = [], [], [], []
         for i, k in enumerate(keys):
@@ -363,7 +362,7 @@ def plot_differences(summary: dict[str, Any], path: Path) -> None:
 
 def plot_basin(summary: dict[str, Any], key: str, path: Path) -> None:
     rows = summary["by_yaw" if key == "yaw" else "by_translation"]
-    fig, ax = plt.subplots(figsize=(7, 4.5))
+    fig, ax = subplots(figsize=(7, 4.5))
     for (shape, method) in dict.fromkeys((r["shape"], r["method"]) for r in rows):
         rs = [r for r in rows if r["shape"] == shape and r["method"] == method]
         if key == "yaw":

@@ -5,11 +5,10 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 import numpy as np
 
-import roversim.report  # noqa: F401  (Agg backend)
 from roversim.io import save_figure
+from roversim.report import subplots  # pyplot on first use, Agg backend
 from roversim.rover.log import COLUMNS
 
 
@@ -29,7 +28,7 @@ def plot_global_map(grid, log, poses: dict[str, list[np.ndarray]], path: Path,  
                     title: str = "") -> None:
     """``poses``: station base poses by name (``true``, ``odom``, ``corrected``)."""
 
-    fig, ax = plt.subplots(figsize=(9, 9))
+    fig, ax = subplots(figsize=(9, 9))
     ny, nx = grid.shape
     ext = (grid.x0, grid.x0 + nx * grid.resolution, grid.y0, grid.y0 + ny * grid.resolution)
     ax.imshow(hillshade(grid.elevation, grid.resolution), origin="lower", extent=ext, cmap="gray",
@@ -62,7 +61,7 @@ def plot_seed_metrics(rows: list[dict], metrics: list[tuple[str, str, str, float
     range (band), so a reader sees the spread behind the median."""
     ncols = min(len(metrics), 4)
     nrows = -(-len(metrics) // ncols)
-    fig, axes = plt.subplots(nrows, ncols, figsize=(3.0 * ncols, 3.0 * nrows), squeeze=False)
+    fig, axes = subplots(nrows, ncols, figsize=(3.0 * ncols, 3.0 * nrows), squeeze=False)
     for ax in axes.ravel()[len(metrics):]:
         ax.set_visible(False)
     for ax, (key, label, unit, scale) in zip(axes.ravel(), metrics):
@@ -85,7 +84,7 @@ def plot_rock_map(grid, flag: np.ndarray, truth_rock: np.ndarray, area: np.ndarr
     """The detected rock cells against the true ones over the map's hillshade: true positives,
     false positives and misses (true rock cells not flagged, observed or not) within the scored
     ``area``."""
-    fig, ax = plt.subplots(figsize=(9, 9))
+    fig, ax = subplots(figsize=(9, 9))
     ny, nx = grid.shape
     ext = (grid.x0, grid.x0 + nx * grid.resolution, grid.y0, grid.y0 + ny * grid.resolution)
     ax.imshow(hillshade(grid.elevation, grid.resolution), origin="lower", extent=ext, cmap="gray",

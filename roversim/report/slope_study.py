@@ -24,11 +24,10 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-import matplotlib.pyplot as plt
 import numpy as np
 
-import roversim.report  # noqa: F401  (Agg backend)
 from roversim.io import atomic_writer, save_figure, write_json, write_text
+from roversim.report import subplots  # pyplot on first use, Agg backend
 from roversim.report.provenance import versions_line
 from roversim.report.trial_rows import cell_float, format_interval, unique_trials
 from roversim.rover.slip import benchnav_slip
@@ -247,7 +246,7 @@ def plot_slip_vs_slope(s: dict[str, Any], rows: list[dict[str, str]], path: Path
     reference points. Cells where some drive did not climb are drawn with open markers."""
     soils = s["soils"]
     xmax = max(max(s["slopes_deg"]), 25.0) + 1.0
-    fig, axes = plt.subplots(1, len(soils), figsize=(5.2 * len(soils), 5.4), sharey=True,
+    fig, axes = subplots(1, len(soils), figsize=(5.2 * len(soils), 5.4), sharey=True,
                              layout="constrained", squeeze=False)
     ok = [r for r in unique_trials(rows) if not r.get("error")]
     for ax, soil in zip(axes[0], soils):

@@ -28,11 +28,10 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-import matplotlib.pyplot as plt
 import numpy as np
 
-import roversim.report  # noqa: F401  (Agg backend)
 from roversim.io import save_figure, write_json, write_text
+from roversim.report import subplots  # pyplot on first use, Agg backend
 from roversim.report.provenance import versions_line
 from roversim.report.trial_rows import cell_float, format_interval, unique_trials
 from roversim.stats import mean_interval
@@ -181,7 +180,7 @@ def plot_axis(s: dict[str, Any], axis: str, metric: str, label: str, path: Path)
             continue
         rest = ", ".join(f"{k}={g['values'][k]}" for k in others)
         lines[(g["method"], rest)].append((xpos[json.dumps(g["values"][axis])], g[metric]))
-    fig, ax = plt.subplots(figsize=(10.5, 4.8), layout="constrained")
+    fig, ax = subplots(figsize=(10.5, 4.8), layout="constrained")
     rests = list(dict.fromkeys(r for _, r in lines))
     styles = {m: ls for m, ls in zip(s["methods"], ["--", "-", "-.", ":", (0, (5, 1)), (0, (1, 1))])}
     for (method, rest), pts in lines.items():

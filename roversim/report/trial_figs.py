@@ -5,12 +5,11 @@ from __future__ import annotations
 
 from pathlib import Path
 
-import matplotlib.pyplot as plt
 import numpy as np
 
-import roversim.report  # noqa: F401  (Agg backend)
 from roversim.geometry import transform_points
 from roversim.io import save_figure
+from roversim.report import subplots  # pyplot on first use, Agg backend
 
 
 def _thin(pts: np.ndarray, n: int = 20000) -> np.ndarray:
@@ -23,7 +22,7 @@ def _thin(pts: np.ndarray, n: int = 20000) -> np.ndarray:
 def plot_trial(pair: dict, T_init: np.ndarray, T_est: np.ndarray, path: Path, title: str) -> None:
     tgt = _thin(np.asarray(pair["target"]))
     src = _thin(np.asarray(pair["source"]))
-    fig, axes = plt.subplots(1, 2, figsize=(13, 6), sharex=True, sharey=True)
+    fig, axes = subplots(1, 2, figsize=(13, 6), sharex=True, sharey=True)
     for ax, T, name in ((axes[0], T_init, "initial guess"), (axes[1], T_est, "after registration")):
         ax.scatter(tgt[:, 0], tgt[:, 1], s=0.3, c="0.5", label="target (map k-1)")
         m = transform_points(T, src)
