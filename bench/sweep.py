@@ -9,6 +9,10 @@ included). Metrics:
 - ``trials_per_s``: throughput with 2 workers (all cores of this machine);
 - ``trials_per_s_1``: throughput with 1 worker;
 - ``scaling_2_vs_1`` = ``trials_per_s / trials_per_s_1`` (acceptance: at least 1.6);
+- ``trials_per_s_1_thread``: 1 worker on one thread (``ROVERSIM_THREADS=1``, BLAS on one
+  thread), and ``scaling_2_vs_1_thread`` = ``trials_per_s / trials_per_s_1_thread``: what a
+  second core adds (a single worker alone casts on every core, so ``scaling_2_vs_1`` compares
+  two cores with about 1.3);
 - ``table1_minutes``: the full study's trial count over ``trials_per_s`` (a projection; the
   README gives the measured time of a full run);
 - ``identical``: 1 if both runs wrote the same results (timing columns aside), else 0;
@@ -21,6 +25,7 @@ included). Metrics:
 
 from __future__ import annotations
 
+import contextlib
 import csv
 import os
 import tempfile
@@ -29,6 +34,7 @@ from pathlib import Path
 
 from roversim.config import load_scenario
 from roversim.experiments.study import run_study, trial_count
+from roversim.threads import one_thread
 
 ROOT = Path(__file__).resolve().parents[1]
 TERRAINS = 8
@@ -46,20 +52,23 @@ def run() -> dict[str, float]:
     n = trial_count(scen)
     times, results = {}, {}
     with tempfile.TemporaryDirectory() as tmp:
-        for workers in (1, 2):
-            out = Path(tmp) / f"w{workers}"
+        for key, workers in (("1", 1), ("2", 2), ("1_thread", 1)):
+            out = Path(tmp) / f"w{key}"
             t0 = time.perf_counter()
-            run_study(scen, out, workers=workers, progress=False)
-            times[workers] = time.perf_counter() - t0
-            results[workers] = _rows(out / "trials.csv")
+            with one_thread() if key == "1_thread" else contextlib.nullcontext():
+                run_study(scen, out, workers=workers, progress=False)
+            times[key] = time.perf_counter() - t0
+            results[key] = _rows(out / "trials.csv")
         ray = _ray_cluster(scen, Path(tmp) / "ray")
-    tps1, tps2 = n / times[1], n / times[2]
+    tps1, tps2, tps1t = n / times["1"], n / times["2"], n / times["1_thread"]
     out = {"trials": float(n), "trials_per_s": tps2, "trials_per_s_1": tps1,
-           "scaling_2_vs_1": tps2 / tps1, "table1_minutes": trial_count(full) / tps2 / 60.0,
-           "identical": float(results[1] == results[2])}
+           "scaling_2_vs_1": tps2 / tps1, "trials_per_s_1_thread": tps1t,
+           "scaling_2_vs_1_thread": tps2 / tps1t,
+           "table1_minutes": trial_count(full) / tps2 / 60.0,
+           "identical": float(results["1"] == results["2"] == results["1_thread"])}
     if ray is not None:
         out["trials_per_s_ray_cluster"] = n / ray[0]
-        out["identical_ray_cluster"] = float(ray[1] == results[1])
+        out["identical_ray_cluster"] = float(ray[1] == results["1"])
     return out
 
 

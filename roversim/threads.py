@@ -8,6 +8,8 @@ ray casts nor the compiled registration depend on the thread count for their res
 from __future__ import annotations
 
 import os
+from collections.abc import Iterator
+from contextlib import contextmanager
 
 THREADS_ENV = "ROVERSIM_THREADS"
 
@@ -29,3 +31,21 @@ def compiled_threads() -> int:
     if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
         numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
     return default_threads() or numba.get_num_threads()
+
+
+@contextmanager
+def one_thread() -> Iterator[None]:
+    """This process's casts, compiled loops and BLAS on one thread (``$ROVERSIM_THREADS`` set
+    to 1 and ``threadpoolctl``), as a sweep worker's; the earlier setting back afterwards."""
+    from threadpoolctl import threadpool_limits
+
+    before = os.environ.get(THREADS_ENV)
+    os.environ[THREADS_ENV] = "1"
+    try:
+        with threadpool_limits(limits=1):
+            yield
+    finally:
+        if before is None:
+            os.environ.pop(THREADS_ENV, None)
+        else:
+            os.environ[THREADS_ENV] = before

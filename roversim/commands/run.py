@@ -38,7 +38,7 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    help="run seeds SEED .. SEED+N-1 (one folder each, resumable) and write the "
                         "median and range of the headline figures (seeds.json, seeds.md, seeds.png)")
     p.add_argument("--workers", type=int, default=None,
-                   help="with --seeds: worker processes (default: all cores)")
+                   help="with --seeds: processes running seeds, this one included (default: all cores)")
     p.set_defaults(func=run)
 
 

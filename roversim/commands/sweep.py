@@ -27,7 +27,8 @@ def add_parser(sub: argparse._SubParsersAction) -> None:
                    "scenario name (e.g. study_table1; list: `roversim scenarios`)")
     p.add_argument("--out", required=True, help="study folder (created; resumed if it has "
                    "trials; locked while the sweep runs)")
-    p.add_argument("--workers", type=int, default=None, help="worker processes (default: all cores)")
+    p.add_argument("--workers", type=int, default=None,
+                   help="processes working on trials, this one included (default: all cores)")
     p.add_argument("--executor", choices=["local", "ray"], default="local")
     p.add_argument("--address", default=None, help="Ray cluster address (default: a local Ray)")
     p.add_argument("--trials", type=int, default=None, metavar="N", help=TRIALS_HELP)

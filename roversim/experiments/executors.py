@@ -11,9 +11,8 @@ from __future__ import annotations
 import multiprocessing as mp
 import os
 import socket
-from collections.abc import Callable, Iterator, Sequence
+from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
-from contextlib import contextmanager
 from typing import Any
 
 from tqdm import tqdm
@@ -21,7 +20,7 @@ from tqdm import tqdm
 from roversim.errors import ConfigError
 from roversim.experiments.parent_watch import die_with_parent
 from roversim.progress import bar
-from roversim.threads import THREADS_ENV
+from roversim.threads import one_thread
 
 # one thread per worker for BLAS and OpenMP: read when a process imports numpy, so set before
 # the workers start (they inherit it)
@@ -62,7 +61,8 @@ def run_local(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callabl
     the first second while the pool's workers start (about 2 s each), and it keeps the pool's
     queue topped up between its own tasks; at the end it takes back the queued tasks no worker
     has started, so no core idles while another works through a queue. Alone (``workers ==
-    1``) it casts and runs compiled loops on every core; beside a pool, on one (``ROVERSIM_THREADS=1``, BLAS on one thread)."""
+    1``) it casts and runs compiled loops on every core; beside a pool, on one
+    (:func:`roversim.threads.one_thread`)."""
     bar = _progress(sum(weight(t) for t in tasks), desc, progress)
 
     def run_here(t: Any) -> None:
@@ -80,7 +80,7 @@ def run_local(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callabl
         pool = ProcessPoolExecutor(max_workers=workers - 1, mp_context=ctx,
                                    initializer=_worker_init, initargs=(os.getpid(),))
         try:
-            with _one_thread_here():
+            with one_thread():
                 pending: dict[Any, Any] = {}
                 it = iter(tasks)
                 limit = 4 * (workers - 1)  # the pool busy while this process runs a task
@@ -120,23 +120,6 @@ def run_local(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callabl
         pool.shutdown(wait=False)  # every result is in: the workers exit while the caller reports
     finally:
         bar.close()
-
-
-@contextmanager
-def _one_thread_here() -> Iterator[None]:
-    """This process's casts, compiled loops and BLAS on one thread, as a pool worker's."""
-    from threadpoolctl import threadpool_limits
-
-    before = os.environ.get(THREADS_ENV)
-    os.environ[THREADS_ENV] = "1"
-    try:
-        with threadpool_limits(limits=1):
-            yield
-    finally:
-        if before is None:
-            os.environ.pop(THREADS_ENV, None)
-        else:
-            os.environ[THREADS_ENV] = before
 
 
 ADDRESS_TIMEOUT_S = 5.0
