@@ -115,7 +115,7 @@ def run_local(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callabl
                     else:
                         break
         except BaseException:
-            pool.shutdown(wait=True)
+            pool.shutdown(wait=True, cancel_futures=True)  # queued tasks are not run
             raise
         pool.shutdown(wait=False)  # every result is in: the workers exit while the caller reports
     finally:
