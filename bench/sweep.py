@@ -12,7 +12,7 @@ included). Metrics:
 - ``trials_per_s_1_thread``: 1 worker on one thread (``ROVERSIM_THREADS=1``, BLAS on one
   thread), and ``scaling_2_vs_1_thread`` = ``trials_per_s / trials_per_s_1_thread``: what a
   second core adds (a single worker alone casts on every core, so ``scaling_2_vs_1`` compares
-  two cores with about 1.3);
+  with a worker that may use more than one);
 - ``table1_minutes``: the full study's trial count over ``trials_per_s`` (a projection; the
   README gives the measured time of a full run);
 - ``identical``: 1 if both runs wrote the same results (timing columns aside), else 0;

@@ -21,15 +21,9 @@ def default_threads() -> int:
 
 
 def compiled_threads() -> int:
-    """Threads for the compiled (Numba) loops: ``$ROVERSIM_THREADS``, or every thread Numba has.
-
-    Numba's threading layer is chosen once per process; unless the user chose one
-    (``NUMBA_THREADING_LAYER``), OpenMP and Numba's own work queue come before TBB, whose probe
-    warns when an older TBB (such as one bundled by another wheel) is on the path."""
+    """Threads for the compiled (Numba) loops: ``$ROVERSIM_THREADS``, or every thread Numba has."""
     import numba
 
-    if "NUMBA_THREADING_LAYER" not in os.environ and "NUMBA_THREADING_LAYER_PRIORITY" not in os.environ:
-        numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
     return default_threads() or numba.get_num_threads()
 
 

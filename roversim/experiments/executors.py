@@ -12,7 +12,7 @@ import multiprocessing as mp
 import os
 import socket
 from collections.abc import Callable, Sequence
-from concurrent.futures import FIRST_COMPLETED, ProcessPoolExecutor, wait
+from concurrent.futures import FIRST_COMPLETED, Future, ProcessPoolExecutor, wait
 from typing import Any
 
 from tqdm import tqdm
@@ -65,61 +65,63 @@ def run_local(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callabl
     (:func:`roversim.threads.one_thread`)."""
     bar = _progress(sum(weight(t) for t in tasks), desc, progress)
 
-    def run_here(t: Any) -> None:
-        on_result(fn(t))
+    def done(t: Any, result: Any) -> None:
+        on_result(result)
         bar.update(weight(t))
 
     try:
         if workers <= 1 or len(tasks) <= 1:
             for t in tasks:
-                run_here(t)
+                done(t, fn(t))
             return
         _single_threaded_env()
-
-        ctx = mp.get_context("spawn")
-        pool = ProcessPoolExecutor(max_workers=workers - 1, mp_context=ctx,
+        pool = ProcessPoolExecutor(max_workers=workers - 1, mp_context=mp.get_context("spawn"),
                                    initializer=_worker_init, initargs=(os.getpid(),))
         try:
             with one_thread():
-                pending: dict[Any, Any] = {}
-                it = iter(tasks)
-                limit = 4 * (workers - 1)  # the pool busy while this process runs a task
-
-                def collect(timeout: float | None) -> None:
-                    done, _ = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
-                    for fut in done:
-                        t = pending.pop(fut)
-                        on_result(fut.result())
-                        bar.update(weight(t))
-
-                def steal() -> Any:
-                    """The last queued task the pool has not started (``_END``: none)."""
-                    for fut in reversed(list(pending)):
-                        if fut.cancel():
-                            return pending.pop(fut)
-                    return _END
-
-                while True:
-                    for t in it if len(pending) < limit else ():
-                        pending[pool.submit(fn, t)] = t
-                        if len(pending) >= limit:
-                            break
-                    collect(0)
-                    t = next(it, _END)
-                    if t is _END:  # near the end: take back what the pool has not started
-                        t = steal()
-                    if t is not _END:
-                        run_here(t)
-                    elif pending:
-                        collect(None)
-                    else:
-                        break
+                _beside_pool(pool, fn, tasks, done, limit=4 * (workers - 1))
         except BaseException:
             pool.shutdown(wait=True, cancel_futures=True)  # queued tasks are not run
             raise
         pool.shutdown(wait=False)  # every result is in: the workers exit while the caller reports
     finally:
         bar.close()
+
+
+def _beside_pool(pool: ProcessPoolExecutor, fn: Callable[[Any], Any], tasks: Sequence[Any],
+                 done: Callable[[Any, Any], None], limit: int) -> None:
+    """Every task run once, here or in ``pool``, each ``done(task, result)``: up to ``limit``
+    queued in the pool (it stays busy while this process runs a task), the rest run here; at
+    the end, the queued tasks no worker has started are taken back (``Future.cancel``)."""
+    pending: dict[Future, Any] = {}
+    it = iter(tasks)
+
+    def collect(timeout: float | None) -> None:
+        finished, _ = wait(pending, timeout=timeout, return_when=FIRST_COMPLETED)
+        for fut in finished:
+            done(pending.pop(fut), fut.result())
+
+    def steal() -> Any:
+        for fut in reversed(list(pending)):
+            if fut.cancel():
+                return pending.pop(fut)
+        return _END
+
+    while True:
+        for t in it if len(pending) < limit else ():
+            pending[pool.submit(fn, t)] = t
+            if len(pending) >= limit:
+                break
+        collect(0)
+        t = next(it, _END)
+        if t is _END:  # near the end: take back what the pool has not started
+            t = steal()
+        if t is not _END:
+            done(t, fn(t))
+        elif pending:
+            collect(None)
+        else:
+            return
 
 
 ADDRESS_TIMEOUT_S = 5.0

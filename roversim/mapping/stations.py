@@ -102,19 +102,20 @@ class _ShiftedOverlap:
             x = pts[:, 0] + fx * resolution  # the x of ``pts + [fx res, fy res, 0]``
             before = _cell_ij(pts + [fx * resolution, fy * resolution, 0.0], resolution)
             j = before[:, 1] - int(before[:, 1].min())
+            nj = int(j.max()) + 1
             i = before[:, 0]
-            self.phases.append((x, i, j, int(j.max()) + 1))
+            self.phases.append((x, j, nj, i * nj + j, int(i.min()), int(i.max())))
 
     def __call__(self, s: float) -> float:
         vals = []
-        for x, i_before, j, nj in self.phases:
+        for x, j, nj, key_before, i_min, i_max in self.phases:
             i_cur = np.floor((x + s) / self.res).astype(np.int64)
-            lo = min(int(i_before.min()), int(i_cur.min()))
-            ni = max(int(i_before.max()), int(i_cur.max())) - lo + 1
+            lo = min(i_min, int(i_cur.min()))
+            ni = max(i_max, int(i_cur.max())) - lo + 1
             grid = np.zeros(ni * nj, np.uint8)
-            grid[(i_before - lo) * nj + j] = 1
+            grid[key_before - lo * nj] = 1
             mine = np.zeros_like(grid)
-            mine[(i_cur - lo) * nj + j] = 1
+            mine[i_cur * nj + j - lo * nj] = 1
             n_cur = int(np.count_nonzero(mine))
             vals.append(float("nan") if n_cur == 0 else
                         float(np.count_nonzero(mine & grid)) / n_cur)

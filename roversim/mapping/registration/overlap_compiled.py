@@ -27,7 +27,9 @@ Degrees of freedom ``2d`` and ``3d`` (x, y, z and yaw); ``6dof`` stays with the 
 from __future__ import annotations
 
 import math
+import os
 
+import numba
 import numpy as np
 from numba import njit, prange
 
@@ -40,6 +42,12 @@ SLACK_M = 1e-9  # rounding allowance of the remembered-candidates test (m)
 CANDIDATES = 4  # nearest points remembered per source point between searches
 PARALLEL_MIN = 4000  # fewer rows than this pair on one thread (a parallel launch costs more)
 DOF_CODES = {"2d": 0, "3d": 1}
+
+# Numba picks its threading layer once per process, at the first parallel call: unless the user
+# chose one, OpenMP and Numba's own work queue before TBB, whose probe warns when an older TBB
+# (such as one bundled by another wheel) is on the path
+if not {"NUMBA_THREADING_LAYER", "NUMBA_THREADING_LAYER_PRIORITY"} & set(os.environ):
+    numba.config.THREADING_LAYER_PRIORITY = ["omp", "workqueue", "tbb"]
 
 
 @njit(cache=True)
