@@ -8,6 +8,9 @@ Metrics (world building excluded from the real-time factors and reported on its 
 - ``realtime_factor_terramechanics``: the same drive, same run, with ``slip.model:
   terramechanics`` (lunar regolith: the wheels sink and get soil forces every physics step)
   instead of the prescribed constant slip;
+- ``realtime_factor_terramechanics_numpy``: the same terramechanics drive with the soil step in
+  NumPy throughout (``SoilContact(compiled=False)``, the formulation the compiled step is tested
+  against), and ``soil_step_speedup`` its wall time over the compiled one's;
 - ``bare_step_realtime_factor``: the floor: the drive's own ``p.stepSimulation`` calls alone
   (each timed in the same drive: the same world, rover and contacts, step by step),
   simulated / wall seconds;
@@ -33,6 +36,7 @@ from unittest import mock
 
 from roversim.config import load_scenario
 from roversim.rover import drive_straight
+from roversim.rover.soil_contact import SoilContact
 from roversim.sim import build_field, build_simulation
 
 DISTANCE_M = 20.0
@@ -92,6 +96,8 @@ def run() -> dict[str, float]:
     soil = scen.model_copy(deep=True)
     soil.slip.model = "terramechanics"
     sim_t, wall_t, _, _ = _drive(soil, field, meshes)
+    with mock.patch.object(SoilContact.__init__, "__kwdefaults__", {"compiled": False}):
+        sim_n, wall_n, _, _ = _drive(soil, field, meshes)
     steps = int(round(sim / scen.world.timestep_s))
     sim_bare = steps * scen.world.timestep_s
     bare_loop = sim_bare / _bare_steps(scen, field, meshes, steps)
@@ -102,6 +108,8 @@ def run() -> dict[str, float]:
         "realtime_factor": sim / wall,
         "realtime_factor_cpu": sim / cpu,
         "realtime_factor_terramechanics": sim_t / wall_t,
+        "realtime_factor_terramechanics_numpy": sim_n / wall_n,
+        "soil_step_speedup": wall_n / wall_t,
         "bare_step_realtime_factor": sim_p / physics[0],
         "fraction_of_bare_step": physics[0] / wall_p,
         "bare_loop_realtime_factor": bare_loop,

@@ -211,12 +211,13 @@ class RoverBody:
         velocities and angular velocities, (k, 3) each."""
         st = p.getLinkStates(self.id, self.layout.wheel_links, computeLinkVelocity=1,
                              computeForwardKinematics=1, physicsClientId=self.client)
-        pos = np.array([s[0] for s in st])
-        q = np.array([s[1] for s in st])
-        x, y, z, w = q[:, 0], q[:, 1], q[:, 2], q[:, 3]
-        axle = np.column_stack([2.0 * (x * y - z * w), 1.0 - 2.0 * (x * x + z * z),
-                                2.0 * (y * z + x * w)])
-        return pos, axle, np.array([s[6] for s in st]), np.array([s[7] for s in st])
+        a = np.array([s[0] + s[1] + s[6] + s[7] for s in st])   # (k, 13), one conversion
+        x, y, z, w = a[:, 3], a[:, 4], a[:, 5], a[:, 6]
+        axle = np.empty((len(a), 3))
+        axle[:, 0] = 2.0 * (x * y - z * w)
+        axle[:, 1] = 1.0 - 2.0 * (x * x + z * z)
+        axle[:, 2] = 2.0 * (y * z + x * w)
+        return a[:, 0:3], axle, a[:, 7:10], a[:, 10:13]
 
     def push_wheels(self, forces: np.ndarray, points: np.ndarray, torques: np.ndarray) -> None:
         """External force at a world point and torque on each wheel for the next physics step

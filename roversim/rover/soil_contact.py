@@ -1,4 +1,5 @@
-"""Wheel-soil forces for the rover's wheels, from their state in the world (plain numpy).
+"""Wheel-soil forces for the rover's wheels, from their state in the world (NumPy; rolling wheels by
+the same step compiled, :mod:`roversim.rover.soil_compiled`).
 
 Every physics step, per wheel: the ground's tangent plane under the wheel (the mesh triangle
 under its lowest point, :meth:`roversim.terrain.ground.Ground.surface`); sinkage z = r - d for
@@ -33,6 +34,7 @@ import math
 
 import numpy as np
 
+from roversim.rover.soil_compiled import pack, rolling_wrenches
 from roversim.terrain.ground import Ground
 from roversim.terramechanics.wheel import WheelSoilModel
 
@@ -63,10 +65,19 @@ class SoilContact:
     """The soil under a rover's wheels: ``wrenches`` turns wheel states into soil forces."""
 
     def __init__(self, model: WheelSoilModel, ground: Ground, wheel_load_n: float,
-                 wheel_mass_share_kg: float, timestep_s: float) -> None:
+                 wheel_mass_share_kg: float, timestep_s: float, *, compiled: bool = True) -> None:
         self.dt = float(timestep_s)
         self.model = model
         self.ground = ground
+        # rolling wheels by the compiled step (soil_compiled); False: this module's NumPy
+        # formulation throughout, the reference the tests compare the compiled step with
+        self.compiled = bool(compiled)
+        self._kernel_model = pack(model)
+        if ground.heights is None:
+            self._grid = (np.zeros((0, 0)), 0.0, 0.0, 1.0)
+        else:
+            self._grid = (np.ascontiguousarray(ground.heights, float), float(ground.x0),
+                          float(ground.y0), float(ground.resolution))
         z0 = model.sinkage(wheel_load_n, 0.0, rolling=0.0)
         # normal stiffness at the static sinkage (W ~ z^(n + 1/2) for Bekker's law)
         k = (model.soil.n + 0.5) * wheel_load_n / max(z0, 1e-6)
@@ -78,6 +89,7 @@ class SoilContact:
         self._s = np.zeros(0)                    # transient slip, lateral slip and rolling
         self._lat = np.zeros(0)                  # (zero while braked: ``_relax``)
         self._rolling = np.zeros(0)
+        self._packed: np.ndarray | None = None   # the three states as one (k, 3) array
         self._last = (np.zeros(0), np.zeros(0), np.zeros(0, bool), False)
         self.slip_sum = np.zeros(0)     # per wheel, over rolling steps (``take_mean_slip``)
         self.slip_count = np.zeros(0)
@@ -87,6 +99,9 @@ class SoilContact:
         """(forces, application points, torques), world frame, (k, 3) each, for wheels with
         centres, unit axle directions, hub velocities and angular velocities (k, 3); ``held``:
         the wheels are braked."""
+        if self.compiled and not held and self._anchor is None and len(self._s) == len(centres) \
+                and len(self._normal) == len(centres):
+            return self._rolling_compiled(centres, axles, v, w)
         m = self.model
         r = m.r
         # the tangent plane at the rim's lowest point, found with the last step's normal
@@ -136,13 +151,44 @@ class SoilContact:
         # a . (-(r - z) n x F) = -(r - z) F . f = -(r - z) dp
         axial = (r - zc) * dp - sgn * F.torque_nm
         torque = axial[:, None] * axles
+        self._record(s, zc, inside, held)
+        return force, point, torque
+
+    def _rolling_compiled(self, centres: np.ndarray, axles: np.ndarray, v: np.ndarray,
+                          w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`wrenches` of rolling wheels past their first step, by the compiled step (the
+        same formulas; :mod:`roversim.rover.soil_compiled`)."""
+        k = len(centres)
+        force, point, torque = np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
+        s, zc = np.empty(k), np.empty(k)
+        states = self._packed
+        if states is None or states.shape[0] != k or self._s.base is not states:
+            states = np.column_stack([self._s, self._lat, self._rolling])
+        normals = np.ascontiguousarray(self._normal, np.float64)
+        params, nodes, weights = self._kernel_model
+        heights, x0, y0, res = self._grid
+        f64 = np.float64
+        rolling_wrenches(np.ascontiguousarray(centres, f64), np.ascontiguousarray(axles, f64),
+                         np.ascontiguousarray(v, f64), np.ascontiguousarray(w, f64), normals,
+                         states, heights, x0, y0, res, params, nodes, weights, self.dt,
+                         self.damping, REST_SPEED_MPS, MIN_RELAXATION_M, force, point, torque,
+                         s, zc)
+        self._normal = normals
+        # the states as views of the one array the next compiled step updates in place (the
+        # NumPy steps replace these arrays, never write into them)
+        self._packed = states
+        self._s, self._lat, self._rolling = states[:, 0], states[:, 1], states[:, 2]
+        self._record(s, zc, zc > 0.0, False)
+        return force, point, torque
+
+    def _record(self, s: np.ndarray, zc: np.ndarray, inside: np.ndarray, held: bool) -> None:
+        """Keep the step's slip, sinkage and contact, and add rolling steps to the mean slip."""
         self._last = (s, zc, inside, held)
         if not held:
             if len(self.slip_sum) != len(s):
                 self.slip_sum, self.slip_count = np.zeros(len(s)), np.zeros(len(s))
             self.slip_sum += s * inside
             self.slip_count += inside
-        return force, point, torque
 
     @property
     def slip(self) -> np.ndarray:

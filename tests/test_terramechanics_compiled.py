@@ -1,0 +1,106 @@
+"""The compiled wheel-soil step against its NumPy formulation (a second backend of the same
+formulas): the model's integrals on random wheel states for every soil preset, and a rover's
+soil contact over a sequence of steps on rolling ground with brake, release and wheels leaving
+the soil. Only the order of the quadrature sums differs, so they agree to 1e-12 relative.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from roversim.rover.soil_compiled import forces_many, pack
+from roversim.rover.soil_contact import SoilContact
+from roversim.terrain.ground import Ground
+from roversim.terramechanics import SOILS, Soil, WheelSoilModel
+
+R, B = 0.2, 0.16
+FIELDS = ("load_n", "drawbar_n", "torque_nm", "lateral_n", "compaction_n", "theta_f")
+SOIL_CASES = [*SOILS, "rebound_and_n1"]
+
+
+def _soil(name: str) -> Soil:
+    if name == "rebound_and_n1":   # the two branches no preset takes: rear contact, n(s)
+        return Soil(n=0.8, rebound=0.3, n1=0.4, k_x1=0.02, k_y1=0.01)
+    return SOILS[name]
+
+
+def _close(a: np.ndarray, b: np.ndarray, rel: float = 1e-12) -> bool:
+    return bool(np.all(np.abs(a - b) <= rel * (np.abs(b).max() + 1e-30)))
+
+
+@pytest.mark.parametrize("name", SOIL_CASES)
+def test_compiled_forces_equal_the_numpy_model(name):
+    m = WheelSoilModel(_soil(name), R, B, grouser_height_m=0.01)
+    rng = np.random.default_rng(5)
+    k = 400
+    z = rng.uniform(-0.01, 0.08, k)           # some wheels out of the soil
+    s = rng.uniform(-1.0, 1.0, k)
+    lateral = rng.uniform(-1.5, 1.5, k)
+    beta = np.arctan(lateral)
+    rolling = np.where(rng.random(k) < 0.2, 0.0, rng.uniform(0.0, 1.0, k))
+    ref = m.forces(z, s, beta, rolling, lateral)
+    got = forces_many(z, s, beta, rolling, lateral, *pack(m))
+    for i, name_ in enumerate(FIELDS):
+        assert _close(got[:, i], getattr(ref, name_)), name_
+    assert np.all(got[z <= 0.0, :5] == 0.0)
+    assert np.abs(ref.drawbar_n).max() > 1.0 and np.abs(ref.lateral_n).max() > 1.0
+
+
+def _wheels(t: int, rng: np.random.Generator, ground: Ground) -> tuple[np.ndarray, ...]:
+    """Six wheel states at step t: hubs near the rolling ground, axles turned a little, hub
+    speeds and spins that start from rest and vary."""
+    centres = np.column_stack([np.linspace(1.0, 3.0, 6) + 0.002 * t,
+                               np.repeat([1.0, 1.6], 3), np.full(6, 0.0)])
+    centres[:, 2] = ground.height_at(centres[:, 0], centres[:, 1]) + rng.uniform(0.16, 0.21, 6)
+    yaw = rng.uniform(-0.1, 0.1, 6)
+    axles = np.column_stack([-np.sin(yaw), np.cos(yaw), rng.uniform(-0.05, 0.05, 6)])
+    axles /= np.linalg.norm(axles, axis=1, keepdims=True)
+    speed = min(t, 10) * 0.01
+    v = np.column_stack([speed + rng.normal(0.0, 0.01, 6), rng.normal(0.0, 0.01, 6),
+                         rng.normal(0.0, 0.01, 6)])
+    w = axles * ((speed / R) * rng.uniform(0.8, 1.4, 6))[:, None]
+    return centres, axles, v, w
+
+
+def test_compiled_soil_step_equals_the_numpy_step():
+    """Both steps from the same states over 60 steps (first contact, rolling, braking for
+    five steps, the release, rolling again), their own states carried: the same wrenches,
+    slip, sinkage and mean slip; the compiled step is the one that ran on the rolling steps."""
+    x = np.arange(0.0, 6.01, 0.25)
+    heights = 0.05 * np.sin(x)[None, :] + 0.02 * np.cos(2.0 * x)[:, None]
+    ground = Ground(resolution=0.25, heights=heights, extent=(0.0, 6.0, 0.0, 6.0))
+    model = WheelSoilModel(SOILS["toyoura_sand"], R, B)
+    fast, ref = (SoilContact(model, ground, 40.0, 4.0, 1.0 / 120.0, compiled=c)
+                 for c in (True, False))
+    rng = np.random.default_rng(11)
+    compiled_steps, out_of_soil = 0, 0
+    for t in range(60):
+        held = 30 <= t < 35
+        state = _wheels(t, rng, ground)
+        used = fast.compiled and not held and fast._anchor is None and len(fast._s) == 6
+        got, want = fast.wrenches(*state, held=held), ref.wrenches(*state, held=held)
+        compiled_steps += used
+        for a, b in zip(got, want):
+            assert _close(a, b), t
+        assert _close(np.nan_to_num(fast.slip), np.nan_to_num(ref.slip)), t
+        assert np.array_equal(fast.in_soil, ref.in_soil)
+        assert _close(fast.sinkage, ref.sinkage)
+        out_of_soil += int((~ref.in_soil).sum())
+        if t == 40:
+            assert fast.take_mean_slip() == pytest.approx(ref.take_mean_slip(), rel=1e-12)
+    assert compiled_steps >= 50
+    assert 0 < out_of_soil < 300   # wheels in and out of the soil
+
+
+def test_compiled_step_on_level_ground_equals_the_numpy_step():
+    """The plane z = 0 (no height grid): the same wrenches from both steps."""
+    model = WheelSoilModel(SOILS["lunar_regolith"], R, B)
+    fast, ref = (SoilContact(model, Ground(), 22.0, 4.0, 1.0 / 120.0, compiled=c)
+                 for c in (True, False))
+    rng = np.random.default_rng(3)
+    for t in range(20):
+        c, a, v, w = _wheels(t, rng, Ground())
+        c[:, 2] = rng.uniform(0.17, 0.205, 6)
+        for g, r in zip(fast.wrenches(c, a, v, w), ref.wrenches(c, a, v, w)):
+            assert _close(g, r), t
