@@ -8,6 +8,10 @@ Metrics:
 - ``steps_per_cpu_s``: the same per CPU second of this process (less sensitive to other load
   on the machine; the depth camera's Embree threads count too);
 - ``realtime_factor``: simulated seconds per wall-clock second of stepping;
+- ``floor_fraction``: the share of the stepping's wall time spent in PyBullet's step
+  (``p.stepSimulation``) and the depth camera's Embree calls (``EmbreeCaster.cast`` and
+  ``occluded_dirs``), each call timed, in a second pass over the same steps; ``1 -
+  floor_fraction`` is the Python around physics and rays (target: under a third);
 - ``reset_first_s``: the first reset (rock meshes, PyBullet world, Embree scene, rover,
   settling, 8-frame panorama);
 - ``reset_s``: mean wall time of the following resets (the world is kept: the rover is reset
@@ -28,19 +32,48 @@ from __future__ import annotations
 
 import functools
 import time
+from collections.abc import Callable
+from unittest import mock
 
 import gymnasium as gym
 import numpy as np
 
 import roversim  # noqa: F401  (registers the ids)
 from roversim.envs.agents import HeuristicAgent
+from roversim.sensors.embree import EmbreeCaster
+from roversim.world._pybullet import p
 
 STEPS = 600
 VECTOR_STEPS = 300
 ENV_ID = "roversim/LunarNav-v0"
 
 
-def _stepping(env_id: str, **kwargs) -> tuple[float, float, float]:
+def _timed(spent: list[float], fn: Callable) -> Callable:
+    """``fn`` adding its wall time to ``spent[0]``."""
+    def wrapper(*args, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            spent[0] += time.perf_counter() - t0
+    return wrapper
+
+
+def _floor_fraction(env_id: str) -> float:
+    """Share of ``_stepping``'s wall time in PyBullet's step and the Embree calls."""
+    spent = [0.0]
+    with mock.patch.object(p, "stepSimulation", _timed(spent, p.stepSimulation)), \
+            mock.patch.object(EmbreeCaster, "cast", _timed(spent, EmbreeCaster.cast)), \
+            mock.patch.object(EmbreeCaster, "occluded_dirs",
+                              _timed(spent, EmbreeCaster.occluded_dirs)):
+        sps, _, _ = _stepping(env_id, spent=spent)
+    return spent[0] * sps / STEPS
+
+
+def _stepping(env_id: str, spent: list[float] | None = None, **kwargs
+              ) -> tuple[float, float, float]:
+    """(steps/s, steps per CPU s, real-time factor) over ``STEPS`` steps; ``spent``: a timer
+    the calls outside the stepping (warm-up, resets) are taken back from."""
     env = gym.make(env_id, **kwargs)
     try:
         agent = HeuristicAgent(env)
@@ -49,6 +82,8 @@ def _stepping(env_id: str, **kwargs) -> tuple[float, float, float]:
             obs, *_ = env.step(agent.act(obs))
         wall = cpu = 0.0
         n = 0
+        if spent is not None:
+            spent[0] = 0.0
         while n < STEPS:
             a = agent.act(obs)
             w0, c0 = time.perf_counter(), time.process_time()
@@ -57,7 +92,10 @@ def _stepping(env_id: str, **kwargs) -> tuple[float, float, float]:
             cpu += time.process_time() - c0
             n += 1
             if term or trunc:
+                before = spent[0] if spent is not None else 0.0
                 obs, _ = env.reset()
+                if spent is not None:
+                    spent[0] = before
         sim = n * env.unwrapped.cfg.control_dt_s
         return n / wall, n / cpu, sim / wall
     finally:
@@ -127,6 +165,7 @@ def run() -> dict[str, float]:
         "steps_per_s": sps,
         "steps_per_cpu_s": sps_cpu,
         "realtime_factor": rtf,
+        "floor_fraction": _floor_fraction("roversim/LunarNav-v0"),
     }
     out["reset_first_s"], out["reset_s"] = _resets()
     space = gym.make(ENV_ID).action_space
