@@ -10,7 +10,8 @@ Metrics (world building excluded from the real-time factors and reported on its 
   instead of the prescribed constant slip;
 - ``realtime_factor_terramechanics_numpy``: the same terramechanics drive with the soil step in
   NumPy throughout (``SoilContact(compiled=False)``, the formulation the compiled step is tested
-  against), and ``soil_step_speedup`` its wall time over the compiled one's;
+  against), and ``terramechanics_speedup_vs_numpy`` the ratio of the two real-time factors
+  (whole drives; the compiled kernels are loaded or compiled before either is timed);
 - ``bare_step_realtime_factor``: the floor: the drive's own ``p.stepSimulation`` calls alone
   (each timed in the same drive: the same world, rover and contacts, step by step),
   simulated / wall seconds;
@@ -34,10 +35,13 @@ from __future__ import annotations
 import time
 from unittest import mock
 
+import numpy as np
+
 from roversim.config import load_scenario
 from roversim.rover import drive_straight
 from roversim.rover.soil_contact import SoilContact
 from roversim.sim import build_field, build_simulation
+from roversim.terramechanics import WheelSoilModel, soil_preset
 
 DISTANCE_M = 20.0
 
@@ -69,6 +73,17 @@ def _drive(scen, field, meshes, physics: list[float] | None = None
         return log.duration_s, wall, cpu, s.timings_s["world"]
 
 
+def _warm_soil_step(field) -> None:
+    """Two soil steps on resting wheels, so that Numba's compile (or cache load) of the
+    compiled step is not timed in the drive."""
+    model = WheelSoilModel(soil_preset("lunar_regolith"), 0.2, 0.16)
+    contact = SoilContact(model, field.ground, 20.0, 4.0, 1.0 / 120.0)
+    hubs = np.column_stack([np.full(6, 50.0), np.full(6, 50.0), np.full(6, 0.19)])
+    axles, still = np.tile([0.0, 1.0, 0.0], (6, 1)), np.zeros((6, 3))
+    for _ in range(2):
+        contact.wrenches(hubs, axles, still, still)
+
+
 def _bare_steps(scen, field, meshes, n: int) -> float:
     """Wall seconds of ``n`` bare physics steps (``World.step``: ``p.stepSimulation`` in a
     loop) with the rover driving."""
@@ -95,6 +110,7 @@ def run() -> dict[str, float]:
         _, wall_base, _, _ = _drive(scen, field, meshes)
     soil = scen.model_copy(deep=True)
     soil.slip.model = "terramechanics"
+    _warm_soil_step(field)
     sim_t, wall_t, _, _ = _drive(soil, field, meshes)
     with mock.patch.object(SoilContact.__init__, "__kwdefaults__", {"compiled": False}):
         sim_n, wall_n, _, _ = _drive(soil, field, meshes)
@@ -109,7 +125,7 @@ def run() -> dict[str, float]:
         "realtime_factor_cpu": sim / cpu,
         "realtime_factor_terramechanics": sim_t / wall_t,
         "realtime_factor_terramechanics_numpy": sim_n / wall_n,
-        "soil_step_speedup": wall_n / wall_t,
+        "terramechanics_speedup_vs_numpy": (sim_t / wall_t) / (sim_n / wall_n),
         "bare_step_realtime_factor": sim_p / physics[0],
         "fraction_of_bare_step": physics[0] / wall_p,
         "bare_loop_realtime_factor": bare_loop,

@@ -9,9 +9,10 @@ Metrics:
   on the machine; the depth camera's Embree threads count too);
 - ``realtime_factor``: simulated seconds per wall-clock second of stepping;
 - ``floor_fraction``: the share of the stepping's wall time spent in PyBullet's step
-  (``p.stepSimulation``) and the depth camera's Embree calls (``EmbreeCaster.cast`` and
-  ``occluded_dirs``), each call timed, in a second pass over the same steps; ``1 -
-  floor_fraction`` is the Python around physics and rays (target: under a third);
+  (``p.stepSimulation``) and in Embree's own ray calls (the scene's ``cast_rays`` and
+  ``test_occlusions``, without the caster's array handling around them), each call timed, in a
+  second pass over the same steps; ``1 - floor_fraction`` is the Python around physics and
+  rays (target: under a third);
 - ``reset_first_s``: the first reset (rock meshes, PyBullet world, Embree scene, rover,
   settling, 8-frame panorama);
 - ``reset_s``: mean wall time of the following resets (the world is kept: the rover is reset
@@ -59,13 +60,36 @@ def _timed(spent: list[float], fn: Callable) -> Callable:
     return wrapper
 
 
+class _TimedScene:
+    """An Embree scene whose ray calls add their wall time to ``spent[0]``."""
+
+    def __init__(self, scene: object, spent: list[float]) -> None:
+        self._scene, self._spent = scene, spent
+
+    def __getattr__(self, name: str) -> object:
+        attr = getattr(self._scene, name)
+        return _timed(self._spent, attr) if name in ("cast_rays", "test_occlusions") else attr
+
+
+def _with_timed_scene(spent: list[float], method: Callable) -> Callable:
+    """``EmbreeCaster.method`` running on a :class:`_TimedScene` of its scene."""
+    def wrapper(self, *args, **kwargs):
+        scene = self.scene
+        self.scene = _TimedScene(scene, spent)
+        try:
+            return method(self, *args, **kwargs)
+        finally:
+            self.scene = scene
+    return wrapper
+
+
 def _floor_fraction(env_id: str) -> float:
-    """Share of ``_stepping``'s wall time in PyBullet's step and the Embree calls."""
+    """Share of ``_stepping``'s wall time in PyBullet's step and Embree's ray calls."""
     spent = [0.0]
     with mock.patch.object(p, "stepSimulation", _timed(spent, p.stepSimulation)), \
-            mock.patch.object(EmbreeCaster, "cast", _timed(spent, EmbreeCaster.cast)), \
+            mock.patch.object(EmbreeCaster, "cast", _with_timed_scene(spent, EmbreeCaster.cast)), \
             mock.patch.object(EmbreeCaster, "occluded_dirs",
-                              _timed(spent, EmbreeCaster.occluded_dirs)):
+                              _with_timed_scene(spent, EmbreeCaster.occluded_dirs)):
         sps, _, _ = _stepping(env_id, spent=spent)
     return spent[0] * sps / STEPS
 

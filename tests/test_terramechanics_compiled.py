@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from roversim.rover import soil_contact
 from roversim.rover.soil_compiled import forces_many, pack
 from roversim.rover.soil_contact import SoilContact
 from roversim.terrain.ground import Ground
@@ -48,25 +49,44 @@ def test_compiled_forces_equal_the_numpy_model(name):
 
 
 def _wheels(t: int, rng: np.random.Generator, ground: Ground) -> tuple[np.ndarray, ...]:
-    """Six wheel states at step t: hubs near the rolling ground, axles turned a little, hub
-    speeds and spins that start from rest and vary."""
+    """Six wheel states at step t: hubs near the rolling ground (three beyond its grid's edges),
+    axles turned a little, hub speeds that start from rest, reverse from step 45 on, and a
+    wheel that does not spin every seventh step (its direction then comes from the hub) and one
+    at rest every eleventh."""
     centres = np.column_stack([np.linspace(1.0, 3.0, 6) + 0.002 * t,
-                               np.repeat([1.0, 1.6], 3), np.full(6, 0.0)])
+                               np.array([1.0, 1.6, 1.0, 1.6, 6.3, -0.2]), np.full(6, 0.0)])
+    centres[5, 0] = 6.2 + 0.002 * t
     centres[:, 2] = ground.height_at(centres[:, 0], centres[:, 1]) + rng.uniform(0.16, 0.21, 6)
+    centres[0:2, 2] -= 0.03   # in the soil: the wheels that stop
     yaw = rng.uniform(-0.1, 0.1, 6)
     axles = np.column_stack([-np.sin(yaw), np.cos(yaw), rng.uniform(-0.05, 0.05, 6)])
     axles /= np.linalg.norm(axles, axis=1, keepdims=True)
-    speed = min(t, 10) * 0.01
+    speed = min(t, 10) * 0.01 * (-1.0 if t >= 45 else 1.0)
     v = np.column_stack([speed + rng.normal(0.0, 0.01, 6), rng.normal(0.0, 0.01, 6),
                          rng.normal(0.0, 0.01, 6)])
-    w = axles * ((speed / R) * rng.uniform(0.8, 1.4, 6))[:, None]
+    spin = (speed / R) * rng.uniform(0.8, 1.4, 6)
+    if t % 7 == 0:
+        spin[0] = 0.0
+    if t % 11 == 0:          # a wheel at rest: neither hub nor rim moving
+        spin[1] = 0.0
+        v[1] = 0.0
+    w = axles * spin[:, None]
     return centres, axles, v, w
 
 
-def test_compiled_soil_step_equals_the_numpy_step():
+def test_compiled_soil_step_equals_the_numpy_step(monkeypatch):
     """Both steps from the same states over 60 steps (first contact, rolling, braking for
-    five steps, the release, rolling again), their own states carried: the same wrenches,
-    slip, sinkage and mean slip; the compiled step is the one that ran on the rolling steps."""
+    five steps, the release, rolling again, reversing), their own states carried: the same
+    wrenches, slip, sinkage and mean slip; the compiled step is the one that ran on the
+    rolling steps."""
+    calls = [0]
+    kernel = soil_contact.rolling_wrenches
+
+    def counted(*args):
+        calls[0] += 1
+        return kernel(*args)
+
+    monkeypatch.setattr(soil_contact, "rolling_wrenches", counted)
     x = np.arange(0.0, 6.01, 0.25)
     heights = 0.05 * np.sin(x)[None, :] + 0.02 * np.cos(2.0 * x)[:, None]
     ground = Ground(resolution=0.25, heights=heights, extent=(0.0, 6.0, 0.0, 6.0))
@@ -74,13 +94,14 @@ def test_compiled_soil_step_equals_the_numpy_step():
     fast, ref = (SoilContact(model, ground, 40.0, 4.0, 1.0 / 120.0, compiled=c)
                  for c in (True, False))
     rng = np.random.default_rng(11)
-    compiled_steps, out_of_soil = 0, 0
+    out_of_soil, reversed_ = 0, 0
     for t in range(60):
         held = 30 <= t < 35
         state = _wheels(t, rng, ground)
-        used = fast.compiled and not held and fast._anchor is None and len(fast._s) == 6
+        before = calls[0]
         got, want = fast.wrenches(*state, held=held), ref.wrenches(*state, held=held)
-        compiled_steps += used
+        assert calls[0] == before + (0 < t and not 30 <= t <= 35)   # 35: the release, NumPy
+        reversed_ += int((got[2][:, 1] * state[1][:, 1] > 0.0).sum()) if t > 46 else 0
         for a, b in zip(got, want):
             assert _close(a, b), t
         assert _close(np.nan_to_num(fast.slip), np.nan_to_num(ref.slip)), t
@@ -89,7 +110,8 @@ def test_compiled_soil_step_equals_the_numpy_step():
         out_of_soil += int((~ref.in_soil).sum())
         if t == 40:
             assert fast.take_mean_slip() == pytest.approx(ref.take_mean_slip(), rel=1e-12)
-    assert compiled_steps >= 50
+    assert calls[0] == 53
+    assert reversed_ > 0   # reversing wheels: the soil's torque about the axle changed sign
     assert 0 < out_of_soil < 300   # wheels in and out of the soil
 
 

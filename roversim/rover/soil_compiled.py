@@ -6,9 +6,12 @@ rim (:meth:`roversim.terrain.ground.Ground.surface`), sinkage, the wheel's trave
 and lateral slip relaxed over one contact length, the rigid-wheel model's integrals (the
 formulas of :meth:`roversim.terramechanics.wheel.WheelSoilModel.forces`, one quadrature node at
 a time: Bekker pressure-sinkage, Wong-Reece stress distributions, Janosi-Hanamoto shear), and
-the force at the rim with the torque about the axle. Only the order of the quadrature sums
-differs (sequential here, a matrix product there): about 1e-14 relative on a step
-(``tests/test_terramechanics_compiled.py``). The braked wheel's static shear and the hand-over
+the force at the rim with the torque about the axle. What differs is in the last bits: the
+order of the sums (the quadrature sequential here, a matrix product there; the short dot
+products and norms) and the elementary functions (the C library's here, NumPy's own there):
+about 1e-14 relative on a step (``tests/test_terramechanics_compiled.py``,
+``tools/soil_step_agreement.py``). Non-finite wheel states (a simulation that blew up) take
+the NumPy step, which reports them as it always did. The braked wheel's static shear and the hand-over
 when a brake is released stay in NumPy (a handful of steps per stop).
 
 Why: on six wheels the NumPy version's hundred-odd array calls per step cost more than their

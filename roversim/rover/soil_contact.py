@@ -100,7 +100,8 @@ class SoilContact:
         centres, unit axle directions, hub velocities and angular velocities (k, 3); ``held``:
         the wheels are braked."""
         if self.compiled and not held and self._anchor is None and len(self._s) == len(centres) \
-                and len(self._normal) == len(centres):
+                and len(self._normal) == len(centres) and np.isfinite(centres).all() \
+                and np.isfinite(v).all() and np.isfinite(w).all():
             return self._rolling_compiled(centres, axles, v, w)
         m = self.model
         r = m.r
