@@ -13,8 +13,11 @@ one bare Open3D ``cast_rays`` of the same frames' 307,200 left-camera rays, alre
 one tensor: the floor of a frame is about two such casts, the left rays and the right
 camera's line-of-sight test), ``ratio_vs_raw_cast`` = ``ms / raw_cast_ms`` (target: 2.2 or
 less), ``occlusion_ms`` (the frames' own line-of-sight tests alone, as timed inside the
-frames), ``scene_build_s`` (building the Open3D scene once: Embree builds its BVH at the first
-query), and ``points`` (median number of points per frame).
+frames), ``noise_draw_ms`` (drawing the stereo noise's standard normal deviates for a frame's
+hits, which the noise model cannot do without), ``floor_ratio`` = ``(raw_cast_ms +
+occlusion_ms + noise_draw_ms) / raw_cast_ms`` (what the frame cannot go below, in casts, the
+same run), ``scene_build_s`` (building the Open3D scene once: Embree builds its BVH at the
+first query), and ``points`` (median number of points per frame).
 """
 
 from __future__ import annotations
@@ -63,6 +66,16 @@ def _raw_cast_times(cam: DepthCamera, poses: list[np.ndarray]) -> list[float]:
     return times
 
 
+def _noise_draw_s(n: int) -> float:
+    """Median time of drawing ``n`` standard normal deviates (five draws)."""
+    rng, times = generator(0, "bench", "noise"), []
+    for _ in range(5):
+        t0 = time.perf_counter()
+        rng.standard_normal(n)
+        times.append(time.perf_counter() - t0)
+    return statistics.median(times)
+
+
 class _TimedOcclusion:
     """Wraps a caster's line-of-sight test to time it inside the frames."""
 
@@ -102,7 +115,9 @@ def run() -> dict[str, float]:
         _frame_times(ours, poses, generator(0, "bench", "embree"))
         del caster.occluded_dirs
     ms, raw = statistics.median(t_ours + t_ours2), statistics.median(t_raw)
+    occlusion, noise = statistics.median(occl.times), _noise_draw_s(int(statistics.median(n_pts)))
     return {"ms": 1e3 * ms, "speedup_vs_bullet": statistics.median(t_ref) / ms,
             "raw_cast_ms": 1e3 * raw, "ratio_vs_raw_cast": ms / raw,
-            "occlusion_ms": 1e3 * statistics.median(occl.times),
+            "occlusion_ms": 1e3 * occlusion, "noise_draw_ms": 1e3 * noise,
+            "floor_ratio": (raw + occlusion + noise) / raw,
             "scene_build_s": build_s, "points": float(statistics.median(n_pts))}
