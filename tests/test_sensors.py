@@ -292,3 +292,83 @@ def test_stabilized_head_looks_pitch_below_the_horizon_along_the_heading(flat_wo
     # pointing uses the believed attitude: a level belief gives the body-fixed mount
     level = DepthCamera.from_config(cfg, flat_world).render(T, None, pose(15.0, 14.0, 0.4, 0, 0, yaw))
     assert np.allclose(level.T_base_cam, frame.model.T_base_cam)
+
+
+@pytest.mark.parametrize("noise", [True, False])
+def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise):
+    """The compiled per-pixel passes against the NumPy formulation of the same frame (a second
+    backend of the same operations): depth, true depth, left-only mask and faces bit for bit,
+    and the same draws from the generator, on poses with rocks in view, a tilted base and a
+    range window that cuts (points beyond it and nearer than its start)."""
+    from roversim.rng import generator
+
+    cfg = CameraConfig(noise=noise, width_px=160, height_px=120, min_range_m=0.9,
+                       max_range_m=4.0)
+    cam = DepthCamera.from_config(cfg, surveyor_world, backend="embree")
+    for T in (pose(12.0, 12.0, 0.3, 0.0, 0.0, 0.4), pose(9.0, 14.0, 0.35, 0.05, -0.08, -2.0)):
+        frames = []
+        for compiled in (False, True):
+            cam.compiled = compiled
+            rng = generator(3, "frame")
+            frames.append((cam.render(T, rng), rng.standard_normal()))
+        (a, after_a), (b, after_b) = frames
+        for name in ("depth", "true_depth", "left_only", "face"):
+            assert getattr(a, name).tobytes() == getattr(b, name).tobytes(), name
+        assert after_a == after_b               # the same number of deviates drawn
+        assert a.left_only.any() and np.isfinite(a.depth).mean() > 0.2
+        near_far = np.isfinite(a.true_depth) & ~np.isfinite(a.depth) & ~a.left_only
+        assert near_far.any()                   # the window cut some pixels
+
+
+def test_compiled_frame_passes_on_edge_values():
+    """The compiled passes on made-up pixels at the edges of their tests, against the same
+    operations in NumPy written out here: depths exactly at the window's float32 bounds (NumPy
+    compares a float32 array with a Python float in float32, so float32(0.9) < 0.9 is inside),
+    seen and not, NaN, deviates that push the disparity to zero or below, blocked lines of
+    sight anywhere in the list, noise on and off."""
+    from roversim.sensors.frame_compiled import measure, sight_lines
+    from roversim.sensors.stereo import StereoNoise, in_window, measure_depth
+
+    lo, hi, fb = 0.9, 4.0, 500.0 * 0.12
+    rng = np.random.default_rng(4)
+    n = 64
+    z = rng.uniform(0.5, 5.0, n).astype(np.float32)
+    edges = [np.float32(lo), np.float32(hi), np.nan, np.nextafter(np.float32(hi), np.float32(9))]
+    z[:4] = edges          # not seen by the right camera (u = 0)
+    z[4:6] = edges[:2]     # seen
+    dirs = rng.normal(size=(n, 3)).astype(np.float32)
+    u = rng.uniform(0.0, 640.0, n).astype(np.float32)
+    u[:4], u[4:6] = 0.0, 640.0
+    offset = np.array([0.12, 0.0, 0.01], np.float32)
+    seen, idx, los = np.empty(n, bool), np.empty(n, np.int64), np.empty((n, 3), np.float32)
+    k, hits = sight_lines(z, dirs, u, np.float32(fb), offset, seen, idx, los)
+    want_seen = u * z >= np.float32(fb)
+    want_idx = np.flatnonzero(want_seen)
+    want_los = dirs[want_idx] * z[want_idx, None] - offset
+    assert np.array_equal(seen, want_seen) and np.array_equal(idx[:k], want_idx)
+    assert los[:k].tobytes() == want_los.tobytes() and hits == int(np.isfinite(z).sum())
+    blocked = np.zeros(k, bool)
+    blocked[[2, 3, k - 1]] = True
+    hit = np.isfinite(z)
+    for noise in (StereoNoise(1.5, 0.5), None):
+        deviates = rng.normal(0.0, 1.0, hits)
+        deviates[7] = -1e3                   # disparities below zero and rounded to zero: NaN
+        p8 = np.flatnonzero(hit)[8]
+        deviates[8] = -(fb / float(z[p8])) / 1.5
+        got_seen = seen.copy()
+        z_meas, left_only = np.empty(n), np.empty(n, bool)
+        measure(z, got_seen, idx, blocked, deviates, noise is not None, fb,
+                noise.sigma_px if noise else 0.0, noise.step_px if noise else 0.0,
+                np.float32(lo), np.float32(hi), lo, hi, z_meas, left_only)
+        vis = want_seen.copy()
+        vis[want_idx[blocked]] = False
+        want = np.full(n, np.nan)
+        gen = type("Draws", (), {"standard_normal": lambda self, shape, d=deviates: d.copy()})()
+        want[hit] = measure_depth(z[hit], fb, 1.0, noise, gen)
+        want[~(vis & in_window(want, lo, hi))] = np.nan
+        assert z_meas.tobytes() == want.tobytes()
+        assert np.array_equal(got_seen, vis)
+        assert np.array_equal(left_only, hit & ~vis & in_window(z, lo, hi))
+        assert left_only[0] and left_only[1] and not left_only[3]
+        if noise is None:
+            assert np.isnan(z_meas[4]) and z_meas[5] == np.float32(hi)  # float64 window

@@ -19,13 +19,14 @@ the ground and the rocks; the PyBullet backend skips hits on ``ignore_bodies``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Iterable
+from typing import TYPE_CHECKING, Callable, Iterable
 
 import numpy as np
 
 from roversim.arrays import add_to_rows, scale_rows, subtract_from_rows
 from roversim.errors import ConfigError
 from roversim.sensors.camera import CameraModel, View, depth_to_points
+from roversim.sensors.frame_compiled import measure, sight_lines
 from roversim.sensors.stereo import StereoNoise, in_window, measure_depth
 
 if TYPE_CHECKING:
@@ -106,11 +107,15 @@ class DepthCamera:
     """A stereo depth camera bound to a ray-casting backend over a world's geometry."""
 
     def __init__(self, model: CameraModel, caster: EmbreeCaster | BulletCaster,
-                 noise: StereoNoise | None = None, face_owner: np.ndarray | None = None) -> None:
+                 noise: StereoNoise | None = None, face_owner: np.ndarray | None = None,
+                 *, compiled: bool = True) -> None:
         self.model = model
         self.caster = caster
         self.noise = noise
         self.face_owner = face_owner
+        # float32 casts (Embree) by the compiled per-pixel passes; False: the NumPy
+        # formulation throughout, the reference the tests compare them with
+        self.compiled = bool(compiled)
 
     @classmethod
     def from_config(cls, cfg: CameraConfig, world: World | None = None, *, scene: tuple | None = None,
@@ -171,6 +176,12 @@ class DepthCamera:
         buffer = getattr(self.caster, "direction_buffer", None)  # Embree: rays built in place
         dirs = m.dirs_in32(R, None if buffer is None else buffer(n, 0))
         z_true, face = self.caster.cast(C, dirs, CAST_MARGIN * m.max_range_m)
+        if self.compiled and z_true.dtype == np.float32:
+            z_meas, left_only = self._measure_compiled(z_true, dirs, R, C, buffer, rng)
+            shape = (m.height, m.width)
+            return DepthFrame(z_meas.reshape(shape), z_true.reshape(shape),
+                              left_only.reshape(shape), face.reshape(shape), self.face_owner,
+                              T_wb.copy(), m, T_bc.copy())
         hit = np.isfinite(z_true)
         # left-right check on the true surface point: inside the right image, u - f B / z >= 0
         # (NaN compares False) ...
@@ -192,3 +203,29 @@ class DepthCamera:
         return DepthFrame(z_meas.reshape(shape), z_true.reshape(shape),
                           left_only.reshape(shape), face.reshape(shape), self.face_owner,
                           T_wb.copy(), m, T_bc.copy())
+
+    def _measure_compiled(self, z_true: np.ndarray, dirs: np.ndarray, R: np.ndarray,
+                          C: np.ndarray, buffer: Callable | None,
+                          rng: np.random.Generator | None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`render`'s left-right check, stereo error model and window by the compiled
+        per-pixel passes (:mod:`roversim.sensors.frame_compiled`; the same results)."""
+        m, noise = self.model, self.noise
+        if noise is not None and rng is None:
+            raise ValueError("stereo noise is on: pass a numpy Generator (rng)")
+        n = len(z_true)
+        seen, idx = np.empty(n, bool), np.empty(n, np.int64)
+        # the lines of sight go straight into the caster's second ray buffer (no copy)
+        los = np.empty((n, 3), np.float32) if buffer is None else buffer(n, 1)
+        offset = (R[:, 0] * m.baseline_m).astype(np.float32)
+        k, hits = sight_lines(z_true, dirs, m.u_left32(), np.float32(m.f_px * m.baseline_m),
+                              offset, seen, idx, los)
+        blocked = self.caster.occluded_dirs(C + R[:, 0] * m.baseline_m, los[:k],
+                                            1.0 - OCCLUSION_REL_EPS)
+        deviates = rng.standard_normal(hits) if noise is not None else np.zeros(0)
+        z_meas, left_only = np.empty(n), np.empty(n, bool)
+        lo, hi = m.min_range_m, m.max_range_m
+        measure(z_true, seen, idx, np.ascontiguousarray(blocked, bool), deviates, noise is not None,
+                m.f_px * m.baseline_m, noise.sigma_px if noise else 0.0,
+                noise.step_px if noise else 0.0, np.float32(lo), np.float32(hi), lo, hi,
+                z_meas, left_only)
+        return z_meas, left_only

@@ -1,0 +1,79 @@
+"""A depth frame's per-pixel work between and after the ray casts, compiled (Numba).
+
+The same operations as the NumPy formulation of :meth:`roversim.sensors.depth.DepthCamera.render`
+(``compiled=False``), in the same precision, pixel by pixel: the left-right check's image test
+``u z >= f B`` and the right camera's lines of sight ``z d - B R[:, 0]`` in float32, the stereo
+error model of :func:`roversim.sensors.stereo.measure_depth` in float64 on the normal deviates
+NumPy drew, and the matcher's window (compared, as NumPy compares a float32 array with a
+Python float, in float32 on the true depth and float64 on the measured one). The frames are
+bit-identical (``tests/test_sensors.py``).
+
+Why: a frame makes about forty NumPy passes over its pixels around the two casts; on the
+environments' 160 x 120 frames each pass costs more in calls than in arithmetic, and on 640 x
+480 frames the gathers and masks cost about a cast (``docs/benchmarks.md``).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def sight_lines(z_true: np.ndarray, dirs: np.ndarray, u_left: np.ndarray, fb: np.float32,
+                offset: np.ndarray, seen: np.ndarray, idx: np.ndarray, los: np.ndarray
+                ) -> tuple[int, int]:
+    """Per pixel: ``seen`` = inside the right image (``u z >= f B``, NaN false); for the seen
+    pixels in order, their index into ``idx`` and the right camera's line of sight
+    ``z d - offset`` into ``los`` (float32). Returns (seen pixels, finite depths)."""
+    k = 0
+    hits = 0
+    for i in range(len(z_true)):
+        z = z_true[i]
+        if np.isfinite(z):
+            hits += 1
+        s = u_left[i] * z >= fb
+        seen[i] = s
+        if s:
+            idx[k] = i
+            for j in range(3):
+                los[k, j] = dirs[i, j] * z - offset[j]
+            k += 1
+    return k, hits
+
+
+@njit(cache=True)
+def measure(z_true: np.ndarray, seen: np.ndarray, idx: np.ndarray, blocked: np.ndarray,
+            deviates: np.ndarray, noisy: bool, fb: float, sigma_px: float, step_px: float,
+            lo32: np.float32, hi32: np.float32, lo: float, hi: float,
+            z_meas: np.ndarray, left_only: np.ndarray) -> None:
+    """The occluded lines of sight taken out of ``seen``; the measured depth of each seen
+    pixel inside the window into ``z_meas`` (NaN elsewhere) and ``left_only``: a finite true
+    depth inside the window that the right camera does not see."""
+    for k in range(len(blocked)):
+        if blocked[k]:
+            seen[idx[k]] = False
+    h = 0
+    for i in range(len(z_true)):
+        z32 = z_true[i]
+        zm = np.nan
+        if np.isfinite(z32):
+            z = np.float64(z32)
+            if noisy:
+                d = deviates[h] * sigma_px
+                d += fb / z
+                if step_px > 0:
+                    d /= step_px
+                    d = np.rint(d)
+                    d *= step_px
+                zm = fb / d if d > 0 else np.nan
+            else:
+                zm = z
+            h += 1
+        if not (seen[i] and zm >= lo and zm <= hi):
+            zm = np.nan
+        z_meas[i] = zm
+        left_only[i] = np.isfinite(z32) and not seen[i] and z32 >= lo32 and z32 <= hi32
+
+
+__all__ = ["sight_lines", "measure"]
