@@ -7,11 +7,13 @@ sensor pipeline: left-camera rays, the right camera's line-of-sight test, stereo
 quantization, and conversion to base-frame points.
 
 Metrics: ``ms`` (median time of one frame with the Embree backend, the Open3D scene already
-built), ``speedup_vs_bullet`` (median time of the same frames with the PyBullet
-``rayTestBatch`` backend, in the same run, divided by ours), ``raw_cast_ms`` (median time of
-one bare Open3D ``cast_rays`` of the same frames' 307,200 left-camera rays, already built as
-one tensor: the floor of a frame is about two such casts, the left rays and the right
-camera's line-of-sight test), ``ratio_vs_raw_cast`` = ``ms / raw_cast_ms`` (target: 2.2 or
+built), ``ms_numpy`` (the same frames with the per-pixel passes in NumPy,
+``DepthCamera(compiled=False)``: the same frames bit for bit), ``speedup_vs_bullet``
+(median time of the same frames with the PyBullet ``rayTestBatch`` backend, in the same
+run, divided by ours), ``raw_cast_ms`` (median time of one bare Open3D ``cast_rays`` of the
+same frames' 307,200 left-camera rays, already built as one tensor: the floor of a frame is
+about two such casts, the left rays and the right camera's line-of-sight test),
+``ratio_vs_raw_cast`` = ``ms / raw_cast_ms`` (target: 2.2 or
 less), ``occlusion_ms`` (the frames' own line-of-sight tests alone, as timed inside the
 frames), ``noise_draw_ms`` (drawing the stereo noise's standard normal deviates for a frame's
 hits, which the noise model cannot do without), ``floor_ratio`` = ``(raw_cast_ms +
@@ -109,6 +111,10 @@ def run() -> dict[str, float]:
         t_ours, n_pts = _frame_times(ours, poses, generator(0, "bench", "embree"))
         t_ref, _ = _frame_times(ref, poses, generator(0, "bench", "bullet"))
         t_ours2, _ = _frame_times(ours, poses, generator(0, "bench", "embree"))
+        ours.compiled = False
+        t_numpy = _frame_times(ours, poses, generator(0, "bench", "embree"))[0] + \
+            _frame_times(ours, poses, generator(0, "bench", "embree"))[0]
+        ours.compiled = True
         t_raw = _raw_cast_times(ours, poses) + _raw_cast_times(ours, poses)
         occl = _TimedOcclusion(caster)
         caster.occluded_dirs = occl
@@ -116,7 +122,8 @@ def run() -> dict[str, float]:
         del caster.occluded_dirs
     ms, raw = statistics.median(t_ours + t_ours2), statistics.median(t_raw)
     occlusion, noise = statistics.median(occl.times), _noise_draw_s(int(statistics.median(n_pts)))
-    return {"ms": 1e3 * ms, "speedup_vs_bullet": statistics.median(t_ref) / ms,
+    return {"ms": 1e3 * ms, "ms_numpy": 1e3 * statistics.median(t_numpy),
+            "speedup_vs_bullet": statistics.median(t_ref) / ms,
             "raw_cast_ms": 1e3 * raw, "ratio_vs_raw_cast": ms / raw,
             "occlusion_ms": 1e3 * occlusion, "noise_draw_ms": 1e3 * noise,
             "floor_ratio": (raw + occlusion + noise) / raw,
