@@ -9,10 +9,10 @@ Metrics:
   on the machine; the depth camera's Embree threads count too);
 - ``realtime_factor``: simulated seconds per wall-clock second of stepping;
 - ``floor_fraction``: the share of the stepping's wall time spent in PyBullet's step
-  (``p.stepSimulation``) and in Embree's own ray calls (the scene's ``cast_rays`` and
-  ``test_occlusions``, without the caster's array handling around them), each call timed, in a
-  second pass over the same steps; ``1 - floor_fraction`` is the Python around physics and
-  rays (target: under a third);
+  (``World.step``: ``p.stepSimulation`` in a loop) and in Embree's own ray calls (the scene's
+  ``cast_rays`` and ``test_occlusions``, without the caster's array handling around them),
+  each call timed, in a second pass over the same steps; ``1 - floor_fraction`` is the Python
+  around physics and rays (target: under a third);
 - ``reset_first_s``: the first reset (rock meshes, PyBullet world, Embree scene, rover,
   settling, 8-frame panorama);
 - ``reset_s``: mean wall time of the following resets (the world is kept: the rover is reset
@@ -42,7 +42,7 @@ import numpy as np
 import roversim  # noqa: F401  (registers the ids)
 from roversim.envs.agents import HeuristicAgent
 from roversim.sensors.embree import EmbreeCaster
-from roversim.world._pybullet import p
+from roversim.world import World
 
 STEPS = 600
 VECTOR_STEPS = 300
@@ -86,7 +86,7 @@ def _with_timed_scene(spent: list[float], method: Callable) -> Callable:
 def _floor_fraction(env_id: str) -> float:
     """Share of ``_stepping``'s wall time in PyBullet's step and Embree's ray calls."""
     spent = [0.0]
-    with mock.patch.object(p, "stepSimulation", _timed(spent, p.stepSimulation)), \
+    with mock.patch.object(World, "step", _timed(spent, World.step)), \
             mock.patch.object(EmbreeCaster, "cast", _with_timed_scene(spent, EmbreeCaster.cast)), \
             mock.patch.object(EmbreeCaster, "occluded_dirs",
                               _with_timed_scene(spent, EmbreeCaster.occluded_dirs)):
