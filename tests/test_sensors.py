@@ -295,7 +295,7 @@ def test_stabilized_head_looks_pitch_below_the_horizon_along_the_heading(flat_wo
 
 
 @pytest.mark.parametrize("noise", [True, False])
-def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise):
+def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise, monkeypatch):
     """The compiled per-pixel passes against the NumPy formulation of the same frame (a second
     backend of the same operations): depth, true depth, left-only mask and faces bit for bit,
     and the same draws from the generator, on poses with rocks in view, a tilted base and a
@@ -305,6 +305,20 @@ def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise):
     cfg = CameraConfig(noise=noise, width_px=160, height_px=120, min_range_m=0.9,
                        max_range_m=4.0)
     cam = DepthCamera.from_config(cfg, surveyor_world, backend="embree")
+    passes, blocked = [0], [0]
+    measure, occluded = cam._measure_compiled, cam.caster.occluded_dirs
+
+    def counted(*args):
+        passes[0] += 1
+        return measure(*args)
+
+    def counted_blocks(*args):
+        out = occluded(*args)
+        blocked[0] += int(out.sum())
+        return out
+
+    monkeypatch.setattr(cam, "_measure_compiled", counted)
+    monkeypatch.setattr(cam.caster, "occluded_dirs", counted_blocks)   # the world's caster
     for T in (pose(12.0, 12.0, 0.3, 0.0, 0.0, 0.4), pose(9.0, 14.0, 0.35, 0.05, -0.08, -2.0)):
         frames = []
         for compiled in (False, True):
@@ -318,6 +332,8 @@ def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise):
         assert a.left_only.any() and np.isfinite(a.depth).mean() > 0.2
         near_far = np.isfinite(a.true_depth) & ~np.isfinite(a.depth) & ~a.left_only
         assert near_far.any()                   # the window cut some pixels
+    assert passes[0] == 2                       # the compiled passes made the second frames
+    assert blocked[0] > 0                       # rocks hid some points from the right camera
 
 
 def test_compiled_frame_passes_on_edge_values():

@@ -225,7 +225,7 @@ class DepthCamera:
         z_meas, left_only = np.empty(n), np.empty(n, bool)
         lo, hi = m.min_range_m, m.max_range_m
         measure(z_true, seen, idx, np.ascontiguousarray(blocked, bool), deviates, noise is not None,
-                m.f_px * m.baseline_m, noise.sigma_px if noise else 0.0,
-                noise.step_px if noise else 0.0, np.float32(lo), np.float32(hi), lo, hi,
+                m.f_px * m.baseline_m, 0.0 if noise is None else noise.sigma_px,
+                0.0 if noise is None else noise.step_px, np.float32(lo), np.float32(hi), lo, hi,
                 z_meas, left_only)
         return z_meas, left_only

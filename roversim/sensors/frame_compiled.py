@@ -6,7 +6,8 @@ The same operations as the NumPy formulation of :meth:`roversim.sensors.depth.De
 error model of :func:`roversim.sensors.stereo.measure_depth` in float64 on the normal deviates
 NumPy drew, and the matcher's window (compared, as NumPy compares a float32 array with a
 Python float, in float32 on the true depth and float64 on the measured one). The frames are
-bit-identical (``tests/test_sensors.py``).
+bit-identical (``tests/test_sensors.py``). NumPy's error model: a division by zero gives inf,
+as it does in NumPy, not an exception.
 
 Why: a frame makes about forty NumPy passes over its pixels around the two casts; on the
 environments' 160 x 120 frames each pass costs more in calls than in arithmetic, and on 640 x
@@ -19,7 +20,7 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def sight_lines(z_true: np.ndarray, dirs: np.ndarray, u_left: np.ndarray, fb: np.float32,
                 offset: np.ndarray, seen: np.ndarray, idx: np.ndarray, los: np.ndarray
                 ) -> tuple[int, int]:
@@ -42,7 +43,7 @@ def sight_lines(z_true: np.ndarray, dirs: np.ndarray, u_left: np.ndarray, fb: np
     return k, hits
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def measure(z_true: np.ndarray, seen: np.ndarray, idx: np.ndarray, blocked: np.ndarray,
             deviates: np.ndarray, noisy: bool, fb: float, sigma_px: float, step_px: float,
             lo32: np.float32, hi32: np.float32, lo: float, hi: float,
