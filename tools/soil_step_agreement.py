@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import copy
 import json
+import sys
 from collections.abc import Callable
 
 import numpy as np
@@ -79,4 +80,8 @@ def main() -> None:
 
 
 if __name__ == "__main__":
+    if len(sys.argv) > 1:
+        print(f"soil_step_agreement.py: takes no arguments, got {' '.join(sys.argv[1:])!r}",
+              file=sys.stderr)
+        raise SystemExit(2)
     main()

@@ -89,7 +89,6 @@ class SoilContact:
         self._s = np.zeros(0)                    # transient slip, lateral slip and rolling
         self._lat = np.zeros(0)                  # (zero while braked: ``_relax``)
         self._rolling = np.zeros(0)
-        self._packed: np.ndarray | None = None   # the three states as one (k, 3) array
         self._last = (np.zeros(0), np.zeros(0), np.zeros(0, bool), False)
         self.slip_sum = np.zeros(0)     # per wheel, over rolling steps (``take_mean_slip``)
         self.slip_count = np.zeros(0)
@@ -162,9 +161,7 @@ class SoilContact:
         k = len(centres)
         force, point, torque = np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
         s, zc = np.empty(k), np.empty(k)
-        states = self._packed
-        if states is None or states.shape[0] != k or self._s.base is not states:
-            states = np.column_stack([self._s, self._lat, self._rolling])
+        states = np.column_stack([self._s, self._lat, self._rolling])
         normals = np.ascontiguousarray(self._normal, np.float64)
         params, nodes, weights = self._kernel_model
         heights, x0, y0, res = self._grid
@@ -175,9 +172,6 @@ class SoilContact:
                          self.damping, REST_SPEED_MPS, MIN_RELAXATION_M, force, point, torque,
                          s, zc)
         self._normal = normals
-        # the states as views of the one array the next compiled step updates in place (the
-        # NumPy steps replace these arrays, never write into them)
-        self._packed = states
         self._s, self._lat, self._rolling = states[:, 0], states[:, 1], states[:, 2]
         self._record(s, zc, zc > 0.0, False)
         return force, point, torque

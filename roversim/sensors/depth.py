@@ -178,10 +178,18 @@ class DepthCamera:
         z_true, face = self.caster.cast(C, dirs, CAST_MARGIN * m.max_range_m)
         if self.compiled and z_true.dtype == np.float32:
             z_meas, left_only = self._measure_compiled(z_true, dirs, R, C, buffer, rng)
-            shape = (m.height, m.width)
-            return DepthFrame(z_meas.reshape(shape), z_true.reshape(shape),
-                              left_only.reshape(shape), face.reshape(shape), self.face_owner,
-                              T_wb.copy(), m, T_bc.copy())
+        else:
+            z_meas, left_only = self._measure_numpy(z_true, dirs, R, C, rng)
+        shape = (m.height, m.width)
+        return DepthFrame(z_meas.reshape(shape), z_true.reshape(shape),
+                          left_only.reshape(shape), face.reshape(shape), self.face_owner,
+                          T_wb.copy(), m, T_bc.copy())
+
+    def _measure_numpy(self, z_true: np.ndarray, dirs: np.ndarray, R: np.ndarray, C: np.ndarray,
+                       rng: np.random.Generator | None) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`render`'s left-right check, stereo error model and window in NumPy: the
+        measured depth (NaN = none) and the left-only mask, per pixel."""
+        m = self.model
         hit = np.isfinite(z_true)
         # left-right check on the true surface point: inside the right image, u - f B / z >= 0
         # (NaN compares False) ...
@@ -194,21 +202,18 @@ class DepthCamera:
         blocked = self.caster.occluded_dirs(C + R[:, 0] * m.baseline_m, los, 1.0 - OCCLUSION_REL_EPS)
         seen[idx[blocked]] = False
         # measurement and the matcher's window
-        z_meas = np.full(n, np.nan)
+        z_meas = np.full(len(z_true), np.nan)
         z_meas[hit] = measure_depth(z_true[hit], m.f_px, m.baseline_m, self.noise, rng)
         ok = seen & in_window(z_meas, m.min_range_m, m.max_range_m)
         z_meas[~ok] = np.nan
         left_only = hit & ~seen & in_window(z_true, m.min_range_m, m.max_range_m)
-        shape = (m.height, m.width)
-        return DepthFrame(z_meas.reshape(shape), z_true.reshape(shape),
-                          left_only.reshape(shape), face.reshape(shape), self.face_owner,
-                          T_wb.copy(), m, T_bc.copy())
+        return z_meas, left_only
 
     def _measure_compiled(self, z_true: np.ndarray, dirs: np.ndarray, R: np.ndarray,
                           C: np.ndarray, buffer: Callable | None,
                           rng: np.random.Generator | None) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`render`'s left-right check, stereo error model and window by the compiled
-        per-pixel passes (:mod:`roversim.sensors.frame_compiled`; the same results)."""
+        """:meth:`_measure_numpy` by the compiled per-pixel passes
+        (:mod:`roversim.sensors.frame_compiled`; the same results)."""
         m, noise = self.model, self.noise
         if noise is not None and rng is None:
             raise ValueError("stereo noise is on: pass a numpy Generator (rng)")
