@@ -38,29 +38,9 @@ def scale_rows(a: np.ndarray, s: np.ndarray) -> np.ndarray:
     return a
 
 
-def add_to_rows(a: np.ndarray, v: np.ndarray) -> np.ndarray:
-    """``a += v`` in place (the same vector added to every row), one column at a time."""
-    for j in range(a.shape[1]):
-        a[:, j] += v[j]
-    return a
-
-
 def subtract_from_rows(a: np.ndarray, v: np.ndarray) -> np.ndarray:
     """``a -= v`` in place (the same vector subtracted from every row), one column at a time."""
     for j in range(a.shape[1]):
         a[:, j] -= v[j]
     return a
 
-
-def grid_rays(col: np.ndarray, row: np.ndarray, R: np.ndarray, out: np.ndarray) -> np.ndarray:
-    """Rotated pixel rays ``x_n R[:, 0] + y_n R[:, 1] + R[:, 2]`` of an image, into ``out``
-    ((H*W, 3), row-major): ``x_n`` per column ``col`` (W,), ``y_n`` per row ``row`` (H,), in
-    ``out``'s dtype. The two products are taken per column and per row and summed over the
-    image in one pass per axis: the same operations, in the same order, as per pixel."""
-    H, W = len(row), len(col)
-    grid = out.reshape(H, W, out.shape[1])
-    for j in range(3):
-        g = grid[:, :, j]
-        np.add((col * R[j, 0])[None, :], (row * R[j, 1])[:, None], out=g)
-        g += R[j, 2]
-    return out

@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from roversim.arrays import add_to_rows, grid_rays, scale_rows, subtract_from_rows
+from roversim.arrays import scale_rows, subtract_from_rows
 from roversim.config import CameraConfig
 from roversim.geometry import rot_rpy
 from roversim.mapping.registration import api
@@ -22,6 +22,7 @@ from roversim.mapping.stations import (
 )
 from roversim.sensors.camera import CameraModel
 from roversim.sensors.embree import EmbreeCaster
+from roversim.sensors.frame_compiled import fill_rows, grid_rays
 
 RNG = np.random.default_rng(3)
 
@@ -32,7 +33,6 @@ def test_row_updates_equal_broadcasting(dtype):
     s = RNG.normal(size=1001).astype(dtype)
     v = RNG.normal(size=3).astype(dtype)
     assert np.array_equal(scale_rows(a.copy(), s), a * s[:, None])
-    assert np.array_equal(add_to_rows(a.copy(), v), a + v)
     assert np.array_equal(subtract_from_rows(a.copy(), v), a - v)
 
 
@@ -45,11 +45,43 @@ def test_grid_rays_equal_the_per_pixel_sum(dtype):
     per_pixel += d[:, 1:2] * R[:, 1]
     per_pixel += R[:, 2]
     out = grid_rays(d[:64, 0], d[::64, 1], R, np.empty((64 * 48, 3), dtype))
-    assert np.array_equal(out, per_pixel)
+    assert out.dtype == dtype and np.array_equal(out, per_pixel)
+    np.testing.assert_allclose(out, d @ R.T, rtol=0, atol=1e-6 if dtype == np.float32 else 1e-14)
     # into a strided view, as the depth camera writes into the caster's ray buffer
     buf = np.zeros((64 * 48, 6), dtype)
     grid_rays(d[:64, 0], d[::64, 1], R, buf[:, 3:])
     assert np.array_equal(buf[:, 3:], per_pixel) and not buf[:, :3].any()
+    # the ray origins beside them, converted as a NumPy assignment converts
+    o = np.array([50.123456789, -3.2, 0.7])
+    fill_rows(buf[:, :3], o.astype(dtype))
+    ref = np.empty((64 * 48, 3), dtype)
+    ref[:] = o
+    assert np.array_equal(buf[:, :3], ref) and np.array_equal(buf[:, 3:], per_pixel)
+
+
+def test_frame_points_equal_the_rays_scaled_and_moved():
+    """A frame's base-frame points: NumPy's three passes (gather the rotated rays of the valid
+    pixels, scale by depth, add the mount's position) bit for bit, and the matrix product."""
+    model = CameraModel.from_config(CameraConfig(width_px=64, height_px=48))
+    T = model.T_base_cam.copy()
+    T[:3, :3] = rot_rpy(0.05, 0.3, -0.2) @ T[:3, :3]
+    depth = RNG.uniform(0.3, 12.0, (48, 64))
+    depth[RNG.random((48, 64)) < 0.3] = np.nan
+    depth[:5] = np.nan  # a sky band
+    d = model.pixel_dirs()
+    idx = np.flatnonzero(np.isfinite(depth.ravel()))
+    rays = d[:, 0:1] * T[:3, 0]
+    rays += d[:, 1:2] * T[:3, 1]
+    rays += T[:3, 2]
+    ref = np.take(rays, idx, axis=0)
+    scale_rows(ref, depth.ravel()[idx])
+    for j in range(3):
+        ref[:, j] += T[j, 3]
+    pts = model.points_in(depth, T)
+    assert pts.shape == (len(idx), 3) and np.array_equal(pts, ref)
+    np.testing.assert_allclose(pts, (d[idx] * depth.ravel()[idx, None]) @ T[:3, :3].T + T[:3, 3],
+                               rtol=0, atol=1e-12)
+    assert model.points_in(np.full((48, 64), np.nan), T).shape == (0, 3)
 
 
 def test_rays_from_the_buffer_and_from_a_copy_hit_the_same():
@@ -70,6 +102,13 @@ def test_rays_from_the_buffer_and_from_a_copy_hit_the_same():
     hit = np.all(np.abs(origin[:2] + t_exact[:, None] * dirs[:, :2]) < 5.0, axis=1)
     np.testing.assert_allclose(t_buf[hit], t_exact[hit], rtol=1e-5)
     assert np.isnan(t_buf[~hit]).all()
+    # a shorter reach drops the hits beyond it (compared in float32), faces with them
+    t_max = float(np.median(t_buf[hit]))
+    t_near, f_near = caster.cast(origin, dirs, t_max)
+    keep = hit & (t_buf <= np.float32(t_max))
+    assert 0 < keep.sum() < hit.sum()
+    assert np.array_equal(t_near[keep], t_buf[keep]) and np.isnan(t_near[~keep]).all()
+    assert np.isin(f_near[keep], [0, 1]).all() and (f_near[~keep] == -1).all()
 
 
 def test_station_overlap_on_the_dense_grid_equals_the_unique_keys():

@@ -18,6 +18,16 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
+
+
+@njit(cache=True)
+def _max_into(buf: np.ndarray, loc: np.ndarray, z: np.ndarray) -> None:
+    """``np.maximum.at(buf, loc, z)`` compiled: NumPy's unbuffered ``at`` takes about a
+    millisecond for a frame's ten thousand points, a tenth of an environment step."""
+    for i in range(len(loc)):
+        if z[i] > buf[loc[i]]:
+            buf[loc[i]] = z[i]
 
 
 class ElevationMemory:
@@ -63,7 +73,7 @@ class ElevationMemory:
         loc = (iy - j0) * w + (ix - i0)
         if self.reducer == "max":
             buf = np.full(w * h, -np.inf)
-            np.maximum.at(buf, loc, z)
+            _max_into(buf, loc, np.asarray(z, float))
             seen = np.flatnonzero(np.isfinite(buf))
             vals = buf[seen]
         else:

@@ -30,8 +30,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from roversim.arrays import grid_rays
 from roversim.geometry import rot_rpy
+from roversim.sensors.frame_compiled import grid_rays, points_from_depth
 
 if TYPE_CHECKING:
     from roversim.config import CameraConfig
@@ -75,7 +75,6 @@ class CameraModel:
         if self.cy < 0:
             object.__setattr__(self, "cy", self.height / 2.0)
         object.__setattr__(self, "_dirs", None)
-        object.__setattr__(self, "_rot_cache", None)
         object.__setattr__(self, "_dirs32", None)
         object.__setattr__(self, "_u32", None)
 
@@ -157,7 +156,7 @@ class CameraModel:
 
         Written out instead of a matrix product: a BLAS call with an inner size of 3 is slower
         and spins threads that compete with the ray caster's; ``x_n`` depends only on the
-        column and ``y_n`` only on the row (``roversim.arrays.grid_rays``).
+        column and ``y_n`` only on the row (``roversim.sensors.frame_compiled.grid_rays``).
         """
         d = self.pixel_dirs32()
         out = np.empty((self.height * self.width, 3), np.float32) if out is None else out
@@ -172,17 +171,15 @@ class CameraModel:
             object.__setattr__(self, "_u32", d)
         return d
 
-    def pixel_dirs_in(self, R: np.ndarray) -> np.ndarray:
-        """(H*W, 3) float64 ``pixel_dirs()`` rotated by R (3x3), cached for the last R."""
-        cache = object.__getattribute__(self, "_rot_cache")
-        if cache is None or not np.array_equal(cache[0], R):
-            R = np.array(R, float)
-            d = self.pixel_dirs()
-            out = grid_rays(d[:self.width, 0], d[::self.width, 1], R,
-                            np.empty((self.height * self.width, 3)))
-            cache = (R, out)
-            object.__setattr__(self, "_rot_cache", cache)
-        return cache[1]
+    def points_in(self, depth: np.ndarray, T: np.ndarray) -> np.ndarray:
+        """(N, 3) float64 points ``T (z (x_n, y_n, 1))`` of the finite depths of a (H, W) depth
+        image, in the frame ``T`` (4x4) maps the optical frame to, row-major pixel order: the
+        rotated rays ``(x_n R[:, 0] + y_n R[:, 1]) + R[:, 2]`` scaled by z, then moved."""
+        d = self.pixel_dirs()
+        T = np.asarray(T, float)
+        return points_from_depth(np.ascontiguousarray(depth, float).ravel(), d[:self.width, 0],
+                                 d[::self.width, 1], np.ascontiguousarray(T[:3, :3]),
+                                 np.ascontiguousarray(T[:3, 3]))
 
     def project(self, points_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Pixel coordinates (u, v) and depth z of optical-frame points (u, v NaN behind)."""

@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Callable, Iterable
 
 import numpy as np
 
-from roversim.arrays import add_to_rows, scale_rows, subtract_from_rows
+from roversim.arrays import scale_rows, subtract_from_rows
 from roversim.errors import ConfigError
 from roversim.sensors.camera import CameraModel, View, depth_to_points
 from roversim.sensors.frame_compiled import measure, sight_lines
@@ -95,12 +95,7 @@ class DepthFrame:
 
     def points_base(self) -> np.ndarray:
         """(N, 3) points in the rover's base frame at capture, one per valid pixel."""
-        flat = self.depth.ravel()
-        idx = np.flatnonzero(np.isfinite(flat))
-        T = self.T_base_cam
-        pts = np.take(self.model.pixel_dirs_in(T[:3, :3]), idx, axis=0)
-        scale_rows(pts, np.take(flat, idx))
-        return add_to_rows(pts, T[:3, 3])
+        return self.model.points_in(self.depth, self.T_base_cam)
 
 
 class DepthCamera:

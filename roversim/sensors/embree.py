@@ -25,6 +25,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from roversim._open3d import o3d
+from roversim.sensors.frame_compiled import fill_rows, first_hits
 from roversim.threads import default_threads
 
 if TYPE_CHECKING:
@@ -80,27 +81,29 @@ class EmbreeCaster:
             buf = self.direction_buffer(n, slot=-1).base
             buf[:n, 3:] = dirs
         rays = buf[:n]
-        rays[:, :3] = np.asarray(origins, float) - self.offset
+        shifted = np.asarray(origins, float) - self.offset
+        if shifted.ndim == 1:
+            fill_rows(rays[:, :3], shifted.astype(np.float32))  # one origin: a compiled fill
+        else:
+            rays[:, :3] = shifted
         return o3d.core.Tensor.from_numpy(rays)
 
     def cast(self, origin: np.ndarray, dirs: np.ndarray, t_max: float
              ) -> tuple[np.ndarray, np.ndarray]:
         """First hit of each ray ``origin + t * dir`` with ``0 < t <= t_max``.
 
-        ``origin`` (3,) or (N, 3); ``t`` is in units of ``|dir|``. Returns ``(t (N,) float32,
-        face (N,) int64)``: NaN and -1 for no hit; ``face`` indexes the constructor's faces.
+        ``origin`` (3,) or (N, 3); ``t`` is in units of ``|dir|`` and compared with ``t_max`` in
+        float32, Embree's precision. Returns ``(t (N,) float32, face (N,) int64)``: NaN and -1
+        for no hit; ``face`` indexes the constructor's faces.
         """
         n = len(dirs)
         if self.n_faces == 0:
             return np.full(n, np.nan, np.float32), np.full(n, -1, np.int64)
         ans = self.scene.cast_rays(self._rays(origin, dirs), nthreads=self.nthreads)
         t = ans["t_hit"].numpy()
-        face = ans["primitive_ids"].numpy().astype(np.int64)
-        miss = ~(t <= t_max)
-        t[miss] = np.nan
-        face[miss] = -1
-        if self.face_index is not None:
-            face[~miss] = self.face_index[face[~miss]]
+        face = np.empty(n, np.int64)
+        index = self.face_index if self.face_index is not None else np.zeros(0, np.int64)
+        first_hits(t, ans["primitive_ids"].numpy(), np.float32(t_max), index, face)
         return t, face
 
     def occluded(self, origins: np.ndarray, ends: np.ndarray) -> np.ndarray:

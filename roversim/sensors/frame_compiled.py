@@ -9,9 +9,14 @@ Python float, in float32 on the true depth and float64 on the measured one). The
 bit-identical (``tests/test_sensors.py``). NumPy's error model: a division by zero gives inf,
 as it does in NumPy, not an exception.
 
+The rays themselves are built here too (:func:`grid_rays`, :func:`fill_rows`), a cast's answer
+read (:func:`first_hits`), and a frame's
+points in the base frame (:func:`points_from_depth`), in the operations and order of the NumPy
+formulation they replace (``tests/test_fast_paths.py``).
+
 Why: a frame makes about forty NumPy passes over its pixels around the two casts; on the
 environments' 160 x 120 frames each pass costs more in calls than in arithmetic, and on 640 x
-480 frames the gathers and masks cost about a cast (``docs/benchmarks.md``).
+480 frames the gathers, masks and strided row updates cost about a cast (``docs/benchmarks.md``).
 """
 
 from __future__ import annotations
@@ -77,4 +82,71 @@ def measure(z_true: np.ndarray, seen: np.ndarray, idx: np.ndarray, blocked: np.n
         left_only[i] = np.isfinite(z32) and not seen[i] and z32 >= lo32 and z32 <= hi32
 
 
-__all__ = ["sight_lines", "measure"]
+@njit(cache=True)
+def grid_rays(col: np.ndarray, row: np.ndarray, R: np.ndarray, out: np.ndarray) -> np.ndarray:
+    """Rotated pixel rays ``(x_n R[:, 0] + y_n R[:, 1]) + R[:, 2]`` of an image into ``out``
+    ((H*W, 3), row-major, any row stride, e.g. a caster's ray buffer): ``x_n`` per column
+    ``col`` (W,), ``y_n`` per row ``row`` (H,), in the arrays' dtype (all one dtype)."""
+    W = len(col)
+    for r in range(len(row)):
+        y = row[r]
+        for c in range(W):
+            x = col[c]
+            i = r * W + c
+            for j in range(3):
+                g = x * R[j, 0] + y * R[j, 1]
+                out[i, j] = g + R[j, 2]
+    return out
+
+
+@njit(cache=True)
+def fill_rows(a: np.ndarray, v: np.ndarray) -> None:
+    """``a[:] = v``: every row of the (N, k) ``a`` (any row stride) set to ``v`` (k,)."""
+    for i in range(a.shape[0]):
+        for j in range(a.shape[1]):
+            a[i, j] = v[j]
+
+
+@njit(cache=True)
+def first_hits(t: np.ndarray, prim: np.ndarray, t_max: np.float32, face_index: np.ndarray,
+               face: np.ndarray) -> None:
+    """A cast's answer in place: ``t`` (float32) NaN where it is not ``<= t_max`` (float32,
+    so misses' inf and NaN too), ``face`` the hit primitive ``prim`` through ``face_index``
+    (when it is not empty) and -1 on the misses."""
+    mapped = len(face_index) > 0
+    for i in range(len(t)):
+        if t[i] <= t_max:
+            face[i] = face_index[prim[i]] if mapped else prim[i]
+        else:
+            t[i] = np.nan
+            face[i] = -1
+
+
+@njit(cache=True)
+def points_from_depth(depth: np.ndarray, col: np.ndarray, row: np.ndarray, R: np.ndarray,
+                      t: np.ndarray) -> np.ndarray:
+    """(N, 3) float64 points ``((x_n R[:, 0] + y_n R[:, 1]) + R[:, 2]) z + t`` of the finite
+    depths z of a row-major image (``depth`` (H*W,)), in pixel order: the rays of
+    :func:`grid_rays` scaled by the depth and moved by ``t``, as the NumPy formulation does
+    it in three passes."""
+    W = len(col)
+    n = 0
+    for i in range(len(depth)):
+        n += np.isfinite(depth[i])
+    out = np.empty((n, 3))
+    k = 0
+    for r in range(len(row)):
+        y = row[r]
+        for c in range(W):
+            z = depth[r * W + c]
+            if np.isfinite(z):
+                x = col[c]
+                for j in range(3):
+                    g = x * R[j, 0] + y * R[j, 1]
+                    g = g + R[j, 2]
+                    out[k, j] = g * z + t[j]
+                k += 1
+    return out
+
+
+__all__ = ["sight_lines", "measure", "grid_rays", "fill_rows", "first_hits", "points_from_depth"]
