@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from roversim.rover import soil_contact
+from roversim.rover.body import _y_axes
 from roversim.rover.soil_compiled import forces_many, pack
 from roversim.rover.soil_contact import SoilContact
 from roversim.terrain.ground import Ground
@@ -126,3 +128,53 @@ def test_compiled_step_on_level_ground_equals_the_numpy_step():
         c[:, 2] = rng.uniform(0.17, 0.205, 6)
         for g, r in zip(fast.wrenches(c, a, v, w), ref.wrenches(c, a, v, w)):
             assert _close(g, r), t
+
+
+@pytest.mark.filterwarnings("ignore:invalid value encountered:RuntimeWarning")
+@pytest.mark.parametrize("bad", ["centre", "velocity", "spin"])
+def test_a_non_finite_wheel_takes_the_numpy_step_with_the_states_untouched(bad):
+    """A wheel state that is not finite (a simulation that blew up): the compiled kernel
+    refuses it before changing any state, and the step is the NumPy one: NaN for NaN, or,
+    for a NaN hub, the ground look-up's error; then the next step agrees again."""
+    x = np.arange(0.0, 6.01, 0.25)
+    ground = Ground(resolution=0.25, heights=0.03 * np.sin(x)[None, :] + 0.0 * x[:, None],
+                    extent=(0.0, 6.0, 0.0, 6.0))
+    model = WheelSoilModel(SOILS["lunar_regolith"], R, B)
+    fast, ref = (SoilContact(model, ground, 22.0, 4.0, 1.0 / 120.0, compiled=c)
+                 for c in (True, False))
+    rng = np.random.default_rng(8)
+    for t in range(3):
+        state = _wheels(t + 5, rng, ground)
+        fast.wrenches(*state), ref.wrenches(*state)
+    before = [a.copy() for a in (fast._s, fast._lat, fast._rolling, fast._normal)]
+    c, a, v, w = (q.copy() for q in _wheels(9, rng, ground))
+    {"centre": c, "velocity": v, "spin": w}[bad][2, 0] = np.nan
+    normals = fast._normal
+    out = fast._rolling_compiled(c, a, v, w)
+    assert out is None and fast._normal is normals
+    for x_before, x_now in zip(before, (fast._s, fast._lat, fast._rolling, fast._normal)):
+        assert np.array_equal(x_before, x_now)
+    if bad == "centre":   # the NumPy step cannot look the ground up at a NaN hub: it says so
+        for contact in (fast, ref):
+            with pytest.raises(IndexError):
+                contact.wrenches(c, a, v, w)
+        return
+    got, want = fast.wrenches(c, a, v, w), ref.wrenches(c, a, v, w)
+    for g, r in zip(got, want):
+        assert np.array_equal(np.isnan(g), np.isnan(r))
+        assert _close(np.nan_to_num(g), np.nan_to_num(r))
+    assert np.isnan(got[0][2]).any()   # the force on the wheel with the NaN
+    state = _wheels(10, rng, ground)
+    for g, r in zip(fast.wrenches(*state), ref.wrenches(*state)):
+        assert np.array_equal(np.isnan(g), np.isnan(r))
+
+
+def test_wheel_axles_are_the_quaternions_rotated_y_axis():
+    """The axles the soil step gets from the wheels' link states: the second column of each
+    unit quaternion's rotation matrix, as scipy builds it."""
+    q = np.random.default_rng(4).normal(size=(50, 4))
+    q /= np.linalg.norm(q, axis=1, keepdims=True)
+    rows = np.zeros((50, 13))
+    rows[:, 3:7] = q   # link state rows: position, quaternion (x, y, z, w), velocities
+    np.testing.assert_allclose(_y_axes(rows), Rotation.from_quat(q).as_matrix()[:, :, 1],
+                               rtol=0, atol=1e-14)

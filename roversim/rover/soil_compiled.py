@@ -10,9 +10,10 @@ the force at the rim with the torque about the axle. What differs is in the last
 order of the sums (the quadrature sequential here, a matrix product there; the short dot
 products and norms) and the elementary functions (the C library's here, NumPy's own there):
 about 1e-14 relative on a step (``tests/test_terramechanics_compiled.py``,
-``tools/soil_step_agreement.py``). Non-finite wheel states (a simulation that blew up) take
-the NumPy step, which reports them as it always did. The braked wheel's static shear and the hand-over
-when a brake is released stay in NumPy (a handful of steps per stop).
+``tools/soil_step_agreement.py``). Non-finite wheel states (a simulation that blew up) are
+refused before any state changes and take the NumPy step, which reports them as it always
+did. The braked wheel's static shear and the hand-over when a brake is released stay in NumPy
+(a handful of steps per stop).
 
 Why: on six wheels the NumPy version's hundred-odd array calls per step cost more than their
 arithmetic; a terramechanics drive spent about half of its time there (``docs/benchmarks.md``).
@@ -145,11 +146,17 @@ def rolling_wrenches(centres: np.ndarray, axles: np.ndarray, v: np.ndarray, w: n
                      y0: float, res: float, p: np.ndarray, nodes: np.ndarray, weights: np.ndarray,
                      dt: float, damping: float, rest_speed: float, min_relaxation: float,
                      force: np.ndarray, point: np.ndarray, torque: np.ndarray,
-                     slip: np.ndarray, sinkage: np.ndarray) -> None:
+                     slip: np.ndarray, sinkage: np.ndarray) -> bool:
     """Soil wrenches on rolling wheels, in place: ``normals`` (k, 3) holds the last step's
     ground normals and gets this step's; ``states`` (k, 3) the relaxed slip, lateral slip and
     rolling factor, updated; ``force``, ``point``, ``torque`` (k, 3), ``slip`` and ``sinkage``
-    (k,) receive the step's results (sinkage 0 out of the soil)."""
+    (k,) receive the step's results (sinkage 0 out of the soil). A non-finite centre, hub
+    velocity or angular velocity returns False before anything is touched (the caller takes
+    the NumPy step); True otherwise."""
+    for k in range(len(centres)):
+        for i in range(3):
+            if not (np.isfinite(centres[k, i]) and np.isfinite(v[k, i]) and np.isfinite(w[k, i])):
+                return False
     r = p[R]
     n = np.empty(3)
     f = np.empty(3)
@@ -202,6 +209,7 @@ def rolling_wrenches(centres: np.ndarray, axles: np.ndarray, v: np.ndarray, w: n
         torque[k, 0], torque[k, 1], torque[k, 2] = axial * ax, axial * ay, axial * az
         slip[k] = s
         sinkage[k] = zc
+    return True
 
 
 __all__ = ["pack", "wheel_forces", "forces_many", "rolling_wrenches", "OUT"]

@@ -99,9 +99,10 @@ class SoilContact:
         centres, unit axle directions, hub velocities and angular velocities (k, 3); ``held``:
         the wheels are braked."""
         if self.compiled and not held and self._anchor is None and len(self._s) == len(centres) \
-                and len(self._normal) == len(centres) and np.isfinite(centres).all() \
-                and np.isfinite(v).all() and np.isfinite(w).all():
-            return self._rolling_compiled(centres, axles, v, w)
+                and len(self._normal) == len(centres):
+            out = self._rolling_compiled(centres, axles, v, w)
+            if out is not None:
+                return out
         m = self.model
         r = m.r
         # the tangent plane at the rim's lowest point, found with the last step's normal
@@ -155,9 +156,10 @@ class SoilContact:
         return force, point, torque
 
     def _rolling_compiled(self, centres: np.ndarray, axles: np.ndarray, v: np.ndarray,
-                          w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+                          w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """:meth:`wrenches` of rolling wheels past their first step, by the compiled step (the
-        same formulas; :mod:`roversim.rover.soil_compiled`)."""
+        same formulas; :mod:`roversim.rover.soil_compiled`); None, with nothing changed, when a
+        wheel's state is not finite."""
         k = len(centres)
         force, point, torque = np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
         s, zc = np.empty(k), np.empty(k)
@@ -166,11 +168,11 @@ class SoilContact:
         params, nodes, weights = self._kernel_model
         heights, x0, y0, res = self._grid
         f64 = np.float64
-        rolling_wrenches(np.ascontiguousarray(centres, f64), np.ascontiguousarray(axles, f64),
-                         np.ascontiguousarray(v, f64), np.ascontiguousarray(w, f64), normals,
-                         states, heights, x0, y0, res, params, nodes, weights, self.dt,
-                         self.damping, REST_SPEED_MPS, MIN_RELAXATION_M, force, point, torque,
-                         s, zc)
+        if not rolling_wrenches(np.asarray(centres, f64), np.asarray(axles, f64),
+                                np.asarray(v, f64), np.asarray(w, f64), normals, states, heights,
+                                x0, y0, res, params, nodes, weights, self.dt, self.damping,
+                                REST_SPEED_MPS, MIN_RELAXATION_M, force, point, torque, s, zc):
+            return None
         self._normal = normals
         self._s, self._lat, self._rolling = states[:, 0], states[:, 1], states[:, 2]
         self._record(s, zc, zc > 0.0, False)
