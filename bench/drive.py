@@ -18,6 +18,9 @@ Metrics (world building excluded from the real-time factors and reported on its 
 - ``fraction_of_bare_step`` = ``realtime_factor / bare_step_realtime_factor``, the share of
   the drive's wall time spent in PyBullet's step (target: at least 0.8, i.e. the controller,
   odometry, slip and hazard checks around the physics cost under a quarter of it);
+- ``fraction_of_bare_step_terramechanics``: the same for the terramechanics drive (a second
+  run of it, its own ``stepSimulation`` calls timed): what the soil step and the rest cost
+  beside PyBullet's step, whose own speed on the machine bounds the drive's;
 - ``bare_loop_realtime_factor``: for reference, a separate loop of nothing but
   ``p.stepSimulation`` from the same start (wheels driven at the drive's speed, no
   controller), as many steps as the drive took: its contacts differ from the drive's, and so
@@ -112,6 +115,8 @@ def run() -> dict[str, float]:
     soil.slip.model = "terramechanics"
     _warm_soil_step(field)
     sim_t, wall_t, _, _ = _drive(soil, field, meshes)
+    physics_t: list[float] = []
+    _, wall_tp, _, _ = _drive(soil, field, meshes, physics_t)
     with mock.patch.object(SoilContact.__init__, "__kwdefaults__", {"compiled": False}):
         sim_n, wall_n, _, _ = _drive(soil, field, meshes)
     steps = int(round(sim / scen.world.timestep_s))
@@ -128,6 +133,7 @@ def run() -> dict[str, float]:
         "terramechanics_speedup_vs_numpy": (sim_t / wall_t) / (sim_n / wall_n),
         "bare_step_realtime_factor": sim_p / physics[0],
         "fraction_of_bare_step": physics[0] / wall_p,
+        "fraction_of_bare_step_terramechanics": physics_t[0] / wall_tp,
         "bare_loop_realtime_factor": bare_loop,
         "world_build_s": t_field + t_world,
         "speedup_vs_pybullet_defaults": wall_base / wall,
