@@ -11,8 +11,7 @@ import pytest
 from scipy.spatial.transform import Rotation
 
 from roversim.rover import soil_contact
-from roversim.rover.body import _y_axes
-from roversim.rover.soil_compiled import forces_many, pack
+from roversim.rover.soil_compiled import forces_many, pack, y_axes
 from roversim.rover.soil_contact import SoilContact
 from roversim.terrain.ground import Ground
 from roversim.terramechanics import SOILS, Soil, WheelSoilModel
@@ -176,5 +175,40 @@ def test_wheel_axles_are_the_quaternions_rotated_y_axis():
     q /= np.linalg.norm(q, axis=1, keepdims=True)
     rows = np.zeros((50, 13))
     rows[:, 3:7] = q   # link state rows: position, quaternion (x, y, z, w), velocities
-    np.testing.assert_allclose(_y_axes(rows), Rotation.from_quat(q).as_matrix()[:, :, 1],
+    np.testing.assert_allclose(y_axes(rows), Rotation.from_quat(q).as_matrix()[:, :, 1],
                                rtol=0, atol=1e-14)
+
+
+def test_the_link_state_entry_is_the_same_step(monkeypatch):
+    """``wrenches_of_links`` (the rover's one call a physics step: link-state rows, the axles
+    from the quaternions inside the kernel) gives exactly what ``wrenches`` gives on the same
+    wheels, and the NumPy step within 1e-12, over a rolling sequence."""
+    calls = [0]
+    kernel = soil_contact.rolling_wrenches_of_links
+
+    def counted(*args):
+        calls[0] += 1
+        return kernel(*args)
+
+    monkeypatch.setattr(soil_contact, "rolling_wrenches_of_links", counted)
+    x = np.arange(0.0, 6.01, 0.25)
+    ground = Ground(resolution=0.25, heights=0.05 * np.sin(x)[None, :] + 0.02 * np.cos(x)[:, None],
+                    extent=(0.0, 6.0, 0.0, 6.0))
+    model = WheelSoilModel(SOILS["lunar_regolith"], R, B)
+    links_fast, split_fast, links_ref = (
+        SoilContact(model, ground, 22.0, 4.0, 1.0 / 120.0, compiled=c) for c in (True, True, False))
+    rng = np.random.default_rng(21)
+    for t in range(25):
+        c, _, v, w = _wheels(t, rng, ground)
+        yaw = rng.uniform(-0.2, 0.2, 6)
+        q = Rotation.from_euler("xz", np.column_stack([rng.uniform(-0.05, 0.05, 6), yaw])).as_quat()
+        rows = np.column_stack([c, q, v, w])
+        axles = y_axes(rows)
+        a = links_fast.wrenches_of_links(rows)
+        b = split_fast.wrenches(c, axles, v, w)
+        r = links_ref.wrenches_of_links(rows)
+        for x_a, x_b, x_r in zip(a, b, r):
+            assert np.array_equal(x_a, x_b), t
+            assert _close(x_a, x_r), t
+        assert np.array_equal(links_fast.sinkage, split_fast.sinkage)
+    assert calls[0] == 24   # every step but the first, which starts the states

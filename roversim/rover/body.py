@@ -13,9 +13,9 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-from numba import njit
 
 from roversim.geometry import invert
+from roversim.rover.soil_compiled import y_axes
 from roversim.world._pybullet import p
 
 # the rocker-bogie differential (RoverBody._couple_rockers): gear ratio of the PyBullet gear
@@ -34,20 +34,6 @@ def _pose_from_pq(pos, quat) -> np.ndarray:  # noqa: ANN001
     T[:3, :3] = np.asarray(p.getMatrixFromQuaternion(quat), float).reshape(3, 3)
     T[:3, 3] = pos
     return T
-
-
-@njit(cache=True)
-def _y_axes(a: np.ndarray) -> np.ndarray:
-    """The rotated y axis ``(2 (xy - zw), 1 - 2 (x^2 + z^2), 2 (yz + xw))`` of each row's unit
-    quaternion (x, y, z, w) in columns 3-6 of ``a`` (k, >= 7): a wheel's axle. Compiled: as
-    ten NumPy calls on six rows it took 10 us of every soil physics step."""
-    out = np.empty((len(a), 3))
-    for i in range(len(a)):
-        x, y, z, w = a[i, 3], a[i, 4], a[i, 5], a[i, 6]
-        out[i, 0] = 2.0 * (x * y - z * w)
-        out[i, 1] = 1.0 - 2.0 * (x * x + z * z)
-        out[i, 2] = 2.0 * (y * z + x * w)
-    return out
 
 
 def _pq_from_pose(T: np.ndarray) -> tuple[list[float], list[float]]:
@@ -221,13 +207,18 @@ class RoverBody:
         cps = p.getClosestPoints(self.id, other, max_m, physicsClientId=self.client)
         return min((cp[8] for cp in cps), default=float("inf"))
 
+    def wheel_links(self) -> np.ndarray:
+        """The wheels' world-frame link states, one (k, 13) array: centre (3), orientation
+        quaternion (x, y, z, w), hub velocity (3), angular velocity (3)."""
+        st = p.getLinkStates(self.id, self.layout.wheel_links, computeLinkVelocity=1,
+                             computeForwardKinematics=1, physicsClientId=self.client)
+        return np.array([s[0] + s[1] + s[6] + s[7] for s in st])   # one conversion
+
     def wheel_states(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
         """World-frame wheel centres, unit axle directions (the drive joints' y axis), hub
         velocities and angular velocities, (k, 3) each."""
-        st = p.getLinkStates(self.id, self.layout.wheel_links, computeLinkVelocity=1,
-                             computeForwardKinematics=1, physicsClientId=self.client)
-        a = np.array([s[0] + s[1] + s[6] + s[7] for s in st])   # (k, 13), one conversion
-        return a[:, 0:3], _y_axes(a), a[:, 7:10], a[:, 10:13]
+        a = self.wheel_links()
+        return a[:, 0:3], y_axes(a), a[:, 7:10], a[:, 10:13]
 
     def push_wheels(self, forces: np.ndarray, points: np.ndarray, torques: np.ndarray) -> None:
         """External force at a world point and torque on each wheel for the next physics step

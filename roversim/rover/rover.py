@@ -173,7 +173,7 @@ class Rover:
         body = self.body
         for _ in range(n):
             if self.soil is not None:
-                body.push_wheels(*self.soil.wrenches(*body.wheel_states(), held=body.braked))
+                body.push_wheels(*self.soil.wrenches_of_links(body.wheel_links(), held=body.braked))
             self.world.step()
             if self.track_penetration:
                 self.max_penetration_m = max(self.max_penetration_m, -body.min_contact_distance())

@@ -212,4 +212,36 @@ def rolling_wrenches(centres: np.ndarray, axles: np.ndarray, v: np.ndarray, w: n
     return True
 
 
-__all__ = ["pack", "wheel_forces", "forces_many", "rolling_wrenches", "OUT"]
+@njit(cache=True)
+def y_axes(a: np.ndarray) -> np.ndarray:
+    """The rotated y axis ``(2 (xy - zw), 1 - 2 (x^2 + z^2), 2 (yz + xw))`` of each row's unit
+    quaternion (x, y, z, w) in columns 3-6 of ``a`` (k, >= 7): a wheel's axle from its link
+    state."""
+    out = np.empty((len(a), 3))
+    for i in range(len(a)):
+        x, y, z, w = a[i, 3], a[i, 4], a[i, 5], a[i, 6]
+        out[i, 0] = 2.0 * (x * y - z * w)
+        out[i, 1] = 1.0 - 2.0 * (x * x + z * z)
+        out[i, 2] = 2.0 * (y * z + x * w)
+    return out
+
+
+@njit(cache=True)
+def rolling_wrenches_of_links(links: np.ndarray, normals: np.ndarray, states: np.ndarray,
+                              heights: np.ndarray, grid: np.ndarray, p: np.ndarray,
+                              nodes: np.ndarray, weights: np.ndarray, consts: np.ndarray,
+                              force: np.ndarray, point: np.ndarray, torque: np.ndarray,
+                              slip: np.ndarray, sinkage: np.ndarray) -> bool:
+    """:func:`rolling_wrenches` on the wheels' link-state rows (k, 13: centre, quaternion,
+    velocity, angular velocity), the axles from the quaternions (:func:`y_axes`); ``grid`` is
+    (x0, y0, resolution) of ``heights``, ``consts`` (dt, damping, rest speed, minimum
+    relaxation length). One call a physics step: in a drive, where each physics step leaves
+    the caches cold, every compiled call costs 10-15 us of dispatch."""
+    return rolling_wrenches(links[:, 0:3], y_axes(links), links[:, 7:10], links[:, 10:13],
+                            normals, states, heights, grid[0], grid[1], grid[2], p, nodes,
+                            weights, consts[0], consts[1], consts[2], consts[3], force, point,
+                            torque, slip, sinkage)
+
+
+__all__ = ["pack", "wheel_forces", "forces_many", "rolling_wrenches", "y_axes",
+           "rolling_wrenches_of_links", "OUT"]

@@ -34,7 +34,7 @@ import math
 
 import numpy as np
 
-from roversim.rover.soil_compiled import pack, rolling_wrenches
+from roversim.rover.soil_compiled import pack, rolling_wrenches, rolling_wrenches_of_links, y_axes
 from roversim.terrain.ground import Ground
 from roversim.terramechanics.wheel import WheelSoilModel
 
@@ -82,6 +82,10 @@ class SoilContact:
         # normal stiffness at the static sinkage (W ~ z^(n + 1/2) for Bekker's law)
         k = (model.soil.n + 0.5) * wheel_load_n / max(z0, 1e-6)
         self.damping = NORMAL_DAMPING_RATIO * 2.0 * math.sqrt(k * wheel_mass_share_kg)
+        # the compiled step's grid origin and resolution, and its constants, as arrays (fewer
+        # arguments: each costs dispatch time every physics step)
+        self._grid_xyr = np.array(self._grid[1:], float)
+        self._consts = np.array([self.dt, self.damping, REST_SPEED_MPS, MIN_RELAXATION_M])
         self.mass_share_kg = float(wheel_mass_share_kg)
         self._anchor: np.ndarray | None = None   # rim points where the brake came on
         self._held_force: tuple[np.ndarray, np.ndarray] | None = None  # its last shear (x, y)
@@ -98,8 +102,7 @@ class SoilContact:
         """(forces, application points, torques), world frame, (k, 3) each, for wheels with
         centres, unit axle directions, hub velocities and angular velocities (k, 3); ``held``:
         the wheels are braked."""
-        if self.compiled and not held and self._anchor is None and len(self._s) == len(centres) \
-                and len(self._normal) == len(centres):
+        if self._compiled_applies(len(centres), held):
             out = self._rolling_compiled(centres, axles, v, w)
             if out is not None:
                 return out
@@ -155,10 +158,29 @@ class SoilContact:
         self._record(s, zc, inside, held)
         return force, point, torque
 
-    def _rolling_compiled(self, centres: np.ndarray, axles: np.ndarray, v: np.ndarray,
-                          w: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    def wrenches_of_links(self, links: np.ndarray, held: bool = False
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`wrenches` from the wheels' link states, (k, 13) rows of centre, quaternion
+        (x, y, z, w), hub velocity and angular velocity (``RoverBody.wheel_links``): one
+        compiled call a physics step for rolling wheels."""
+        links = np.asarray(links, np.float64)
+        if self._compiled_applies(len(links), held):
+            out = self._rolling_compiled(links, None, None, None)
+            if out is not None:
+                return out
+        return self.wrenches(links[:, 0:3], y_axes(links), links[:, 7:10], links[:, 10:13], held)
+
+    def _compiled_applies(self, k: int, held: bool) -> bool:
+        """Whether the compiled step may take ``k`` wheels: rolling, past their first step."""
+        return (self.compiled and not held and self._anchor is None and len(self._s) == k
+                and len(self._normal) == k)
+
+    def _rolling_compiled(self, centres: np.ndarray, axles: np.ndarray | None,
+                          v: np.ndarray | None, w: np.ndarray | None
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """:meth:`wrenches` of rolling wheels past their first step, by the compiled step (the
-        same formulas; :mod:`roversim.rover.soil_compiled`); None, with nothing changed, when a
+        same formulas; :mod:`roversim.rover.soil_compiled`); ``axles`` None: ``centres`` are
+        the link-state rows of :meth:`wrenches_of_links`. None, with nothing changed, when a
         wheel's state is not finite."""
         k = len(centres)
         force, point, torque = np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
@@ -167,11 +189,18 @@ class SoilContact:
         normals = np.ascontiguousarray(self._normal, np.float64)
         params, nodes, weights = self._kernel_model
         heights, x0, y0, res = self._grid
-        f64 = np.float64
-        if not rolling_wrenches(np.asarray(centres, f64), np.asarray(axles, f64),
-                                np.asarray(v, f64), np.asarray(w, f64), normals, states, heights,
-                                x0, y0, res, params, nodes, weights, self.dt, self.damping,
-                                REST_SPEED_MPS, MIN_RELAXATION_M, force, point, torque, s, zc):
+        if axles is None:
+            done = rolling_wrenches_of_links(centres, normals, states, heights, self._grid_xyr,
+                                             params, nodes, weights, self._consts, force, point,
+                                             torque, s, zc)
+        else:
+            f64 = np.float64
+            done = rolling_wrenches(np.asarray(centres, f64), np.asarray(axles, f64),
+                                    np.asarray(v, f64), np.asarray(w, f64), normals, states,
+                                    heights, x0, y0, res, params, nodes, weights, self.dt,
+                                    self.damping, REST_SPEED_MPS, MIN_RELAXATION_M, force, point,
+                                    torque, s, zc)
+        if not done:
             return None
         self._normal = normals
         self._s, self._lat, self._rolling = states[:, 0], states[:, 1], states[:, 2]
