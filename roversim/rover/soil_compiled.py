@@ -142,21 +142,26 @@ def _surface(x: float, y: float, heights: np.ndarray, x0: float, y0: float, res:
 
 @njit(cache=True)
 def rolling_wrenches(centres: np.ndarray, axles: np.ndarray, v: np.ndarray, w: np.ndarray,
-                     normals: np.ndarray, states: np.ndarray, heights: np.ndarray, x0: float,
-                     y0: float, res: float, p: np.ndarray, nodes: np.ndarray, weights: np.ndarray,
-                     dt: float, damping: float, rest_speed: float, min_relaxation: float,
-                     force: np.ndarray, point: np.ndarray, torque: np.ndarray,
-                     slip: np.ndarray, sinkage: np.ndarray) -> bool:
+                     normals: np.ndarray, s_state: np.ndarray, lat_state: np.ndarray,
+                     roll_state: np.ndarray, heights: np.ndarray, grid: np.ndarray,
+                     p: np.ndarray, nodes: np.ndarray, weights: np.ndarray, consts: np.ndarray,
+                     wrench: np.ndarray, slip_sinkage: np.ndarray, inside_out: np.ndarray,
+                     slip_sum: np.ndarray, slip_count: np.ndarray) -> bool:
     """Soil wrenches on rolling wheels, in place: ``normals`` (k, 3) holds the last step's
-    ground normals and gets this step's; ``states`` (k, 3) the relaxed slip, lateral slip and
-    rolling factor, updated; ``force``, ``point``, ``torque`` (k, 3), ``slip`` and ``sinkage``
-    (k,) receive the step's results (sinkage 0 out of the soil). A non-finite centre, hub
-    velocity or angular velocity returns False before anything is touched (the caller takes
-    the NumPy step); True otherwise."""
+    ground normals and gets this step's; ``s_state``, ``lat_state``, ``roll_state`` (k,) the
+    relaxed slip, lateral slip and rolling factor, updated; ``grid`` is (x0, y0, resolution)
+    of ``heights``, ``consts`` (dt, damping, rest speed, minimum relaxation length). The step's
+    results: ``wrench`` (3, k, 3) force, application point and torque; ``slip_sinkage`` (2, k)
+    slip and sinkage (0 out of the soil); ``inside_out`` (k,) in the soil; and each wheel's
+    slip in the soil added to ``slip_sum``, one to ``slip_count`` (``SoilContact._record``).
+    A non-finite centre, hub velocity or angular velocity returns False before anything is
+    touched (the caller takes the NumPy step); True otherwise."""
     for k in range(len(centres)):
         for i in range(3):
             if not (np.isfinite(centres[k, i]) and np.isfinite(v[k, i]) and np.isfinite(w[k, i])):
                 return False
+    x0, y0, res = grid[0], grid[1], grid[2]
+    dt, damping, rest_speed, min_relaxation = consts[0], consts[1], consts[2], consts[3]
     r = p[R]
     n = np.empty(3)
     f = np.empty(3)
@@ -189,10 +194,10 @@ def rolling_wrenches(centres: np.ndarray, axles: np.ndarray, v: np.ndarray, w: n
         # transient states over one contact length of travel (SoilContact._relax)
         length = max(r * math.acos(1.0 - min(max(z / r, 0.0), 1.0)), min_relaxation)
         keep = math.exp(-speed * dt / length)
-        s_f = s_kin + (states[k, 0] - s_kin) * keep
-        lat_slip = lat_kin + (states[k, 1] - lat_kin) * keep
-        rolling = roll_kin + (states[k, 2] - roll_kin) * keep
-        states[k, 0], states[k, 1], states[k, 2] = s_f, lat_slip, rolling
+        s_f = s_kin + (s_state[k] - s_kin) * keep
+        lat_slip = lat_kin + (lat_state[k] - lat_kin) * keep
+        rolling = roll_kin + (roll_state[k] - roll_kin) * keep
+        s_state[k], lat_state[k], roll_state[k] = s_f, lat_slip, rolling
         sgn = np.sign(rim) if abs(rim) >= 0.5 * rest_speed else np.sign(vf)
         if sgn == 0.0:
             sgn = 1.0
@@ -203,12 +208,16 @@ def rolling_wrenches(centres: np.ndarray, axles: np.ndarray, v: np.ndarray, w: n
         dp, fy = sgn * out[1], out[3]
         arm = r - zc
         for i in range(3):
-            point[k, i] = centres[k, i] - arm * n[i]
-            force[k, i] = load * n[i] + dp * f[i] + fy * lat[i]
+            wrench[1, k, i] = centres[k, i] - arm * n[i]
+            wrench[0, k, i] = load * n[i] + dp * f[i] + fy * lat[i]
         axial = arm * dp - sgn * out[2]
-        torque[k, 0], torque[k, 1], torque[k, 2] = axial * ax, axial * ay, axial * az
-        slip[k] = s
-        sinkage[k] = zc
+        wrench[2, k, 0], wrench[2, k, 1], wrench[2, k, 2] = axial * ax, axial * ay, axial * az
+        slip_sinkage[0, k] = s
+        slip_sinkage[1, k] = zc
+        in_soil = zc > 0.0
+        inside_out[k] = in_soil
+        slip_sum[k] += s * (1.0 if in_soil else 0.0)
+        slip_count[k] += 1.0 if in_soil else 0.0
     return True
 
 
@@ -227,20 +236,20 @@ def y_axes(a: np.ndarray) -> np.ndarray:
 
 
 @njit(cache=True)
-def rolling_wrenches_of_links(links: np.ndarray, normals: np.ndarray, states: np.ndarray,
-                              heights: np.ndarray, grid: np.ndarray, p: np.ndarray,
-                              nodes: np.ndarray, weights: np.ndarray, consts: np.ndarray,
-                              force: np.ndarray, point: np.ndarray, torque: np.ndarray,
-                              slip: np.ndarray, sinkage: np.ndarray) -> bool:
+def rolling_wrenches_of_links(links: np.ndarray, normals: np.ndarray, s_state: np.ndarray,
+                              lat_state: np.ndarray, roll_state: np.ndarray, heights: np.ndarray,
+                              grid: np.ndarray, p: np.ndarray, nodes: np.ndarray,
+                              weights: np.ndarray, consts: np.ndarray, wrench: np.ndarray,
+                              slip_sinkage: np.ndarray, inside_out: np.ndarray,
+                              slip_sum: np.ndarray, slip_count: np.ndarray) -> bool:
     """:func:`rolling_wrenches` on the wheels' link-state rows (k, 13: centre, quaternion,
-    velocity, angular velocity), the axles from the quaternions (:func:`y_axes`); ``grid`` is
-    (x0, y0, resolution) of ``heights``, ``consts`` (dt, damping, rest speed, minimum
-    relaxation length). One call a physics step: in a drive, where each physics step leaves
-    the caches cold, every compiled call costs 10-15 us of dispatch."""
+    velocity, angular velocity), the axles from the quaternions (:func:`y_axes`): one call a
+    physics step. In a drive each physics step leaves the caches cold, and every Python or
+    NumPy call around the kernel then costs several microseconds."""
     return rolling_wrenches(links[:, 0:3], y_axes(links), links[:, 7:10], links[:, 10:13],
-                            normals, states, heights, grid[0], grid[1], grid[2], p, nodes,
-                            weights, consts[0], consts[1], consts[2], consts[3], force, point,
-                            torque, slip, sinkage)
+                            normals, s_state, lat_state, roll_state, heights, grid, p, nodes,
+                            weights, consts, wrench, slip_sinkage, inside_out, slip_sum,
+                            slip_count)
 
 
 __all__ = ["pack", "wheel_forces", "forces_many", "rolling_wrenches", "y_axes",

@@ -179,33 +179,28 @@ class SoilContact:
                           v: np.ndarray | None, w: np.ndarray | None
                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
         """:meth:`wrenches` of rolling wheels past their first step, by the compiled step (the
-        same formulas; :mod:`roversim.rover.soil_compiled`); ``axles`` None: ``centres`` are
-        the link-state rows of :meth:`wrenches_of_links`. None, with nothing changed, when a
-        wheel's state is not finite."""
+        same formulas and :meth:`_record`'s bookkeeping; :mod:`roversim.rover.soil_compiled`):
+        the states and the mean-slip sums are updated in place. ``axles`` None: ``centres``
+        are the link-state rows of :meth:`wrenches_of_links`. None, with nothing changed, when
+        a wheel's state is not finite."""
         k = len(centres)
-        force, point, torque = np.empty((k, 3)), np.empty((k, 3)), np.empty((k, 3))
-        s, zc = np.empty(k), np.empty(k)
-        states = np.column_stack([self._s, self._lat, self._rolling])
-        normals = np.ascontiguousarray(self._normal, np.float64)
+        if len(self.slip_sum) != k:
+            self.slip_sum, self.slip_count = np.zeros(k), np.zeros(k)
+        wrench, slip_sinkage, inside = np.empty((3, k, 3)), np.empty((2, k)), np.empty(k, bool)
         params, nodes, weights = self._kernel_model
-        heights, x0, y0, res = self._grid
+        rest = (self._normal, self._s, self._lat, self._rolling, self._grid[0], self._grid_xyr,
+                params, nodes, weights, self._consts, wrench, slip_sinkage, inside,
+                self.slip_sum, self.slip_count)
         if axles is None:
-            done = rolling_wrenches_of_links(centres, normals, states, heights, self._grid_xyr,
-                                             params, nodes, weights, self._consts, force, point,
-                                             torque, s, zc)
+            done = rolling_wrenches_of_links(centres, *rest)
         else:
             f64 = np.float64
             done = rolling_wrenches(np.asarray(centres, f64), np.asarray(axles, f64),
-                                    np.asarray(v, f64), np.asarray(w, f64), normals, states,
-                                    heights, x0, y0, res, params, nodes, weights, self.dt,
-                                    self.damping, REST_SPEED_MPS, MIN_RELAXATION_M, force, point,
-                                    torque, s, zc)
+                                    np.asarray(v, f64), np.asarray(w, f64), *rest)
         if not done:
             return None
-        self._normal = normals
-        self._s, self._lat, self._rolling = states[:, 0], states[:, 1], states[:, 2]
-        self._record(s, zc, zc > 0.0, False)
-        return force, point, torque
+        self._last = (slip_sinkage[0], slip_sinkage[1], inside, False)
+        return wrench[0], wrench[1], wrench[2]
 
     def _record(self, s: np.ndarray, zc: np.ndarray, inside: np.ndarray, held: bool) -> None:
         """Keep the step's slip, sinkage and contact, and add rolling steps to the mean slip."""
