@@ -26,13 +26,13 @@ from roversim.rover.soil_contact import SoilContact
 from roversim.sim import build_field, build_simulation
 
 DISTANCE_M = 20.0
-WRENCHES = SoilContact.wrenches
+WRENCHES = SoilContact.wrenches_of_links  # what the rover calls each physics step
 
 
 def _end(scen, field, meshes, compiled: bool,  # noqa: ANN001
          wrenches: Callable = WRENCHES) -> np.ndarray:
     """The rover's end position (m) after the drive with the given soil step."""
-    SoilContact.wrenches = wrenches
+    SoilContact.wrenches_of_links = wrenches
     saved = dict(SoilContact.__init__.__kwdefaults__)
     SoilContact.__init__.__kwdefaults__["compiled"] = compiled
     try:
@@ -43,7 +43,7 @@ def _end(scen, field, meshes, compiled: bool,  # noqa: ANN001
                 raise SystemExit(f"soil_step_agreement.py: the drive ended early: {log.end_reason}")
             return s.rover.true_pose()[:3, 3].copy()
     finally:
-        SoilContact.wrenches = WRENCHES
+        SoilContact.wrenches_of_links = WRENCHES
         SoilContact.__init__.__kwdefaults__.update(saved)
 
 
