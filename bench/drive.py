@@ -42,6 +42,7 @@ import numpy as np
 
 from roversim.config import load_scenario
 from roversim.rover import drive_straight
+from roversim.rover.soil_compiled import y_axes
 from roversim.rover.soil_contact import SoilContact
 from roversim.sim import build_field, build_simulation
 from roversim.terramechanics import WheelSoilModel, soil_preset
@@ -82,9 +83,11 @@ def _warm_soil_step(field) -> None:
     model = WheelSoilModel(soil_preset("lunar_regolith"), 0.2, 0.16)
     contact = SoilContact(model, field.ground, 20.0, 4.0, 1.0 / 120.0)
     hubs = np.column_stack([np.full(6, 50.0), np.full(6, 50.0), np.full(6, 0.19)])
-    axles, still = np.tile([0.0, 1.0, 0.0], (6, 1)), np.zeros((6, 3))
+    level = np.tile([0.0, 0.0, 0.0, 1.0], (6, 1))   # unit quaternions: the axles along y
+    links, still = np.column_stack([hubs, level, np.zeros((6, 6))]), np.zeros((6, 3))
     for _ in range(2):
-        contact.wrenches(hubs, axles, still, still)
+        contact.wrenches_of_links(links)   # the rover's entry, each physics step
+        contact.wrenches(hubs, y_axes(links), still, still)
 
 
 def _bare_steps(scen, field, meshes, n: int) -> float:
