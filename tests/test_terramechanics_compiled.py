@@ -31,6 +31,18 @@ def _close(a: np.ndarray, b: np.ndarray, rel: float = 1e-12) -> bool:
     return bool(np.all(np.abs(a - b) <= rel * (np.abs(b).max() + 1e-30)))
 
 
+def _count_calls(monkeypatch: pytest.MonkeyPatch, kernel: str) -> list[int]:
+    """A counter of the calls ``SoilContact`` makes to its compiled ``kernel`` (a spy)."""
+    calls, inner = [0], getattr(soil_contact, kernel)
+
+    def counted(*args: object) -> bool:
+        calls[0] += 1
+        return inner(*args)
+
+    monkeypatch.setattr(soil_contact, kernel, counted)
+    return calls
+
+
 @pytest.mark.parametrize("name", SOIL_CASES)
 def test_compiled_forces_equal_the_numpy_model(name):
     m = WheelSoilModel(_soil(name), R, B, grouser_height_m=0.01)
@@ -80,14 +92,7 @@ def test_compiled_soil_step_equals_the_numpy_step(monkeypatch):
     five steps, the release, rolling again, reversing), their own states carried: the same
     wrenches, slip, sinkage and mean slip; the compiled step is the one that ran on the
     rolling steps."""
-    calls = [0]
-    kernel = soil_contact.rolling_wrenches
-
-    def counted(*args):
-        calls[0] += 1
-        return kernel(*args)
-
-    monkeypatch.setattr(soil_contact, "rolling_wrenches", counted)
+    calls = _count_calls(monkeypatch, "rolling_wrenches")
     x = np.arange(0.0, 6.01, 0.25)
     heights = 0.05 * np.sin(x)[None, :] + 0.02 * np.cos(2.0 * x)[:, None]
     ground = Ground(resolution=0.25, heights=heights, extent=(0.0, 6.0, 0.0, 6.0))
@@ -149,7 +154,7 @@ def test_a_non_finite_wheel_takes_the_numpy_step_with_the_states_untouched(bad):
     c, a, v, w = (q.copy() for q in _wheels(9, rng, ground))
     {"centre": c, "velocity": v, "spin": w}[bad][2, 0] = np.nan
     normals = fast._normal
-    out = fast._rolling_compiled(c, a, v, w)
+    out = fast._rolling_compiled(soil_contact.rolling_wrenches, c, a, v, w)
     assert out is None and fast._normal is normals
     for x_before, x_now in zip(before, (fast._s, fast._lat, fast._rolling, fast._normal)):
         assert np.array_equal(x_before, x_now)
@@ -183,14 +188,7 @@ def test_the_link_state_entry_is_the_same_step(monkeypatch):
     """``wrenches_of_links`` (the rover's one call a physics step: link-state rows, the axles
     from the quaternions inside the kernel) gives exactly what ``wrenches`` gives on the same
     wheels, and the NumPy step within 1e-12, over a rolling sequence."""
-    calls = [0]
-    kernel = soil_contact.rolling_wrenches_of_links
-
-    def counted(*args):
-        calls[0] += 1
-        return kernel(*args)
-
-    monkeypatch.setattr(soil_contact, "rolling_wrenches_of_links", counted)
+    calls = _count_calls(monkeypatch, "rolling_wrenches_of_links")
     x = np.arange(0.0, 6.01, 0.25)
     ground = Ground(resolution=0.25, heights=0.05 * np.sin(x)[None, :] + 0.02 * np.cos(x)[:, None],
                     extent=(0.0, 6.0, 0.0, 6.0))

@@ -31,6 +31,7 @@ Numerical devices rather than soil physics:
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -73,18 +74,17 @@ class SoilContact:
         # formulation throughout, the reference the tests compare the compiled step with
         self.compiled = bool(compiled)
         self._kernel_model = pack(model)
+        # the compiled step's height grid, its (x0, y0, resolution), and its constants, as
+        # arrays (fewer arguments: each costs dispatch time every physics step)
         if ground.heights is None:
-            self._grid = (np.zeros((0, 0)), 0.0, 0.0, 1.0)
+            self._heights, self._grid_xyr = np.zeros((0, 0)), np.array([0.0, 0.0, 1.0])
         else:
-            self._grid = (np.ascontiguousarray(ground.heights, float), float(ground.x0),
-                          float(ground.y0), float(ground.resolution))
+            self._heights = np.ascontiguousarray(ground.heights, float)
+            self._grid_xyr = np.array([ground.x0, ground.y0, ground.resolution], float)
         z0 = model.sinkage(wheel_load_n, 0.0, rolling=0.0)
         # normal stiffness at the static sinkage (W ~ z^(n + 1/2) for Bekker's law)
         k = (model.soil.n + 0.5) * wheel_load_n / max(z0, 1e-6)
         self.damping = NORMAL_DAMPING_RATIO * 2.0 * math.sqrt(k * wheel_mass_share_kg)
-        # the compiled step's grid origin and resolution, and its constants, as arrays (fewer
-        # arguments: each costs dispatch time every physics step)
-        self._grid_xyr = np.array(self._grid[1:], float)
         self._consts = np.array([self.dt, self.damping, REST_SPEED_MPS, MIN_RELAXATION_M])
         self.mass_share_kg = float(wheel_mass_share_kg)
         self._anchor: np.ndarray | None = None   # rim points where the brake came on
@@ -103,9 +103,31 @@ class SoilContact:
         centres, unit axle directions, hub velocities and angular velocities (k, 3); ``held``:
         the wheels are braked."""
         if self._compiled_applies(len(centres), held):
-            out = self._rolling_compiled(centres, axles, v, w)
+            f64 = np.float64
+            out = self._rolling_compiled(rolling_wrenches, np.asarray(centres, f64),
+                                         np.asarray(axles, f64), np.asarray(v, f64),
+                                         np.asarray(w, f64))
             if out is not None:
                 return out
+        return self._numpy_step(centres, axles, v, w, held)
+
+    def wrenches_of_links(self, links: np.ndarray, held: bool = False
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`wrenches` from the wheels' link states, (k, 13) rows of centre, quaternion
+        (x, y, z, w), hub velocity and angular velocity (``RoverBody.wheel_links``): one
+        compiled call a physics step for rolling wheels."""
+        links = np.asarray(links, np.float64)
+        if self._compiled_applies(len(links), held):
+            out = self._rolling_compiled(rolling_wrenches_of_links, links)
+            if out is not None:
+                return out
+        return self._numpy_step(links[:, 0:3], y_axes(links), links[:, 7:10], links[:, 10:13],
+                                held)
+
+    def _numpy_step(self, centres: np.ndarray, axles: np.ndarray, v: np.ndarray, w: np.ndarray,
+                    held: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`wrenches` in NumPy: every step when ``compiled`` is off, and the braked
+        wheels, the release, the first step and non-finite states when it is on."""
         m = self.model
         r = m.r
         # the tangent plane at the rim's lowest point, found with the last step's normal
@@ -158,46 +180,26 @@ class SoilContact:
         self._record(s, zc, inside, held)
         return force, point, torque
 
-    def wrenches_of_links(self, links: np.ndarray, held: bool = False
-                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """:meth:`wrenches` from the wheels' link states, (k, 13) rows of centre, quaternion
-        (x, y, z, w), hub velocity and angular velocity (``RoverBody.wheel_links``): one
-        compiled call a physics step for rolling wheels."""
-        links = np.asarray(links, np.float64)
-        if self._compiled_applies(len(links), held):
-            out = self._rolling_compiled(links, None, None, None)
-            if out is not None:
-                return out
-        return self.wrenches(links[:, 0:3], y_axes(links), links[:, 7:10], links[:, 10:13], held)
-
     def _compiled_applies(self, k: int, held: bool) -> bool:
         """Whether the compiled step may take ``k`` wheels: rolling, past their first step."""
         return (self.compiled and not held and self._anchor is None and len(self._s) == k
                 and len(self._normal) == k)
 
-    def _rolling_compiled(self, centres: np.ndarray, axles: np.ndarray | None,
-                          v: np.ndarray | None, w: np.ndarray | None
+    def _rolling_compiled(self, kernel: Callable[..., bool], *wheels: np.ndarray
                           ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
-        """:meth:`wrenches` of rolling wheels past their first step, by the compiled step (the
-        same formulas and :meth:`_record`'s bookkeeping; :mod:`roversim.rover.soil_compiled`):
-        the states and the mean-slip sums are updated in place. ``axles`` None: ``centres``
-        are the link-state rows of :meth:`wrenches_of_links`. None, with nothing changed, when
-        a wheel's state is not finite."""
-        k = len(centres)
+        """The compiled step of rolling wheels past their first step (the same formulas and
+        :meth:`_record`'s bookkeeping; :mod:`roversim.rover.soil_compiled`): ``kernel``
+        (``rolling_wrenches`` on centres, axles, v, w, or ``rolling_wrenches_of_links`` on
+        link-state rows) updates the states and the mean-slip sums in place. None, with
+        nothing changed, when a wheel's state is not finite."""
+        k = len(wheels[0])
         if len(self.slip_sum) != k:
             self.slip_sum, self.slip_count = np.zeros(k), np.zeros(k)
         wrench, slip_sinkage, inside = np.empty((3, k, 3)), np.empty((2, k)), np.empty(k, bool)
         params, nodes, weights = self._kernel_model
-        rest = (self._normal, self._s, self._lat, self._rolling, self._grid[0], self._grid_xyr,
-                params, nodes, weights, self._consts, wrench, slip_sinkage, inside,
-                self.slip_sum, self.slip_count)
-        if axles is None:
-            done = rolling_wrenches_of_links(centres, *rest)
-        else:
-            f64 = np.float64
-            done = rolling_wrenches(np.asarray(centres, f64), np.asarray(axles, f64),
-                                    np.asarray(v, f64), np.asarray(w, f64), *rest)
-        if not done:
+        if not kernel(*wheels, self._normal, self._s, self._lat, self._rolling, self._heights,
+                      self._grid_xyr, params, nodes, weights, self._consts, wrench,
+                      slip_sinkage, inside, self.slip_sum, self.slip_count):
             return None
         self._last = (slip_sinkage[0], slip_sinkage[1], inside, False)
         return wrench[0], wrench[1], wrench[2]
