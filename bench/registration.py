@@ -6,7 +6,8 @@ Metrics (medians over 3 pairs x 3 repeats, all single-threaded where we control 
 
 - ``ms``: one call of ``register()`` with the pipeline defaults (per-voxel thinning, grid-search
   initialiser, overlap-estimation ICP point-to-point on the raw maps' rock points, pairs weighted
-  by the camera's error model ``PointSigma``), raw local maps in;
+  by the camera's error model ``PointSigma``, the source's rocks cut at the target camera's
+  view), raw local maps and the target's view in, as the pipeline calls it;
 - ``ms_study``: the study's own method (``preset("study")``: overlap estimation around
   point-to-point ICP) on the same pairs;
 - ``ms_open3d_icp``: one Open3D ``registration_icp`` point-to-point run on the same thinned
@@ -66,7 +67,7 @@ def _rough(scen: Scenario) -> tuple[float, float]:
         t_thin = voxel_sample(as_points(tgt, 3), cfg.voxel_m, rng)
         for _ in range(REPEATS):
             t0 = time.perf_counter()
-            register(src, tgt, pair.T_init, cfg, sigma=sigma)
+            register(src, tgt, pair.T_init, cfg, sigma=sigma, target_view=pair.target.view)
             ours.append(time.perf_counter() - t0)
             t0 = time.perf_counter()
             open3d_point_to_point_once(s_thin, t_thin, pair.T_init, 1.0,
@@ -120,7 +121,7 @@ def run() -> dict[str, float]:
         floors.append(_study_floor(src, tgt, pair.T_init, s_thin, t_thin))
         for _ in range(REPEATS):
             t0 = time.perf_counter()
-            r = register(src, tgt, pair.T_init, cfg, sigma=sigma)
+            r = register(src, tgt, pair.T_init, cfg, sigma=sigma, target_view=pair.target.view)
             ours.append(time.perf_counter() - t0)
             for k in stages:
                 stages[k].append(getattr(r.timings, f"{k}_s"))

@@ -552,9 +552,11 @@ class RegistrationConfig(Strict):
     that view (``register(..., target_view=LocalMap.view)``; the pipeline and the studies do):
     a rock the target's range window or image edge cuts is whole in the source only (Turk &
     Levoy 1994's boundary rejection, with the camera's own window as the boundary). It halves
-    the along-track bias of single pairs and raises their success, but made the default
-    drive's final error worse (``docs/registration.md``), so the default is ``none`` (all of
-    them).
+    the along-track bias of single pairs, raises their success on level ground and lowers the
+    final error of drives over a range of slips (``docs/registration.md``; not at the default
+    drive's own 10 %, where the uncut answers' backward slide cancels odometry's forward start),
+    so it is the default; ``none`` refines on all of them. Without a view (a caller that passes none, a
+    scan-to-map target) nothing is cut.
     ``rough_ground_deg``: when the target map's ground rolls by more than this (the median angle
     of its local ground planes from their median normal, ``ground_filter.ground_shape``: about
     0.2-0.3 deg on a plain or a uniform incline, 1.5-3 on fBm 3 deg, 5-10 on fBm 8 deg) and the
@@ -579,7 +581,7 @@ class RegistrationConfig(Strict):
                                               min_length=1)
     register_full_first: bool = False
     weighting: Literal["none", "stereo"] = "stereo"
-    boundary: Literal["none", "target_view"] = "none"
+    boundary: Literal["none", "target_view"] = "target_view"
     rough_ground_deg: Optional[float] = Field(1.0, ge=0.0, le=90.0)
     grid: GridInitConfig = Field(default_factory=GridInitConfig)
     obstacles: ObstacleConfig = Field(default_factory=ObstacleConfig)

@@ -109,7 +109,7 @@ def test_default_pipeline_30deg(pairs30):
 
 @pytest.mark.heavy
 def test_the_target_view_cut_keeps_the_rates(pairs10, pairs30):
-    # the opt-in cut at the target camera's view (docs/registration.md) on the same pairs
+    # the default cut at the target camera's view (docs/registration.md) on the same pairs
     # (level rover: the base frame is the level frame the views are in)
     v10, _ = rates(pairs10, "view", view=True)
     v30, _ = rates(pairs30, "view", view=True)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from roversim.config import CameraConfig, TerrainConfig
+from roversim.config import CameraConfig, RegistrationConfig, TerrainConfig
 from roversim.experiments.pairs import make_pair
 from roversim.mapping.registration import preset, register
 from roversim.mapping.registration.correspondences import build_tree
@@ -63,17 +63,21 @@ def test_a_map_lies_in_its_own_view_and_the_other_maps_points_outside_it_have_no
 def test_the_boundary_option_leaves_out_the_rocks_outside_the_target_view_and_only_then():
     pair = _pair(noise=True)
     src, tgt, view = pair.source_points, pair.target_points, pair.target.view
-    plain = register(src, tgt, pair.T_init, seed=3)
-    cut = register(src, tgt, pair.T_init, seed=3, target_view=view, boundary="target_view")
+    plain = register(src, tgt, pair.T_init, seed=3, target_view=view, boundary="none")
+    cut = register(src, tgt, pair.T_init, seed=3, target_view=view)  # the default cuts
     assert plain.refined_on == cut.refined_on == "obstacles"
     assert cut.refine_points[0] < 0.9 * plain.refine_points[0]  # the far rocks left out
     assert cut.refine_points[1] == plain.refine_points[1]  # the target stays whole
     assert np.hypot(*(np.linalg.inv(pair.T_true) @ cut.transform)[:2, 3]) < 0.05
-    # the default (boundary: none) and the study's own method ignore the view
-    for cfg in (None, preset("study")):
+    # boundary: none and the study's own method ignore the view
+    for cfg in (RegistrationConfig(boundary="none"), preset("study")):
         a = register(src, tgt, pair.T_init, cfg, seed=3)
         b = register(src, tgt, pair.T_init, cfg, seed=3, target_view=view)
         np.testing.assert_array_equal(a.transform, b.transform)
+    # without a view the default cuts nothing: the same answer as boundary: none
+    no_view = register(src, tgt, pair.T_init, seed=3)
+    np.testing.assert_array_equal(no_view.transform,
+                                  register(src, tgt, pair.T_init, seed=3, boundary="none").transform)
 
 
 @pytest.mark.parametrize("bad", ["frustum", ""])

@@ -2,11 +2,12 @@
 # local maps (mast stereo camera, stereo noise) on sites from sparse to rocky, flat and rolling
 # ground, craters, lower overlap and single rock shapes, the rover tilted by the ground under its
 # wheels; the pipeline's default registration on each, with its confidence verdict.
-# 16 conditions x 40 stations x 2 initial errors = 1,280 registrations (about 15 min on 2 cores).
-# The seeds (seed: 31337) are held out: the methods and the verdict's thresholds were chosen on
-# other fields (docs/registration.md, "Beyond the default terrain").
+# 16 conditions x 40 stations x 2 initial errors = 1,280 registrations (4-5 min on 2 cores).
+# The seeds (seed: 6173) are held out: the methods, the verdict's thresholds and the target-view
+# default were chosen on other fields and drives (docs/registration.md, "Beyond the default
+# terrain"; an earlier held-out seed, 31337, was seen before the last choice).
 name: registration_matrix
-seed: 31337
+seed: 6173
 terrain:
   site: surveyor_vii
   area_m: [30.0, 30.0]      # stations lie within the central 10 m x 10 m (10 m margin)
