@@ -555,8 +555,8 @@ class RegistrationConfig(Strict):
     the along-track bias of single pairs, raises their success on level ground and lowers the
     final error of drives over a range of slips (``docs/registration.md``; not at the default
     drive's own 10 %, where the uncut answers' backward slide cancels odometry's forward start),
-    so it is the default; ``none`` refines on all of them. Without a view (a caller that passes none, a
-    scan-to-map target) nothing is cut.
+    so it is the default; ``none`` refines on all of them. Without a view (a caller that passes
+    none, a scan-to-map target) nothing is cut.
     ``rough_ground_deg``: when the target map's ground rolls by more than this (the median angle
     of its local ground planes from their median normal, ``ground_filter.ground_shape``: about
     0.2-0.3 deg on a plain or a uniform incline, 1.5-3 on fBm 3 deg, 5-10 on fBm 8 deg) and the

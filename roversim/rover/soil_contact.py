@@ -193,8 +193,7 @@ class SoilContact:
         link-state rows) updates the states and the mean-slip sums in place. None, with
         nothing changed, when a wheel's state is not finite."""
         k = len(wheels[0])
-        if len(self.slip_sum) != k:
-            self.slip_sum, self.slip_count = np.zeros(k), np.zeros(k)
+        self._size_slip_sums(k)
         wrench, slip_sinkage, inside = np.empty((3, k, 3)), np.empty((2, k)), np.empty(k, bool)
         params, nodes, weights = self._kernel_model
         if not kernel(*wheels, self._normal, self._s, self._lat, self._rolling, self._heights,
@@ -208,10 +207,14 @@ class SoilContact:
         """Keep the step's slip, sinkage and contact, and add rolling steps to the mean slip."""
         self._last = (s, zc, inside, held)
         if not held:
-            if len(self.slip_sum) != len(s):
-                self.slip_sum, self.slip_count = np.zeros(len(s)), np.zeros(len(s))
+            self._size_slip_sums(len(s))
             self.slip_sum += s * inside
             self.slip_count += inside
+
+    def _size_slip_sums(self, k: int) -> None:
+        """Mean-slip sums for ``k`` wheels: restarted when the wheel count changes."""
+        if len(self.slip_sum) != k:
+            self.slip_sum, self.slip_count = np.zeros(k), np.zeros(k)
 
     @property
     def slip(self) -> np.ndarray:
