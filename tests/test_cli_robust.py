@@ -175,10 +175,13 @@ def test_rocks_outside_the_field_are_refused(tmp_path):
     ("terrain:\n  area_m: [10000, 10000]\n", "terrain"),
     ("terrain:\n  area_m: [1000, 1000]\n", "run"),
     ("camera:\n  width_px: 8192\n  height_px: 8192\n", "run"),
+    ("terrain:\n  area_m: [20, 20]\ngridmap:\n  resolution_m: 1.0e-6\n", "run"),
+    ("terrain:\n  area_m: [20, 20]\nmap_score:\n  resolution_m: 1.0e-5\n", "run"),
 ])
 def test_work_too_large_for_the_machine_is_refused_with_its_needs(tmp_path, yaml_text, command):
-    """A 10 km or 1 km field (10^8 or 10^6 rocks) and an 8192^2 camera need far more than
-    this machine's memory: refused at once, saying how much, and --force is named."""
+    """A 10 km or 1 km field (10^8 or 10^6 rocks), an 8192^2 camera and micrometre map cells
+    (10^13 and more) need far more than this machine's memory: refused at once, saying how
+    much, and --force is named."""
     f = tmp_path / "big.yaml"
     f.write_text(yaml_text)
     line = one_line_exit_2(cli(command, str(f), "--out", str(tmp_path / "o")), "GB of memory",
@@ -204,6 +207,29 @@ def test_the_estimate_predicts_the_default_run(tmp_path):
     assert est.rocks == pytest.approx(law.expected_count(1e4, 0.1, 2.0), rel=1e-9)
     assert est.stations == 27
     assert 0.5e9 < est.memory_bytes < 4e9
+
+
+def test_the_map_cells_are_those_of_the_drive_and_the_cameras_reach():
+    """The run's maps cover the drive and the camera's reach on every side: (30 + 2 x 6) m by
+    2 x 6 m for the default 30 m drive and 6 m camera, at 10 cm (grid) and 15 cm (score)
+    cells; a set ``map_score.area_m`` is scored as it is."""
+    from roversim.config import load_scenario
+    from roversim.experiments.job_size import map_cells
+
+    scen = load_scenario(None)
+    grid, score = map_cells(scen)
+    assert grid == pytest.approx(42.0 * 12.0 / 0.1 ** 2)
+    assert score == pytest.approx(42.0 * 12.0 / 0.15 ** 2)
+    boxed = scen.model_copy(update={"map_score": scen.map_score.model_copy(
+        update={"area_m": (0.0, 27.0, 0.0, 27.0)})})
+    assert map_cells(boxed)[1] == pytest.approx(180 * 180)
+
+
+def test_seeds_past_the_largest_are_refused_before_any_run(tmp_path, small):
+    """Seeds are below 2^63: ``--seed 2^63 - 1 --seeds 2`` would need seed 2^63."""
+    one_line_exit_2(cli("run", str(small()), "--seed", str(2**63 - 1), "--seeds", "2", "--out",
+                        str(tmp_path / "o")), "--seeds", "at most 1")
+    nothing_written(tmp_path, "o")
 
 
 # --- a drive that fails, versions, flags ------------------------------------------------------

@@ -374,6 +374,9 @@ def test_the_watchdog_alone_ends_an_orphan(tmp_path):
 @pytest.mark.parametrize("text,needle", [
     ("study:\n  methods: [magic]\n", "study.methods"),
     ("study:\n  terrains: 0\n", "study.terrains"),
+    ("terrain:\n  area_m: [20, 20]\n", "has no study section"),
+    ("study:\n  terrains: 100000\n  errors_per_station: 100000\n  shapes: [cylinder]\n"
+     "  methods: [study]\n", "10,000,000,000 trials"),  # 10^5 x 10^5 x 1 x 1
     ("study:\n  shapes: [cube]\n", "study.shapes"),
     ("study:\n  dims: 2d\n  obstacle_min_height_m: 0.05\n", "study.obstacle_min_height_m"),
 ])
@@ -385,6 +388,31 @@ def test_bad_study_gives_one_line_and_exit_2(tmp_path, text, needle):
     assert needle in r.stderr and "Traceback" not in r.stderr
     assert str(f) in r.stderr  # the file is named, also for checks across keys
     assert not (tmp_path / "o").exists() or not any((tmp_path / "o").iterdir())
+
+
+def test_a_folder_that_is_not_a_study_is_refused(tmp_path):
+    """A sweep writes into a new or empty folder, or resumes its own: a folder of someone
+    else's files, or another command's output (``roversim terrain`` writes a marker), is
+    refused and left as it was. With ``--quiet`` a sweep prints nothing."""
+    f = _scenario(tmp_path)
+    foreign = tmp_path / "foreign"
+    foreign.mkdir()
+    (foreign / "mine.txt").write_text("x")
+    terrain = tmp_path / "terrain"
+    terrain.mkdir()
+    (terrain / ".roversim").write_text('{"command": "terrain"}\n')
+    for out, needle in ((foreign, "not a study's"), (terrain, "another roversim command")):
+        r = run_sweep(f, out)
+        lines = r.stderr.strip().splitlines()
+        assert r.returncode == 2 and len(lines) == 1 and "--out" in lines[0], r.stderr
+        assert needle in lines[0]
+        assert sorted(p.name for p in out.iterdir()) in (["mine.txt"], [".roversim"])
+    # and --quiet prints nothing: no summary, no progress bar (into a log or not)
+    r = subprocess.run([sys.executable, "-m", "roversim", "--quiet", "sweep", str(f), "--out",
+                        str(tmp_path / "quiet"), "--trials", "2", "--workers", "1"],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0 and r.stdout == "" and r.stderr == "", r.stderr
+    assert (tmp_path / "quiet" / "trials.csv").is_file()
 
 
 def test_bad_flags(tmp_path):

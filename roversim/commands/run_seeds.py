@@ -35,6 +35,8 @@ from roversim.report.provenance import versions_line
 from roversim.report.run_figs import plot_seed_metrics
 from roversim.versions import versions
 
+SEED_LIMIT = 2**63  # seeds are below it (``Scenario.seed``)
+
 #: (summary.json key, label, unit, scale to the unit)
 METRICS = (
     ("final_position_error_corrected_m", "final position error, registered", "m", 1.0),
@@ -91,6 +93,10 @@ def run_seeds(args: argparse.Namespace, scen: Scenario, slip_flag: str | None) -
         raise ConfigError("must be at least 1", key="--seeds", value=n)
     if args.workers is not None and args.workers < 1:
         raise ConfigError("must be at least 1", key="--workers", value=args.workers)
+    if scen.seed + n > SEED_LIMIT:
+        raise ConfigError(f"seeds {scen.seed} to {scen.seed + n - 1} pass the largest seed",
+                          key="--seeds", value=n, allowed=f"at most {SEED_LIMIT - scen.seed} "
+                          f"from seed {scen.seed} (seeds are below 2^63)")
     out = out_dir(args)
     workers = min(n, args.workers or os.cpu_count() or 1)
     preflight(args, scen, "run", slip_flag=slip_flag, workers=workers)

@@ -3,12 +3,16 @@
 from __future__ import annotations
 
 import argparse
+from pathlib import Path
 
+from roversim.commands.common import shows_progress
 from roversim.config import load_scenario
 from roversim.errors import ConfigError
 from roversim.experiments.executors import check_ray_address
-from roversim.experiments.study import kind_module, run_study
-from roversim.outputs import check_out_dir
+from roversim.experiments.study import kind_module, run_study, trial_count
+from roversim.outputs import MARKER, check_out_dir
+
+MAX_TRIALS = 10_000_000  # one study's trial list is held in memory (about 1 kB a trial)
 
 TRIALS_HELP = (
     "run only the first N trials of the study's run order, which spans the whole study: "
@@ -44,18 +48,31 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("must be at least 1", key="--trials", value=args.trials)
     check_ray_address(args.executor, args.address)
     scen = load_scenario(args.scenario, {"seed": args.seed})
+    if "study" not in scen.model_fields_set:
+        raise ConfigError("has no study section: a sweep runs the study a scenario describes",
+                          file=args.scenario, key="study",
+                          allowed="a study scenario, e.g. study_table1 or slip_sweep "
+                          "(`roversim scenarios`); `roversim run` for one drive")
     try:  # checks that span several keys (methods, axes): name the scenario file too
         kind_module(scen).validate(scen)
     except ConfigError as e:
         raise e.with_file(args.scenario) from None
+    n = trial_count(scen)
+    if n > MAX_TRIALS:
+        raise ConfigError(f"the study has {n:,} trials", file=args.scenario, key="study",
+                          allowed=f"at most {MAX_TRIALS:,} in one study folder (fewer terrains, "
+                          "stations, errors or seeds; split it into several studies)")
     out = check_out_dir(args.out, key="--out", replace=False)  # a sweep resumes into its folder
+    _check_study_folder(out, args.out)
     out.mkdir(parents=True, exist_ok=True)
     s = run_study(scen, out, workers=args.workers, executor=args.executor,
                   address=args.address, max_trials=args.trials,
-                  progress=not args.no_progress)
+                  progress=shows_progress(args) and not args.no_progress)
     extra = ""
     if s["trials_done"] != s["trials_selected_done"] or s["trials_selected"] != s["trials_total"]:
         extra = f"; the study: {s['trials_done']}/{s['trials_total']}"
+    if args.quiet:
+        return 0
     print(f"roversim sweep: {s['trials_selected_done']}/{s['trials_selected']} trials in {out} "
           f"({s['trials_run']} run now in {s['seconds']:.1f} s{extra})")
     for g in s.get("groups", []):
@@ -63,3 +80,17 @@ def run(args: argparse.Namespace) -> int:
             print(f"  {g['shape']:>10s} {g['method']:>14s}: {g['successes']}/{g['trials']} = "
                   f"{100 * g['rate']:.1f} % [{100 * g['ci95_low']:.1f}, {100 * g['ci95_high']:.1f}]")
     return 0
+
+
+def _check_study_folder(out: Path, text: str) -> None:
+    """A sweep resumes only into a study's folder: a new or empty one, or one holding a study's
+    ``scenario.yaml`` and nothing another roversim command wrote (its ``.roversim`` marker)."""
+    if not out.is_dir() or not any(out.iterdir()):
+        return
+    if (out / MARKER).is_file():
+        raise ConfigError("holds the output of another roversim command, not a study; use a new "
+                          "folder", key="--out", value=text)
+    if not (out / "scenario.yaml").is_file():
+        raise ConfigError("holds files that are not a study's (no scenario.yaml); use a new or "
+                          "empty folder, or the folder of the study to resume", key="--out",
+                          value=text)

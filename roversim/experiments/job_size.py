@@ -42,6 +42,8 @@ SCENE_BYTES_PER_TRIANGLE = 520.0  # rock and ground meshes, PyBullet shapes, sce
 SENSOR_BYTES_PER_TRIANGLE = 205.0  # the ray caster's copy of the scene (Embree BVH)
 FRAME_BYTES_PER_PIXEL = 220.0     # one depth frame in flight: rays, hits, noise, points
 MAP_BYTES_PER_PIXEL = 53.0        # each local map kept for registration and the global map
+GRID_BYTES_PER_CELL = 100.0       # the run's global maps (registered, odometry, true poses)
+SCORE_BYTES_PER_CELL = 600.0      # the map score's truth rays and their hits, per cell
 
 BASE_S = 4.0                      # imports, figures of a small job
 BUILD_S_PER_TRIANGLE = 2.1e-6     # meshes + PyBullet world
@@ -64,11 +66,13 @@ class Estimate:
     stations: int
     memory_bytes: float
     seconds: float
+    map_cells: float = 0.0  # cells of the global maps and of the map score
 
     def describe(self) -> str:
         return (f"about {self.memory_bytes / GB:.1f} GB of memory and {_duration(self.seconds)} "
                 f"({self.rocks:,.0f} rocks, {self.triangles / 1e6:,.1f} M triangles"
                 + (f", {self.stations} captures of {self.pixels:,} pixels" if self.stations else "")
+                + (f", {self.map_cells:,.3g} map cells" if self.map_cells else "")
                 + ")")
 
 
@@ -158,7 +162,26 @@ def estimate(scen: Scenario, command: str, *, capture: bool = False) -> Estimate
                 sec += PAIR_S_PER_PIXEL * pixels * stations
         sim_s = dc.distance_m / dc.speed_mps + (stations + 1) * (dc.settle_s + 2.0)
         sec += sim_s / DRIVE_REALTIME_FACTOR
-    return Estimate(rocks, tris, pixels, stations, mem, sec)
+    grid = score = 0.0
+    if command == "run":
+        grid, score = map_cells(scen)
+        mem += GRID_BYTES_PER_CELL * grid + SCORE_BYTES_PER_CELL * score
+    return Estimate(rocks, tris, pixels, stations, mem, sec, grid + score)
+
+
+def map_cells(scen: Scenario) -> tuple[float, float]:
+    """Cells of the run's global maps and of its map score (``gridmap.resolution_m``,
+    ``map_score``): unless ``map_score.area_m`` says otherwise, the maps cover the drive and
+    the camera's reach on every side of it."""
+    reach = scen.camera.max_range_m
+    area = (scen.drive.distance_m + 2.0 * reach) * 2.0 * reach
+    ms = scen.map_score
+    if ms.area_m is not None:
+        a = ms.area_m
+        scored = (a[1] - a[0]) * (a[3] - a[2])
+    else:
+        scored = area
+    return area / scen.gridmap.resolution_m ** 2, scored / ms.resolution_m ** 2
 
 
 def _station_count(scen: Scenario) -> int:
@@ -221,9 +244,9 @@ def check_fits(est: Estimate, command: str, *, force: bool = False) -> None:
     if force or est.memory_bytes <= avail:
         return
     raise ConfigError(f"this {command} would need {est.describe()}, but the machine has "
-                      f"{avail / GB:.1f} GB available; make the field, camera or drive smaller, "
-                      "or pass --force to try anyway", key="resources")
+                      f"{avail / GB:.1f} GB available; make the field, camera, drive or map cells "
+                      "smaller, or pass --force to try anyway", key="resources")
 
 
 __all__ = ["Estimate", "estimate", "check_fits", "check_plannable_slip", "available_memory",
-           "rock_load", "ground_triangles"]
+           "rock_load", "ground_triangles", "map_cells"]
