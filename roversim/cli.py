@@ -69,11 +69,20 @@ def main(argv: list[str] | None = None) -> int:
     try:
         return int(args.func(args) or 0)
     except ConfigError as e:
-        sys.stderr.write(f"roversim {args.command}: error: {e}\n")
+        sys.stderr.write(f"roversim {args.command}: error: {_naming_the_scenario(e, args)}\n")
         return 2
     except KeyboardInterrupt:
         sys.stderr.write("roversim: interrupted\n")
         return 130
+
+
+def _naming_the_scenario(e: ConfigError, args: argparse.Namespace) -> ConfigError:
+    """A scenario key's error names the scenario the user gave (checks across keys, made
+    after loading, raise without a file); a flag's error names the flag alone."""
+    scenario = getattr(args, "scenario", None)
+    if scenario and e.key and not e.key.startswith("-"):
+        return e.with_file(str(scenario))
+    return e
 
 
 if __name__ == "__main__":

@@ -225,6 +225,14 @@ def test_the_map_cells_are_those_of_the_drive_and_the_cameras_reach():
     assert map_cells(boxed)[1] == pytest.approx(180 * 180)
 
 
+def test_a_drive_longer_than_the_field_names_the_file_and_the_key(tmp_path, small):
+    """A check across keys (the drive against the field) names the scenario file too."""
+    f = small(distance=50.0)
+    one_line_exit_2(cli("drive", str(f), "--out", str(tmp_path / "o")), str(f),
+                    "drive.distance_m", "does not fit")
+    nothing_written(tmp_path, "o")
+
+
 def test_seeds_past_the_largest_are_refused_before_any_run(tmp_path, small):
     """Seeds are below 2^63: ``--seed 2^63 - 1 --seeds 2`` would need seed 2^63."""
     one_line_exit_2(cli("run", str(small()), "--seed", str(2**63 - 1), "--seeds", "2", "--out",

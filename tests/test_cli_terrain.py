@@ -79,6 +79,11 @@ BAD = {
     "wrong_type": ("terrain:\n  min_diameter_m: big\n", "terrain.min_diameter_m"),
     "bad_shape": ("terrain:\n  shapes: [prism2]\n", "terrain.shapes"),
     "bad_range": ("terrain:\n  min_diameter_m: 1.0\n  max_diameter_m: 0.5\n", "max_diameter_m"),
+    # YAML would keep the last of a repeated key silently
+    "section_twice": ("terrain:\n  site: change3\nterrain:\n  site: surveyor_iii\n",
+                      "line 3, column 1: the key 'terrain' is written twice"),
+    "key_twice": ("terrain:\n  site: change3\n  site: surveyor_iii\n",
+                  "line 3, column 3: the key 'site' is written twice"),
 }
 
 

@@ -468,7 +468,10 @@ def test_nav_command_writes_its_files(tmp_path, capsys):
     (["--episodes", "0"], "--episodes"),
     (["--env", "roversim/Nope-v0"], "--env"),
     (["--slip", "2"], "--slip"),
-    (["--site", "atlantis"], "site"),
+    (["--site", "atlantis"], "--site: unknown site"),
+    (["--pose", "fake"], "--pose"),
+    (["--goal-distance", "-10"], "--goal-distance"),
+    (["--goal-distance", "nan"], "--goal-distance"),
 ])
 def test_nav_command_bad_flags_are_one_line_errors(tmp_path, capsys, argv, needle):
     from roversim.cli import main

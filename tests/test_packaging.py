@@ -97,6 +97,8 @@ def test_scenario_argument_is_a_path_first_then_a_shipped_name(tmp_path, monkeyp
         load_scenario("nope.yaml")
     with pytest.raises(ConfigError, match="file not found"):  # a folder part: a path, not a name
         load_scenario("elsewhere/study_table1.yaml")
+    with pytest.raises(ConfigError, match="is a folder, not a YAML file"):
+        load_scenario(".")
 
 
 def test_missing_scenario_on_the_command_line_is_one_line_exit_2(tmp_path, capsys, monkeypatch):

@@ -75,6 +75,27 @@ def _check(args: argparse.Namespace) -> None:
                           allowed=", ".join(ENVS))
     if args.seed < 0:
         raise ConfigError("must be >= 0", key="--seed", value=args.seed)
+    d = args.goal_distance
+    if d is not None and not (0.0 < d <= 1000.0):  # NaN compares False
+        raise ConfigError("the goal's distance out of range", key="--goal-distance", value=d,
+                          allowed="0 < M <= 1000 (metres)")
+
+
+#: the environment's keys the flags set, for naming the flag in an error
+FLAG_OF_KEY = {"slip": "--slip", "goal_distance_m": "--goal-distance", "terrain": "--site",
+               "pose": "--pose"}
+
+
+def _make_env(args: argparse.Namespace, kwargs: dict) -> gym.Env:
+    """The environment, a bad flag value named by its flag."""
+    try:
+        return gym.make(args.env, render_mode="rgb_array", **kwargs)
+    except ConfigError as e:
+        flag = FLAG_OF_KEY.get((e.key or "").split(".")[0])
+        if flag is None:
+            raise
+        value = e.value if e.value is not None else getattr(args, flag[2:].replace("-", "_"))
+        raise ConfigError(e.message, key=flag, value=value, allowed=e.allowed) from None
 
 
 def summarize(results: list, goal_radius_m: float) -> dict:
@@ -112,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
     kwargs = _env_kwargs(args)
 
     out = out_dir(args)
-    env = gym.make(args.env, render_mode="rgb_array", **kwargs)
+    env = _make_env(args, kwargs)
     results, images, labels = [], [], []
     t0 = time.perf_counter()
     bar = progress_bar(args, args.episodes, "nav", "episodes")
