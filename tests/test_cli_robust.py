@@ -209,6 +209,20 @@ def test_the_estimate_predicts_the_default_run(tmp_path):
     assert 0.5e9 < est.memory_bytes < 4e9
 
 
+@pytest.mark.parametrize("extra", ["world:\n  timestep_s: 1.0e-7\n",
+                                   "drive:\n  distance_m: 2.0\n  speed_mps: 1.0e-6\n"])
+def test_work_of_more_than_a_day_is_refused_with_its_time(tmp_path, extra):
+    """A 2 m drive at a 0.1 us physics step (83,000 times the default's steps) or at 1 um/s
+    (2 million simulated seconds) would run for days: refused at once, --force named."""
+    f = tmp_path / "slow.yaml"
+    f.write_text("terrain:\n  area_m: [10.0, 10.0]\n" + extra
+                 + ("drive:\n  distance_m: 2.0\n" if "drive" not in extra else ""))
+    line = one_line_exit_2(cli("drive", str(f), "--out", str(tmp_path / "o")),
+                           "more than a day", "--force", str(f))
+    assert float(line.split(" GB of memory and ")[1].split(" h ")[0]) > 24.0
+    nothing_written(tmp_path, "o")
+
+
 def test_the_map_cells_are_those_of_the_drive_and_the_cameras_reach():
     """The run's maps cover the drive and the camera's reach on every side: (30 + 2 x 6) m by
     2 x 6 m for the default 30 m drive and 6 m camera, at 10 cm (grid) and 15 cm (score)

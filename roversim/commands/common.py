@@ -40,7 +40,8 @@ def add_scenario_args(p: argparse.ArgumentParser) -> None:
 
 def add_force_arg(p: argparse.ArgumentParser) -> None:
     p.add_argument("--force", action="store_true",
-                   help="run even when the resource estimate says the job will not fit in memory")
+                   help="run even when the resource estimate says the job will not fit in memory "
+                   "or would run for more than a day")
 
 
 def scenario_from_args(args: argparse.Namespace, overrides: dict[str, Any]) -> Scenario:

@@ -48,7 +48,9 @@ SCORE_BYTES_PER_CELL = 600.0      # the map score's truth rays and their hits, p
 BASE_S = 4.0                      # imports, figures of a small job
 BUILD_S_PER_TRIANGLE = 2.1e-6     # meshes + PyBullet world
 WRITE_S_PER_TRIANGLE = 4.0e-6     # scene.ply and the top-view figure
-DRIVE_REALTIME_FACTOR = 20.0      # simulated seconds per wall second on the default field
+DRIVE_REALTIME_FACTOR = 20.0      # simulated seconds per wall second on the default field,
+DRIVE_TIMESTEP_S = 1.0 / 120.0    # at the default physics step (the step count scales it)
+MAX_SECONDS = 24 * 3600.0         # a longer job is refused without --force: a mistake, mostly
 FRAME_S_PER_PIXEL = 4.0e-7        # one capture
 PAIR_S_PER_PIXEL = 9.0e-7         # registering a pair, fusing and scoring its map
 
@@ -161,7 +163,7 @@ def estimate(scen: Scenario, command: str, *, capture: bool = False) -> Estimate
             if command == "run":
                 sec += PAIR_S_PER_PIXEL * pixels * stations
         sim_s = dc.distance_m / dc.speed_mps + (stations + 1) * (dc.settle_s + 2.0)
-        sec += sim_s / DRIVE_REALTIME_FACTOR
+        sec += sim_s / (DRIVE_REALTIME_FACTOR * scen.world.timestep_s / DRIVE_TIMESTEP_S)
     grid = score = 0.0
     if command == "run":
         grid, score = map_cells(scen)
@@ -239,13 +241,19 @@ def available_memory() -> float:
 
 
 def check_fits(est: Estimate, command: str, *, force: bool = False) -> None:
-    """Refuse a job that would not fit in memory (unless ``force``)."""
-    avail = available_memory()
-    if force or est.memory_bytes <= avail:
+    """Refuse a job that would not fit in memory or would run for more than a day (unless
+    ``force``)."""
+    if force:
         return
-    raise ConfigError(f"this {command} would need {est.describe()}, but the machine has "
-                      f"{avail / GB:.1f} GB available; make the field, camera, drive or map cells "
-                      "smaller, or pass --force to try anyway", key="resources")
+    avail = available_memory()
+    if est.memory_bytes > avail:
+        raise ConfigError(f"this {command} would need {est.describe()}, but the machine has "
+                          f"{avail / GB:.1f} GB available; make the field, camera, drive or map "
+                          "cells smaller, or pass --force to try anyway", key="resources")
+    if est.seconds > MAX_SECONDS:
+        raise ConfigError(f"this {command} would need {est.describe()}, more than a day; make "
+                          "the field, camera or drive smaller, the speed or the physics step "
+                          "larger, or pass --force to run it anyway", key="resources")
 
 
 __all__ = ["Estimate", "estimate", "check_fits", "check_plannable_slip", "available_memory",
