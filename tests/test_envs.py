@@ -466,6 +466,7 @@ def test_nav_command_writes_its_files(tmp_path, capsys):
 @pytest.mark.parametrize("argv, needle", [
     (["--agent", "clever"], "--agent"),
     (["--episodes", "0"], "--episodes"),
+    (["--episodes", "100000000"], "1 to 100,000"),
     (["--env", "roversim/Nope-v0"], "--env"),
     (["--slip", "2"], "--slip"),
     (["--site", "atlantis"], "--site: unknown site"),

@@ -26,6 +26,7 @@ from roversim.versions import versions
 
 ENVS = ("roversim/LunarNav-v0", "roversim/LunarNavMapped-v0")
 MAX_PICTURES = 20
+MAX_EPISODES = 100_000  # days of stepping: more is a mistake (and nav does not resume)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
@@ -65,8 +66,9 @@ def _env_kwargs(args: argparse.Namespace) -> dict:
 
 
 def _check(args: argparse.Namespace) -> None:
-    if args.episodes < 1:
-        raise ConfigError("must be at least 1", key="--episodes", value=args.episodes)
+    if not 1 <= args.episodes <= MAX_EPISODES:
+        raise ConfigError("out of range", key="--episodes", value=args.episodes,
+                          allowed=f"1 to {MAX_EPISODES:,} (an episode takes seconds to minutes)")
     if args.agent not in AGENTS:
         raise ConfigError("unknown agent", key="--agent", value=args.agent,
                           allowed=", ".join(AGENTS))
