@@ -76,13 +76,23 @@ def main(argv: list[str] | None = None) -> int:
         return 130
 
 
+#: scenario keys a flag of ``run``, ``drive`` or ``terrain`` sets, and the flag's attribute
+FLAG_OF_KEY = {"registration.method": "method", "registration.initializer": "initializer",
+               "drive.distance_m": "distance", "slip.soil": "soil", "slip": "slip",
+               "terrain.site": "site", "terrain.shapes": "shape", "seed": "seed"}
+
+
 def _naming_the_scenario(e: ConfigError, args: argparse.Namespace) -> ConfigError:
-    """A scenario key's error names the scenario the user gave (checks across keys, made
-    after loading, raise without a file); a flag's error names the flag alone."""
+    """A scenario key's error names where its value came from (checks made after loading
+    raise without a file): the flag that set it, else the scenario the user gave. A flag's
+    own error names the flag alone."""
+    if not e.key or e.key.startswith("-"):
+        return e
+    for key, attr in FLAG_OF_KEY.items():
+        if (e.key == key or e.key.startswith(key + ".")) and getattr(args, attr, None) is not None:
+            return e.with_file("--" + attr)
     scenario = getattr(args, "scenario", None)
-    if scenario and e.key and not e.key.startswith("-"):
-        return e.with_file(str(scenario))
-    return e
+    return e.with_file(str(scenario)) if scenario else e
 
 
 if __name__ == "__main__":

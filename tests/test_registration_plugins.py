@@ -229,7 +229,8 @@ def test_run_with_a_plugin_that_raises_exits_2_with_one_line_and_writes_nothing(
     scen = tmp_path / "small.yaml"
     scen.write_text(SMALL)
     one_line_exit_2(cli("run", str(scen), "--method", f"{P}:raises", "--out", str(tmp_path / "o")),
-                    "roversim run: error: registration.method: plugin", "raised RuntimeError")
+                    "roversim run: error: --method: registration.method: plugin",
+                    "raised RuntimeError")
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(("o", ".o"))]
 
 
