@@ -653,6 +653,9 @@ class MapScoreConfig(Strict):
         return v
 
 
+#: seeds are below it: they fit a signed 64-bit integer (CSV, JSON, NumPy int64 columns)
+SEED_LIMIT = 2**63
+
 #: the most cells a map score may have (its truth casts ten rays per cell)
 MAX_SCORE_CELLS = 4e6
 
@@ -786,7 +789,7 @@ class Scenario(Strict):
     _source: str = PrivateAttr("(scenario)")
 
     name: str = "default"
-    seed: int = Field(0, ge=0, lt=2**63)
+    seed: int = Field(0, ge=0, lt=SEED_LIMIT)
     terrain: TerrainConfig = Field(default_factory=TerrainConfig)
     world: WorldConfig = Field(default_factory=WorldConfig)
     traversal_study: TraversalStudyConfig = Field(default_factory=TraversalStudyConfig)

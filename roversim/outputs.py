@@ -44,7 +44,8 @@ def check_out_dir(value: str | os.PathLike[str] | None, *, key: str = "--out",
 
     ``replace``: the folder will be replaced as a whole (run, drive, terrain, nav), so an
     existing folder must be empty or one roversim wrote. Otherwise (a sweep, which resumes into
-    its folder) an existing folder is used as it is.
+    its folder) an existing folder must be empty or a study's: its ``scenario.yaml`` and no
+    other command's marker.
     """
     text = "" if value is None else os.fspath(value)
     if not text.strip():
@@ -62,6 +63,7 @@ def check_out_dir(value: str | os.PathLike[str] | None, *, key: str = "--out",
             raise ConfigError("holds files roversim did not write; use a new or empty folder",
                               key=key, value=text)
         if not replace:
+            _check_study_folder(out, key, text)
             _probe_writable(out, key, text)
     # the nearest existing ancestor must be a folder we can write into
     anc = out.parent
@@ -73,6 +75,20 @@ def check_out_dir(value: str | os.PathLike[str] | None, *, key: str = "--out",
         raise ConfigError(f"{anc} is a file, not a folder", key=key, value=text)
     _probe_writable(anc, key, text)
     return out
+
+
+def _check_study_folder(out: Path, key: str, text: str) -> None:
+    """A non-empty folder a sweep may resume into: a study's ``scenario.yaml``, and nothing
+    another roversim command wrote (its marker)."""
+    if not any(out.iterdir()):
+        return
+    if (out / MARKER).is_file():
+        raise ConfigError("holds the output of another roversim command, not a study; use a new "
+                          "folder", key=key, value=text)
+    if not (out / "scenario.yaml").is_file():
+        raise ConfigError("holds files that are not a study's (no scenario.yaml); use a new or "
+                          "empty folder, or the folder of the study to resume", key=key,
+                          value=text)
 
 
 def _probe_writable(folder: Path, key: str, text: str) -> None:

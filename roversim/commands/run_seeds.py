@@ -26,7 +26,7 @@ import yaml
 
 from roversim.commands.common import EXIT_DRIVE_FAILED, out_dir, preflight, say, shows_progress
 from roversim.commands.run_job import run_job
-from roversim.config import Scenario, scenario_source
+from roversim.config import SEED_LIMIT, Scenario, scenario_source
 from roversim.errors import ConfigError
 from roversim.experiments.executors import execute
 from roversim.io import write_json, write_text
@@ -34,8 +34,6 @@ from roversim.outputs import MARKER, staged_out_dir, write_marker
 from roversim.report.provenance import versions_line
 from roversim.report.run_figs import plot_seed_metrics
 from roversim.versions import versions
-
-SEED_LIMIT = 2**63  # seeds are below it (``Scenario.seed``)
 
 #: (summary.json key, label, unit, scale to the unit)
 METRICS = (

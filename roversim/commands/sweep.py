@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import argparse
-from pathlib import Path
 
 from roversim.commands.common import shows_progress
 from roversim.config import load_scenario
 from roversim.errors import ConfigError
 from roversim.experiments.executors import check_ray_address
 from roversim.experiments.study import kind_module, run_study, trial_count
-from roversim.outputs import MARKER, check_out_dir
+from roversim.outputs import check_out_dir
 
 MAX_TRIALS = 10_000_000  # one study's trial list is held in memory (about 1 kB a trial)
 
@@ -63,16 +62,15 @@ def run(args: argparse.Namespace) -> int:
                           allowed=f"at most {MAX_TRIALS:,} in one study folder (fewer terrains, "
                           "stations, errors or seeds; split it into several studies)")
     out = check_out_dir(args.out, key="--out", replace=False)  # a sweep resumes into its folder
-    _check_study_folder(out, args.out)
     out.mkdir(parents=True, exist_ok=True)
     s = run_study(scen, out, workers=args.workers, executor=args.executor,
                   address=args.address, max_trials=args.trials,
                   progress=shows_progress(args) and not args.no_progress)
+    if args.quiet:
+        return 0
     extra = ""
     if s["trials_done"] != s["trials_selected_done"] or s["trials_selected"] != s["trials_total"]:
         extra = f"; the study: {s['trials_done']}/{s['trials_total']}"
-    if args.quiet:
-        return 0
     print(f"roversim sweep: {s['trials_selected_done']}/{s['trials_selected']} trials in {out} "
           f"({s['trials_run']} run now in {s['seconds']:.1f} s{extra})")
     for g in s.get("groups", []):
@@ -81,16 +79,3 @@ def run(args: argparse.Namespace) -> int:
                   f"{100 * g['rate']:.1f} % [{100 * g['ci95_low']:.1f}, {100 * g['ci95_high']:.1f}]")
     return 0
 
-
-def _check_study_folder(out: Path, text: str) -> None:
-    """A sweep resumes only into a study's folder: a new or empty one, or one holding a study's
-    ``scenario.yaml`` and nothing another roversim command wrote (its ``.roversim`` marker)."""
-    if not out.is_dir() or not any(out.iterdir()):
-        return
-    if (out / MARKER).is_file():
-        raise ConfigError("holds the output of another roversim command, not a study; use a new "
-                          "folder", key="--out", value=text)
-    if not (out / "scenario.yaml").is_file():
-        raise ConfigError("holds files that are not a study's (no scenario.yaml); use a new or "
-                          "empty folder, or the folder of the study to resume", key="--out",
-                          value=text)
