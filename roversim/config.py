@@ -11,6 +11,7 @@ Any mistake (unknown key, wrong type, value out of range, malformed YAML, missin
 
 from __future__ import annotations
 
+import json
 import re
 from pathlib import Path
 from typing import Any, Literal, Optional
@@ -837,6 +838,8 @@ def first_error(exc: ValidationError, model: type[BaseModel], file: str | None =
         return ConfigError("unknown key", file=file, key=key, allowed=_allowed_keys(model, loc))
     msg = err.get("msg", "invalid value")
     msg = msg.removeprefix("Value error, ")
+    if isinstance(value, str) and err["type"] in ("float_type", "int_type", "bool_type"):
+        msg += ", not text: write it without quotes"
     if isinstance(value, dict):
         value = None
     return ConfigError(msg, file=file, key=key, value=value)
@@ -850,12 +853,22 @@ class _UniqueKeyLoader(yaml.SafeLoader):
         seen: set[Any] = set()
         for key_node, _ in node.value:
             key = self.construct_object(key_node, deep=deep)
-            if isinstance(key, (str, int, float, bool)) and key in seen:
-                raise yaml.constructor.ConstructorError(
-                    None, None, f"the key {key!r} is written twice in one section",
-                    key_node.start_mark)
-            seen.add(key)
+            if isinstance(key, (str, int, float, bool)):
+                if key in seen:
+                    raise yaml.constructor.ConstructorError(
+                        None, None, f"the key {key!r} is written twice in one section",
+                        key_node.start_mark)
+                seen.add(key)
         return super().construct_mapping(node, deep=deep)
+
+
+# YAML 1.1 (PyYAML) reads an exponent without a decimal point (``1e-3``, ``5E2``) as text; YAML
+# 1.2 and every user read it as a number, so the scenario loader does too (numbers given as text
+# are refused: see :func:`load_scenario`)
+_UniqueKeyLoader.add_implicit_resolver(
+    "tag:yaml.org,2002:float",
+    re.compile(r"^[-+]?(?:[0-9][0-9_]*)(?:\.[0-9_]*)?[eE][-+]?[0-9]+$"),
+    list("-+0123456789"))
 
 
 def read_yaml(path: str | Path) -> dict[str, Any]:
@@ -913,6 +926,24 @@ def scenario_file(path: str | Path | None) -> Path:
                       + ", ".join(resources.shipped_scenarios()) + "; `roversim scenarios`)")
 
 
+def _check_plain(node: Any, file: str, key: str = "") -> None:
+    """Refuse a YAML value that is no number, text, true/false, null, list or mapping (a date,
+    binary data) and a key that is not text, naming the key."""
+    if isinstance(node, dict):
+        for k, v in node.items():
+            if not isinstance(k, (str, int, float, bool)) and k is not None:
+                raise ConfigError("a key must be a name", file=file, key=key or "(top level)",
+                                  value=str(k))
+            _check_plain(v, file, f"{key}.{k}" if key else str(k))
+    elif isinstance(node, (list, tuple)):
+        for i, v in enumerate(node):
+            _check_plain(v, file, f"{key}.{i}")
+    elif not (node is None or isinstance(node, (str, int, float, bool))):
+        raise ConfigError(f"a {type(node).__name__} is not a value a scenario takes (a number, "
+                          "text, true/false, a list or a mapping)", file=file, key=key,
+                          value=str(node))
+
+
 def load_scenario(path: str | Path | None = None,
                   overrides: dict[str, Any] | None = None) -> Scenario:
     """Load a scenario (a file, a shipped scenario's name, or None for the packaged default,
@@ -925,8 +956,12 @@ def load_scenario(path: str | Path | None = None,
     for k, v in (overrides or {}).items():
         if v is not None:
             set_dotted(data, k, v)
+    _check_plain(data, str(p))
+    text = json.dumps(data)
     try:
-        scen = Scenario.model_validate(data)
+        # strict, as JSON: a number given as text ("10"), a boolean for a number or a number
+        # for a boolean is refused rather than converted; a YAML list fills a tuple
+        scen = Scenario.model_validate_json(text, strict=True)
     except ValidationError as e:
         err = first_error(e, Scenario, str(p))
         given = {k for k, v in (overrides or {}).items() if v is not None}

@@ -84,6 +84,14 @@ BAD = {
                       "line 3, column 1: the key 'terrain' is written twice"),
     "key_twice": ("terrain:\n  site: change3\n  site: surveyor_iii\n",
                   "line 3, column 3: the key 'site' is written twice"),
+    # a number as text, a boolean for a number and a number for a boolean are refused, not
+    # converted; so is a date
+    "quoted_number": ('terrain:\n  area_m: ["10", "10"]\n',
+                      "terrain.area_m.0: Input should be a valid number, not text"),
+    "bool_for_number": ("terrain:\n  density_scale: true\n", "terrain.density_scale"),
+    "number_for_bool": ("terrain:\n  craters:\n    enabled: 1\n", "terrain.craters.enabled"),
+    "date": ("seed: 2026-12-24\n", "seed: a date is not a value"),
+    "list_as_key": ("? [a, b]\n: 1\n", "malformed YAML at line 1"),
 }
 
 

@@ -95,3 +95,15 @@ def test_the_constants_keep_the_removed_defaults() -> None:
     # the old drive torque constant (40 N m, never limiting) became the named motor rover.motor
     cfg = nav_config()
     assert cfg.field_side_m == 60.0 and cfg.physics_steps_per_control == 12
+
+
+def test_an_exponent_without_a_point_is_a_number(tmp_path: Path) -> None:
+    """PyYAML reads ``1e-3`` as text (YAML 1.1 wants ``1.0e-3``); a scenario reads it as the
+    number YAML 1.2 and its writer mean, and a quoted one stays text and is refused."""
+    f = tmp_path / "s.yaml"
+    f.write_text("camera:\n  sigma_disparity_px: 2e-1\nterrain:\n  density_scale: 15E-1\n")
+    scen = load_scenario(f)
+    assert scen.camera.sigma_disparity_px == 0.2 and scen.terrain.density_scale == 1.5
+    f.write_text('camera:\n  sigma_disparity_px: "2e-1"\n')
+    with pytest.raises(ConfigError, match="camera.sigma_disparity_px: .*not text"):
+        load_scenario(f)
