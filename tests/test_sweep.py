@@ -117,6 +117,26 @@ def test_kill_9_then_resume_runs_every_trial_exactly_once(reference, tmp_path):
     assert trial_rows(out) == ref
 
 
+def test_trial_rerun_reproduces_its_row_and_writes_its_folder_whole(reference, tmp_path):
+    _, ref, out1 = reference
+    tid = 37
+    cmd = [sys.executable, "-m", "roversim", "-q", "trial", str(out1), "--id", str(tid),
+           "--out", str(tmp_path / "t")]
+    r = subprocess.run(cmd, capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0 and r.stdout == "" and r.stderr == "", r.stderr
+    row = json.loads((tmp_path / "t" / "trial.json").read_text())
+    assert repr(row["final_error_m"]) == ref[tid]["final_error_m"]
+    assert {p.name for p in (tmp_path / "t").iterdir()} == {".roversim", "trial.json", "trial.png"}
+    # a rerun replaces its own earlier output; a folder of other files is left alone
+    assert subprocess.run(cmd, capture_output=True, cwd=ROOT).returncode == 0
+    (tmp_path / "mine").mkdir()
+    (tmp_path / "mine" / "notes.txt").write_text("keep")
+    r = subprocess.run(cmd[:-1] + [str(tmp_path / "mine")], capture_output=True, text=True,
+                       cwd=ROOT)
+    assert r.returncode == 2 and "holds files roversim did not write" in r.stderr
+    assert [p.name for p in (tmp_path / "mine").iterdir()] == ["notes.txt"]
+
+
 def test_run_order_spans_every_shape_and_method_and_keeps_tasks_together(tmp_path):
     scen = load_scenario(_scenario(tmp_path))
     order = run_order(scen)

@@ -125,8 +125,12 @@ def test_rows_obey_the_physics_and_registration_helps_at_slip(reference):
             assert r["final_position_error_m"] == r["final_position_error_odometry_m"]
             assert r["map_rmse_m"] == r["map_rmse_odometry_m"]
             assert r["converged_fraction"] == "nan"
+            assert r["pairs_ok"] == r["pairs_degenerate"] == r["pairs_failed"] == "nan"
             for f in ("cells_within_tolerance", "rock_f1"):
                 assert r[f"map_{f}"] == r[f"map_{f}_odometry"]
+        else:  # every registered pair has a verdict, counted once
+            assert sum(float(r[f"pairs_{v}"]) for v in ("ok", "degenerate", "failed")) \
+                == float(r["pairs"])
         # the maps placed by the true poses: the stereo error (1-4 cm inside 6 m) keeps nearly
         # every cell of a flat strip within the score's 5 cm
         assert float(r["map_cells_within_tolerance_true_poses"]) > 0.9
@@ -214,6 +218,10 @@ def test_trial_rerun_alone_reproduces_its_row(reference, tmp_path):
     row = json.loads((tmp_path / "t" / "trial.json").read_text())
     assert repr(row["final_position_error_m"]) == ref[tid]["final_position_error_m"]
     assert len(row["pairs_detail"]) == 2 and (tmp_path / "t" / "global_map.png").is_file()
+    # the row's verdict counts are those of the pairs the rerun details one by one
+    labels = [p["verdict"].split("(")[0] for p in row["pairs_detail"]]
+    for v in ("ok", "degenerate", "failed"):
+        assert float(ref[tid][f"pairs_{v}"]) == labels.count(v)
 
 
 def test_same_results_with_two_workers(reference, tmp_path):

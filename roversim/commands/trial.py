@@ -6,17 +6,21 @@ import argparse
 from pathlib import Path
 
 import yaml
+from pydantic import ValidationError
 
-from roversim.config import Scenario
+from roversim.commands.common import say
+from roversim.config import Scenario, first_error
 from roversim.errors import ConfigError
 from roversim.experiments.study import kind_module, trial_spec
+from roversim.outputs import check_out_dir, staged_out_dir
 
 
 def add_parser(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("trial", help="rerun one trial of a study folder and write its figures")
     p.add_argument("dir", help="study folder written by `roversim sweep`")
     p.add_argument("--id", type=int, required=True, help="trial_id to rerun")
-    p.add_argument("--out", default=None, help="where to write (default DIR/trial_<id>)")
+    p.add_argument("--out", default=None, help="where to write (default DIR/trial_<id>; "
+                   "written whole, replacing an earlier rerun there)")
     p.set_defaults(func=run)
 
 
@@ -26,12 +30,17 @@ def run(args: argparse.Namespace) -> int:
     if not src.is_file():
         raise ConfigError("not a study folder (no scenario.yaml; run `roversim sweep` first)",
                           file=str(src))
-    scen = Scenario.model_validate(yaml.safe_load(src.read_text()))
+    try:
+        scen = Scenario.model_validate(yaml.safe_load(src.read_text()))
+    except (ValidationError, yaml.YAMLError) as e:
+        if isinstance(e, ValidationError):
+            raise first_error(e, Scenario, str(src)) from None
+        raise ConfigError("malformed YAML", file=str(src)) from None
     spec = trial_spec(scen, args.id)
-    out = Path(args.out) if args.out else d / f"trial_{args.id}"
-    out.mkdir(parents=True, exist_ok=True)
-    row = kind_module(scen).rerun_trial(scen, spec, out)
+    out = check_out_dir(args.out if args.out else d / f"trial_{args.id}", key="--out")
+    with staged_out_dir(out, "trial") as stage:
+        row = kind_module(scen).rerun_trial(scen, spec, stage)
     keys = [k for k in ("trial_id", "shape", "method", "final_error_m", "final_yaw_error_deg",
                         "success") if k in row]
-    print("roversim trial: " + ", ".join(f"{k}={row[k]}" for k in keys) + f" -> {out}")
+    say(args, "roversim trial: " + ", ".join(f"{k}={row[k]}" for k in keys) + f" -> {out}")
     return 0

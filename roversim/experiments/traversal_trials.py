@@ -58,10 +58,13 @@ AXIS_ROVER = ("rover.payload_kg",)
 MAP_SCORE_FIELDS = ("cells_within_tolerance", "rock_precision", "rock_recall", "rock_f1")
 MAP_SCORE_COLUMNS = [f"map_{f}{suffix}" for suffix in ("", "_odometry", "_true_poses")
                      for f in MAP_SCORE_FIELDS]
+# the registration verdicts counted per trial (roversim.mapping.registration.verdict)
+VERDICTS = ("ok", "degenerate", "failed")
 BASE_COLUMNS = ["trial_id", "combo_id", "seed_id", "method", "seed"]
 METRIC_COLUMNS = [
     "end_reason", "distance_odometry_m", "distance_true_m", "measured_slip", "local_maps",
-    "pairs", "converged_fraction", "accepted_fraction", "success_fraction", "slip_estimate",
+    "pairs", "converged_fraction", "accepted_fraction", "success_fraction",
+    *(f"pairs_{v}" for v in VERDICTS), "slip_estimate",
     "final_position_error_odometry_m", "final_heading_error_odometry_deg",
     "final_position_error_m", "final_heading_error_deg", "map_rmse_m", "map_rmse_odometry_m",
     *MAP_SCORE_COLUMNS, "drive_seconds", "registration_seconds", "map_seconds", "seconds", "error"]
@@ -295,6 +298,13 @@ def _score_columns(sm: Any, suffix: str = "") -> dict[str, float]:
     return {f"map_{f}{suffix}": getattr(sm.score, f) for f in MAP_SCORE_FIELDS}
 
 
+def _verdict_counts(pipe: Any, registered: bool) -> dict[str, float]:
+    """How many of the trial's pairs each verdict marked (NaN without registration; a
+    method that gives no verdict counts in none of them)."""
+    status = [e.verdict.split("(")[0] for e in pipe.estimates]
+    return {f"pairs_{v}": float(status.count(v)) if registered else math.nan for v in VERDICTS}
+
+
 def score(trav, spec: TraversalSpec, scen: Scenario, odom: dict[str, Any],  # noqa: ANN001
           frame: Any = None) -> tuple[dict[str, Any], Any]:
     """Place the drive's maps with one method and score it (the map score on the drive's
@@ -319,6 +329,7 @@ def score(trav, spec: TraversalSpec, scen: Scenario, odom: dict[str, Any],  # no
          "converged_fraction": _pair_fraction(pairs, "converged"),
          "accepted_fraction": _pair_fraction(pairs, "accepted"),
          "success_fraction": _pair_fraction(pairs, "success"),
+         **_verdict_counts(pipe, cfg is not None),
          "slip_estimate": pipe.slip_estimate if cfg is not None and pipe.slip_prior == "online" else math.nan,
          "final_position_error_m": fe.get("final_position_error_corrected_m", math.nan),
          "final_heading_error_deg": fe.get("final_heading_error_corrected_deg", math.nan),
