@@ -16,8 +16,8 @@ from functools import lru_cache
 
 #: distributions whose versions decide the numbers (``small_gicp``'s metadata name is
 #: ``small_gicp``; ``open3d`` is also published as ``open3d-cpu``)
-DISTRIBUTIONS = ("roversim", "numpy", "scipy", "pybullet", "open3d", "small_gicp", "trimesh",
-                 "manifold3d", "pydantic", "gymnasium", "numba", "llvmlite")
+DISTRIBUTIONS = ("roversim", "numpy", "scipy", "pybullet", "open3d", "small_gicp", "pydantic",
+                 "gymnasium", "numba", "llvmlite")
 
 
 def _dist_version(name: str) -> str | None:

@@ -254,3 +254,45 @@ def test_test_extra_installs_what_the_tests_import():
     # fresh venv: test_shapes.py, test_world.py)
     assert {"pytest", "shapely", "networkx", "rtree"} <= test_extra
 
+
+
+def _imported_distributions(folder: Path) -> set[str]:
+    """The installed distributions of every absolute import in ``folder``'s Python files."""
+    import ast
+    import importlib.metadata
+
+    modules: set[str] = set()
+    for f in folder.rglob("*.py"):
+        for node in ast.walk(ast.parse(f.read_text(encoding="utf-8"))):
+            if isinstance(node, ast.Import):
+                modules |= {a.name.split(".")[0] for a in node.names}
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+                modules.add(node.module.split(".")[0])
+    dists = importlib.metadata.packages_distributions()
+    found = set()
+    for m in modules:
+        names = dists.get(m, [])
+        if not names:  # a module of compiled files only (small_gicp): its own distribution
+            try:
+                names = [importlib.metadata.metadata(m)["Name"]]
+            except importlib.metadata.PackageNotFoundError:
+                names = []  # the standard library
+        found |= {d.lower().replace("_", "-") for d in names}
+    return found
+
+
+def test_every_dependency_is_used_and_every_import_is_declared():
+    """A runtime dependency the package never imports only makes installs heavier (trimesh and
+    manifold3d were, though only the tests use trimesh); a third-party import of the package
+    missing from the dependencies, or of the tests missing from the dependencies and extras,
+    fails on a fresh machine."""
+    tomllib = pytest.importorskip("tomllib")
+    project = tomllib.loads((REPO / "pyproject.toml").read_text(encoding="utf-8"))["project"]
+    runtime = _requirement_names(project["dependencies"])
+    extras = set().union(*(_requirement_names(v) for v in project["optional-dependencies"].values()))
+    package = _imported_distributions(REPO / "roversim") - {"roversim"}
+    assert runtime <= package, f"dependencies the package never imports: {runtime - package}"
+    # the package may import an extra's library (ray, stable-baselines3) only where it is optional
+    assert package <= runtime | extras, package - runtime - extras
+    tests = _imported_distributions(REPO / "tests") - {"roversim"}
+    assert tests <= runtime | extras, f"imported by the tests, not declared: {tests - runtime - extras}"
