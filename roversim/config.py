@@ -954,8 +954,9 @@ def load_scenario(path: str | Path | None = None,
     p = scenario_file(path)
     data = read_yaml(p)
     for k, v in (overrides or {}).items():
-        if v is not None:
-            set_dotted(data, k, v)
+        if v is not None:  # a NumPy value (np.float64, an array) as the number or list it holds
+            numpy_value = type(v).__module__ == "numpy" and hasattr(v, "tolist")
+            set_dotted(data, k, v.tolist() if numpy_value else v)
     _check_plain(data, str(p))
     text = json.dumps(data)
     try:
@@ -965,7 +966,8 @@ def load_scenario(path: str | Path | None = None,
     except ValidationError as e:
         err = first_error(e, Scenario, str(p))
         given = {k for k, v in (overrides or {}).items() if v is not None}
-        if err.key in given:  # the bad value came from a flag, not from the file
+        if any(err.key == g or err.key.startswith(g + ".") for g in given):
+            # the bad value came from a flag or a Python caller's override, not from the file
             err = ConfigError(str(err).split(": ", 2)[-1], file="command line", key=err.key)
         raise err from None
     scen._source = str(p)  # type: ignore[attr-defined]

@@ -44,6 +44,27 @@ def se2(x: float, y: float, yaw: float) -> np.ndarray:
     return pose(x, y, 0.0, 0.0, 0.0, yaw)
 
 
+RIGID_TOL = 1e-6  # how far from orthonormal a rotation may be (float rounding of products)
+
+
+def rigid_pose(T: object, name: str = "pose") -> np.ndarray:
+    """``T`` as a float (4, 4) rigid transform, or a ValueError naming ``name``: finite, a
+    rotation (orthonormal, determinant +1: no reflection or scale) and a last row 0 0 0 1.
+    Why: a NaN or scaled pose handed to the physics, a camera or a registration gives no error
+    there, only a wrong answer (a NaN base teleported into PyBullet corrupts its world)."""
+    A = np.asarray(T, dtype=float)
+    if A.shape != (4, 4):
+        raise ValueError(f"{name} must be a 4x4 transform, got shape {A.shape}")
+    if not np.all(np.isfinite(A)):
+        raise ValueError(f"{name} has a non-finite entry")
+    R = A[:3, :3]
+    if (np.abs(R.T @ R - np.eye(3)).max() > RIGID_TOL or np.linalg.det(R) < 0
+            or np.abs(A[3] - (0.0, 0.0, 0.0, 1.0)).max() > 0):
+        raise ValueError(f"{name} must be rigid: an orthonormal rotation with determinant +1 "
+                         "and a last row 0 0 0 1")
+    return A
+
+
 def invert(T: np.ndarray) -> np.ndarray:
     """Inverse of a rigid 4x4 transform."""
     Ti = np.eye(4)

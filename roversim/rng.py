@@ -9,8 +9,23 @@ on (study seed, trial index), whatever the worker count or executor.
 from __future__ import annotations
 
 import hashlib
+import operator
 
 import numpy as np
+
+
+def check_seed(seed: object, name: str = "seed") -> int:
+    """``seed`` as a non-negative integer, or a ValueError naming ``name``: a float or a bool
+    is refused rather than truncated (``1.7`` would silently be seed 1)."""
+    try:
+        if isinstance(seed, (bool, np.bool_)):
+            raise TypeError
+        s = operator.index(seed)
+    except TypeError:
+        raise ValueError(f"{name} must be a non-negative integer, got {seed!r}") from None
+    if s < 0:
+        raise ValueError(f"{name} must be a non-negative integer, got {s}")
+    return s
 
 
 def _name_key(name: str) -> int:
@@ -20,7 +35,7 @@ def _name_key(name: str) -> int:
 
 def seed_sequence(seed: int, *path: str | int) -> np.random.SeedSequence:
     """The SeedSequence for ``seed`` and a path of component names or indices."""
-    key = [int(seed)]
+    key = [check_seed(seed)]
     for part in path:
         key.append(_name_key(part) if isinstance(part, str) else int(part))
     return np.random.SeedSequence(key)

@@ -20,8 +20,32 @@ import numpy as np
 Z95 = 1.959963984540054
 
 
+def _flags(flags: Iterable[object], name: str = "flags") -> np.ndarray:
+    """Success flags as a float array of 0s and 1s, or a ValueError: text (``"0"`` is a true
+    string), NaN or other numbers are refused, not counted."""
+    raw = np.asarray(list(flags) if not isinstance(flags, np.ndarray) else flags)
+    if raw.size and (raw.dtype.kind not in "biuf" or raw.ndim != 1):
+        raise ValueError(f"{name} must be a flat sequence of booleans or 0/1 numbers, got "
+                         f"{raw.dtype} values of shape {raw.shape}")
+    f = raw.astype(float)
+    if not np.isin(f, (0.0, 1.0)).all():
+        raise ValueError(f"{name} must be booleans or 0/1 numbers, got "
+                         f"{f[~np.isin(f, (0.0, 1.0))][0]!r}")
+    return f
+
+
+def _check_level(level: float, n_boot: int | None = None) -> None:
+    if not 0.0 < level < 1.0:
+        raise ValueError(f"level is a probability in (0, 1), e.g. 0.95, got {level!r}")
+    if n_boot is not None and n_boot < 1:
+        raise ValueError(f"n_boot must be at least 1, got {n_boot!r}")
+
+
 def wilson_interval(successes: int, trials: int, z: float = Z95) -> tuple[float, float]:
     """Two-sided Wilson score interval for a binomial proportion (0, 1 for no trials)."""
+    if not (0 <= successes <= max(trials, 0)) or not z > 0:
+        raise ValueError(f"need 0 <= successes <= trials and z > 0, got {successes!r} of "
+                         f"{trials!r}, z {z!r}")
     if trials <= 0:
         return 0.0, 1.0
     p = successes / trials
@@ -52,6 +76,7 @@ def mean_interval(values: Sequence[float], z: float = Z95) -> tuple[float, float
 def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float, float]:
     """Mean and its Student-t interval (two-sided ``level``): for a handful of samples, where
     the normal interval of :func:`mean_interval` is too narrow (n = 4: t = 3.18, not 1.96)."""
+    _check_level(level)
     n, m, sd = _mean_sd(values)
     from scipy.stats import t as student_t  # on first use: scipy.stats takes 0.9 s to import
 
@@ -61,8 +86,8 @@ def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, flo
 
 def rate_summary(flags: Iterable[bool]) -> dict[str, float]:
     """Successes, trials, rate and its Wilson 95 % interval."""
-    f = [bool(x) for x in flags]
-    k, n = sum(f), len(f)
+    f = _flags(flags)
+    k, n = int(f.sum()), len(f)
     lo, hi = wilson_interval(k, n)
     return {"successes": k, "trials": n, "rate": (k / n) if n else math.nan, "ci95_low": lo,
             "ci95_high": hi}
@@ -77,7 +102,11 @@ def cluster_interval(flags: Sequence[bool], clusters: Sequence[Hashable],
     successes and trials. With one trial per cluster it approaches the binomial interval; with
     outcomes shared inside clusters it widens to what the number of clusters supports.
     """
-    f = np.asarray(flags, dtype=float)
+    _check_level(level, n_boot)
+    f = _flags(flags)
+    if len(f) != len(clusters):
+        raise ValueError(f"flags and clusters must have one entry per trial, got {len(f)} and "
+                         f"{len(clusters)}")
     if len(f) == 0:
         return 0.0, 1.0
     _, inv = np.unique(np.asarray([str(c) for c in clusters]), return_inverse=True)
@@ -105,8 +134,8 @@ def paired_cluster_difference(flags_a: Sequence[bool], flags_b: Sequence[bool],
     (the station's rocks) cancels: the interval is narrower than one from two independent
     rates whenever the outcomes are positively correlated (Davison & Hinkley 1997, section 3.8,
     for the cluster bootstrap)."""
-    a = np.asarray(flags_a, dtype=float)
-    b = np.asarray(flags_b, dtype=float)
+    _check_level(level, n_boot)
+    a, b = _flags(flags_a, "flags_a"), _flags(flags_b, "flags_b")
     if len(a) != len(b) or len(a) != len(clusters):
         raise ValueError("flags_a, flags_b and clusters must have one entry per paired trial")
     if len(a) == 0:

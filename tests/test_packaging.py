@@ -296,3 +296,13 @@ def test_every_dependency_is_used_and_every_import_is_declared():
     assert package <= runtime | extras, package - runtime - extras
     tests = _imported_distributions(REPO / "tests") - {"roversim"}
     assert tests <= runtime | extras, f"imported by the tests, not declared: {tests - runtime - extras}"
+
+
+def test_every_shipped_scenario_is_described_in_the_docs():
+    """docs/scenarios.md's table and README's list name every shipped scenario (README's
+    list once missed three)."""
+    table = (REPO / "docs" / "scenarios.md").read_text(encoding="utf-8")
+    readme = (REPO / "README.md").read_text(encoding="utf-8")
+    for name in SHIPPED:
+        assert f"`{name}`" in table, name
+        assert f"`{name}`" in readme or f"`{name.replace('_terramechanics', '')}`" in readme, name

@@ -70,7 +70,7 @@ def test_every_shipped_scenario_loads():
     from roversim.experiments import registration_trials, traversal_trials
 
     names = resources.shipped_scenarios()
-    assert len(names) == 14
+    assert len(names) == 15
     for n in names:
         s = load_scenario(n)
         if s.study.kind != "slope":  # slope sweeps capture no maps

@@ -163,8 +163,14 @@ def test_report_tables_and_figures(reference):
     r = next(r for r in ref.values() if r["slip.ratio"] == "0.3" and r["method"] == "default")
     assert g["position_error_reduction_m"]["mean"] == pytest.approx(
         float(r["final_position_error_odometry_m"]) - float(r["final_position_error_m"]))
+    # the group's pairs per verdict are its drive's, and with the unregistered ones all pairs
+    v = g["pairs_verdicts"]
+    assert [v[k] for k in ("ok", "degenerate", "failed")] == \
+        [int(float(r[f"pairs_{k}"])) for k in ("ok", "degenerate", "failed")]
+    assert sum(v.values()) == int(r["pairs"])
     md = (out / "summary.md").read_text()
     assert md.count("| 0.3 |") == 2 and "reduction vs odometry" in md
+    assert " / ".join(str(n) for n in v.values()) in md
     import platform
 
     import numpy

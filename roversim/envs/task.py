@@ -26,6 +26,7 @@ on the truth, the agent steers on its estimate: a drifting estimate can make the
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 
 import numpy as np
@@ -124,6 +125,8 @@ def apply_options(cfg: NavConfig, ep: Episode, options: dict, max_speed_mps: flo
         if v is None:
             continue
         try:
+            if isinstance(v, (str, bytes)) or any(isinstance(c, (str, bytes, bool)) for c in v):
+                raise TypeError("text is not a position")
             x, y = (float(c) for c in v)
         except (TypeError, ValueError):
             raise ConfigError("must be two numbers (x, y)", key=f"options.{key}", value=v) from None
@@ -144,7 +147,13 @@ def apply_options(cfg: NavConfig, ep: Episode, options: dict, max_speed_mps: flo
                           "within 0.5 m")
     start = pts.get("start_xy", ep.start_xy)
     goal = pts.get("goal_xy", ep.goal_xy)
-    yaw = float(options["start_yaw"]) if options.get("start_yaw") is not None else ep.start_yaw
+    yaw = ep.start_yaw
+    if options.get("start_yaw") is not None:
+        yaw = options["start_yaw"]
+        if isinstance(yaw, bool) or not isinstance(yaw, numbers.Real) or not math.isfinite(yaw):
+            raise ConfigError("must be a finite angle in radians", key="options.start_yaw",
+                              value=yaw)
+        yaw = float(yaw)
     d = math.hypot(goal[0] - start[0], goal[1] - start[1])
     limit = TIME_LIMIT_FACTOR * d / max_speed_mps + TIME_LIMIT_EXTRA_S
     return Episode(tuple(start), yaw, tuple(goal), d, limit, ep.field_seed, ep.episode_seed)
@@ -197,8 +206,14 @@ class NavTask:
         return float(math.hypot(self.goal[0] - x, self.goal[1] - y))
 
     def action_to_twist(self, action: np.ndarray) -> tuple[float, float]:
-        """[-1, 1]^2 -> (speed m/s, yaw rate rad/s) at the rover's limits."""
-        a = np.clip(np.asarray(action, float).reshape(2), -1.0, 1.0)
+        """[-1, 1]^2 -> (speed m/s, yaw rate rad/s) at the rover's limits (outside values are
+        clipped); an action of another size or with NaN is refused: one NaN reaching PyBullet
+        would lose the rover for this and every later episode of the environment."""
+        a = np.asarray(action, float)
+        if a.size != 2 or np.isnan(a).any():
+            raise ValueError(f"the action must be 2 numbers in [-1, 1] (speed, yaw rate), got "
+                             f"{np.asarray(action).tolist()!r}")
+        a = np.clip(a.reshape(2), -1.0, 1.0)
         return (float(a[0]) * self.cfg.rover.max_speed_mps,
                 float(a[1]) * math.radians(MAX_YAW_RATE_DEG_S))
 

@@ -25,6 +25,7 @@ keeps a pair cheap on a 100 m x 100 m field.
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Literal
 
@@ -113,6 +114,34 @@ def pair_spacing(camera_cfg: CameraConfig, target_overlap: float = 0.7,
     return station_spacing(CameraModel.from_config(camera_cfg), target_overlap, base_height_m)
 
 
+def _check_pair_args(rng: object, area: tuple[float, float], station_xy: object,
+                     heading_rad: object, spacing_m: object, yaw_range_deg: float,
+                     offset_m: float, margin_m: float, noise: object) -> None:
+    """A ValueError naming the first argument of :func:`make_pair` that cannot make a pair
+    (an empty map and NaN poses are no answer)."""
+    def finite(v: object) -> bool:
+        return isinstance(v, numbers.Real) and not isinstance(v, bool) and math.isfinite(v)
+
+    if not isinstance(rng, np.random.Generator):
+        raise ValueError(f"rng must be a numpy Generator, got {type(rng).__name__}")
+    if station_xy is not None:
+        xy = tuple(station_xy) if isinstance(station_xy, (tuple, list, np.ndarray)) else ()
+        if len(xy) != 2 or not all(finite(v) for v in xy) or not (
+                0 <= xy[0] <= area[0] and 0 <= xy[1] <= area[1]):
+            raise ValueError(f"station_xy must be a point (x, y) in the field's 0-{area[0]:g} x "
+                             f"0-{area[1]:g} m, got {station_xy!r}")
+    if heading_rad is not None and not finite(heading_rad):
+        raise ValueError(f"heading_rad must be a finite angle, got {heading_rad!r}")
+    if spacing_m is not None and not (finite(spacing_m) and spacing_m > 0):
+        raise ValueError(f"spacing_m must be a positive distance, got {spacing_m!r}")
+    for name, v in (("yaw_range_deg", yaw_range_deg), ("offset_m", offset_m),
+                    ("margin_m", margin_m)):
+        if not (finite(v) and v >= 0):
+            raise ValueError(f"{name} must be a finite number >= 0, got {v!r}")
+    if noise is not None and not isinstance(noise, (bool, np.bool_)):
+        raise ValueError(f"noise must be True, False or None (the camera's setting), got {noise!r}")
+
+
 def make_pair(field: RockField, camera_cfg: CameraConfig, rng: np.random.Generator, *,
               target_overlap: float = 0.7, spacing_m: float | None = None, yaw_range_deg: float = 10.0,
               offset_m: float = 0.5,
@@ -130,6 +159,8 @@ def make_pair(field: RockField, camera_cfg: CameraConfig, rng: np.random.Generat
     two stations. ``attitude``: ``level`` or ``terrain`` (see the module docstring).
     """
     ax, ay = field.area_m
+    _check_pair_args(rng, field.area_m, station_xy, heading_rad, spacing_m, yaw_range_deg,
+                     offset_m, margin_m, noise)
     if station_xy is None:
         m = min(margin_m, 0.45 * ax, 0.45 * ay)
         station_xy = (float(rng.uniform(m, ax - m)), float(rng.uniform(m, ay - m)))

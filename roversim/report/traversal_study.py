@@ -4,11 +4,12 @@ Every drive appears once per method in trials.csv; the odometry-only baseline (m
 is read from the drive columns of each drive, so it is there whichever methods ran. Per axis
 combination and method: the mean across seeds with its 95 % interval (``stats.mean_interval``)
 of the final position and heading error, the global map's RMSE against the true scene and the
-fraction of registrations converged, the map score of the Lunar Autonomy Challenge (cells
-within 5 cm, rock precision, recall and F1; ``roversim.mapping.map_score``) with its ceiling
-from the true poses, plus the paired reduction of the final position error
-against odometry on the same drives (the interval of the mean difference, narrower than two
-separate intervals because seed k is the same drive for both).
+fraction of registrations converged, the pairs per registration verdict, the map score of the
+Lunar Autonomy Challenge (cells within 5 cm, rock precision, recall and F1;
+``roversim.mapping.map_score``) with its ceiling from the true poses, plus the paired
+reduction of the final position error against odometry on the same drives (the interval of
+the mean difference, narrower than two separate intervals because seed k is the same drive
+for both).
 
 Every trial id counts once (``trial_rows.unique_trials``). Outputs: ``summary.json`` (with the
 software ``versions``), ``summary.md`` (one table row per combination and method) and, per
@@ -85,6 +86,15 @@ def _num(s: str) -> float:
         return math.nan
 
 
+def _verdict_totals(rows: list[dict[str, str]]) -> dict[str, int]:
+    """The group's pairs per registration verdict, and those not registered (too few rock
+    points, or a plugin without a verdict)."""
+    out = {v: int(sum(cell_float(r, f"pairs_{v}") for r in rows if math.isfinite(
+        cell_float(r, f"pairs_{v}")))) for v in ("ok", "degenerate", "failed")}
+    out["not_registered"] = int(sum(cell_float(r, "pairs") for r in rows)) - sum(out.values())
+    return out
+
+
 def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, Any]:  # noqa: ANN001
     """Group rows by axis combination and method (see the module docstring)."""
     ts = scen.traversal_study
@@ -117,6 +127,7 @@ def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, 
                 paired = [cell_float(base[int(r["seed_id"])], "final_position_error_odometry_m")
                           - cell_float(r, "final_position_error_m") for r in rs if int(r["seed_id"]) in base]
                 g["position_error_reduction_m"] = _interval(paired)
+                g["pairs_verdicts"] = _verdict_totals(rs)
             groups.append(g)
     return {
         "study": scen.name, "seed": scen.seed, "kind": scen.study.kind,
@@ -143,8 +154,9 @@ def summary_markdown(s: dict[str, Any]) -> str:
                                        "reduction vs odometry [m]", "final heading error [deg]",
                                        "map RMSE [cm]", "cells within 5 cm",
                                        "rock F1 (true poses)", "converged",
+                                       "pairs ok / degenerate / failed / not registered",
                                        "measured slip"]) + " |",
-             "|" + "---|" * (len(keys) + 10)]
+             "|" + "---|" * (len(keys) + 11)]
     for g in s["groups"]:
         vals = [str(g["values"][k]) for k in keys]
         lines.append("| " + " | ".join(vals + [
@@ -157,6 +169,8 @@ def summary_markdown(s: dict[str, Any]) -> str:
             + (f" ({g['map_rock_f1_true_poses']['mean']:.2f})"
                if g.get("map_rock_f1_true_poses") and g["map_rock_f1_true_poses"]["n"] else ""),
             format_interval(g.get("converged_fraction"), 1.0, 2),
+            " / ".join(str(n) for n in g["pairs_verdicts"].values()) if "pairs_verdicts" in g
+            else "-",
             format_interval(g.get("measured_slip"), 1.0, 3)]) + " |")
     lines += ["", versions_line(s.get("versions"))]
     return "\n".join(lines) + "\n"

@@ -32,7 +32,7 @@ import numpy as np
 
 from roversim.config import OdometryConfig, RoverConfig, SlipConfig, resolve_path, scenario_source
 from roversim.errors import ConfigError
-from roversim.geometry import rpy_from_matrix
+from roversim.geometry import rigid_pose, rpy_from_matrix
 from roversim.resources import rover_urdf
 from roversim.rng import generator
 from roversim.rover.body import RoverBody, configure_physics, static_friction
@@ -105,6 +105,9 @@ class Rover:
                  slip_rng: np.random.Generator | None = None,
                  gyro_rng: np.random.Generator | None = None, urdf: str | Path | None = None,
                  track_penetration: bool = False) -> None:
+        start_pose = rigid_pose(start_pose, "start_pose")
+        if not (math.isfinite(control_rate_hz) and control_rate_hz > 0):
+            raise ValueError(f"control_rate_hz must be a positive number, got {control_rate_hz!r}")
         self.world = world
         self.cfg = rover_cfg or RoverConfig()
         slip_cfg = slip_cfg or SlipConfig()
@@ -203,7 +206,11 @@ class Rover:
     # --- commands --------------------------------------------------------------------------
 
     def command(self, v_mps: float, yaw_rate_rps: float) -> None:
-        """Set the target forward speed and yaw rate (clipped to the rover's limits)."""
+        """Set the target forward speed and yaw rate (clipped to the rover's limits); a
+        non-finite command is refused (PyBullet would take it and lose the rover for good)."""
+        if not (math.isfinite(v_mps) and math.isfinite(yaw_rate_rps)):
+            raise ValueError(f"the rover's command must be finite, got speed {v_mps!r} m/s and "
+                             f"yaw rate {yaw_rate_rps!r} rad/s")
         vmax = self.cfg.max_speed_mps
         wmax = math.radians(MAX_YAW_RATE_DEG_S)
         self._cmd = (float(np.clip(v_mps, -vmax, vmax)), float(np.clip(yaw_rate_rps, -wmax, wmax)))
@@ -278,7 +285,7 @@ class Rover:
     def reset(self, start_pose: np.ndarray) -> None:
         """Teleport the rover to ``start_pose`` at rest, braked and straight; restart the
         odometry there and clear the hazard state (slip streams continue)."""
-        self.body.set_pose(np.asarray(start_pose, float))
+        self.body.set_pose(rigid_pose(start_pose, "start_pose"))
         self._cmd = (0.0, 0.0)
         self._v = self._w = 0.0
         self._steer = np.zeros(len(self.body.layout.steer))

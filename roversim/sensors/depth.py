@@ -25,6 +25,7 @@ import numpy as np
 
 from roversim.arrays import scale_rows, subtract_from_rows
 from roversim.errors import ConfigError
+from roversim.geometry import rigid_pose
 from roversim.sensors.camera import CameraModel, View, depth_to_points
 from roversim.sensors.frame_compiled import measure, sight_lines
 from roversim.sensors.stereo import StereoNoise, in_window, measure_depth
@@ -134,6 +135,9 @@ class DepthCamera:
 
             if scene is not None:
                 caster, owner = EmbreeCaster(scene[0], scene[1]), scene[2]
+                if owner is not None and len(owner) != len(scene[1]):
+                    raise ValueError(f"the scene's owner must give one entry per face "
+                                     f"({len(scene[1])}), got {len(owner)}")
             elif world is not None:
                 caster, owner = caster_for_world(world), world.scene[2]
             else:
@@ -162,9 +166,11 @@ class DepthCamera:
         of sight to the surface point is clear.
         """
         m = self.model
-        T_wb = np.asarray(T_world_base, float)
+        T_wb = rigid_pose(T_world_base, "T_world_base")
+        if self.noise is not None and not isinstance(rng, np.random.Generator):
+            raise ValueError("stereo noise is on: pass a numpy Generator (rng)")
         T_bc = m.mount((T_wb if T_world_base_believed is None else
-                        np.asarray(T_world_base_believed, float))[:3, :3])
+                        rigid_pose(T_world_base_believed, "T_world_base_believed"))[:3, :3])
         T_wc = T_wb @ T_bc
         R, C = T_wc[:3, :3], T_wc[:3, 3]
         n = m.width * m.height

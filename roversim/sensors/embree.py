@@ -42,7 +42,15 @@ class EmbreeCaster:
                  bounds: tuple[float, float, float, float, float, float] | None = None,
                  nthreads: int | None = None) -> None:
         V = np.asarray(V, float)
-        F = np.asarray(F, np.int64)
+        F = np.asarray(F)
+        if V.ndim != 2 or V.shape[1] != 3 or not np.all(np.isfinite(V)):
+            raise ValueError(f"vertices must be a finite (M, 3) array, got shape {V.shape}"
+                             + ("" if V.ndim != 2 or V.shape[1] != 3 else " with non-finite entries"))
+        if F.ndim != 2 or F.shape[1] != 3 or (F.size and F.dtype.kind not in "iu"):
+            raise ValueError(f"faces must be an integer (K, 3) array, got {F.dtype} of shape {F.shape}")
+        F = F.astype(np.int64)
+        if F.size and (F.min() < 0 or F.max() >= len(V)):
+            raise ValueError(f"faces index vertices 0 .. {len(V) - 1}, got {F.min()} .. {F.max()}")
         self.face_index = None  # original face index of each kept face (None = all kept)
         if bounds is not None:
             lo = np.asarray(bounds[0::2], float)

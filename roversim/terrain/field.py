@@ -26,6 +26,10 @@ from roversim.terrain.shapes import irregular_meshes, irregular_params, irregula
 # blocky outlines without self-intersection (0.6 is the mesh generator's limit); formerly the
 # scenario key ``terrain.irregular_roughness``, which no scenario or test ever set
 IRREGULAR_ROUGHNESS = 0.25
+# the most rocks a field is drawn with: 10^8 rocks are gigabytes of arrays before any mesh (the
+# default field has about 10^4); the commands refuse far smaller jobs that would not fit
+# (roversim.experiments.job_size), this stops a Python caller before the allocation kills it
+MAX_ROCKS = 1e8
 ROCK_COLUMNS = ("id", "x_m", "y_m", "z_m", "yaw_rad", "diameter_m", "height_m", "shape")
 
 
@@ -198,6 +202,12 @@ def generate_field(terrain_cfg: TerrainConfig, seed: int) -> RockField:
         return load_rocks_csv(Path(cfg.rocks_csv), ground, area, seed, IRREGULAR_ROUGHNESS)
     law = law_for(cfg.site, golombek_k=cfg.golombek_k, K=cfg.power_law_K_per_m2,
                   gamma=cfg.power_law_gamma)
+    area_m2 = area[0] * area[1] * cfg.density_scale
+    expected = law.expected_count(area_m2, cfg.min_diameter_m, cfg.max_diameter_m)
+    if expected > MAX_ROCKS:
+        raise ConfigError(f"the field would hold about {expected:.3g} rocks (at most "
+                          f"{MAX_ROCKS:.0e}); raise the smallest diameter or shrink the area",
+                          key="terrain.min_diameter_m", value=cfg.min_diameter_m)
     rng = generator(seed, "rocks")
     d = sample_diameters(law, area[0] * area[1] * cfg.density_scale, cfg.min_diameter_m,
                          cfg.max_diameter_m, rng)

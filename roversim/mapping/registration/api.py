@@ -38,6 +38,7 @@ from pydantic import ValidationError
 from roversim import plugins
 from roversim.config import REGISTRATION_METHODS, RegistrationConfig
 from roversim.errors import ConfigError
+from roversim.geometry import rigid_pose
 from roversim.mapping.ground_filter import LEVEL_TILT_DEG, above_ground, ground_shape
 from roversim.mapping.metrics import pose_error
 from roversim.mapping.registration.constellation import candidates as constellation_candidates
@@ -59,6 +60,7 @@ from roversim.mapping.registration.plugins import call as call_plugin
 from roversim.mapping.registration.surface_match import surface_match
 from roversim.mapping.registration.trimmed_icp import trimmed_icp
 from roversim.mapping.registration.verdict import AXES, Verdict, decide, observability
+from roversim.rng import check_seed
 from roversim.sensors.camera import View
 
 METHODS = ("icp", "overlap_icp", "trimmed_icp", "open3d_icp", "gicp")
@@ -248,6 +250,24 @@ def _cells(points: np.ndarray, res: float = 0.1) -> np.ndarray:
     return np.unique((ij[:, 0] << 32) + (ij[:, 1] & 0xFFFFFFFF))
 
 
+# the largest clouds register() takes: it rasterises the points' extent (ground filter, grid
+# initialiser, voxel thinning), so one stray far point would make it allocate for an area it
+# never needed; 1e5 m^2 is about a gigabyte of grids (a 316 m square, a 1 km x 100 m strip)
+MAX_AREA_M2 = 1e5
+MAX_HEIGHT_SPAN_M = 1000.0
+
+
+def _check_extent(points: np.ndarray, name: str) -> None:
+    if not len(points):
+        return
+    span = points.max(axis=0) - points.min(axis=0)
+    if span[0] * span[1] > MAX_AREA_M2 or span[2] > MAX_HEIGHT_SPAN_M:
+        raise ValueError(f"the {name} points span {span[0]:.4g} m x {span[1]:.4g} m and "
+                         f"{span[2]:.4g} m in height; registration rasterises their extent and "
+                         f"takes at most {MAX_AREA_M2:g} m^2 and {MAX_HEIGHT_SPAN_M:g} m "
+                         "(a stray far point?)")
+
+
 def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = None,
              cfg: RegistrationConfig | None = None, *, seed: int = 0,
              sigma: Callable[[np.ndarray], np.ndarray] | None = None,
@@ -270,16 +290,23 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     than a pose raises PluginError.
     """
     c = resolve_config(cfg, overrides)
+    seed = check_seed(seed)
+    if sigma is not None and not callable(sigma):
+        raise ValueError("sigma must be a function of (N, 3) points giving (N,) standard "
+                         f"deviations, got {type(sigma).__name__}")
+    T_given = None if init is None else rigid_pose(init, "init")
     refine = refiner(c, seed=seed, sigma=sigma)
     t_start = time.perf_counter()
     dims = 2 if c.dof == "2d" else 3
     rng = np.random.Generator(np.random.PCG64(seed))
     raw_src, raw_tgt = as_points(source, dims), as_points(target, dims)
+    _check_extent(raw_src, "source")
+    _check_extent(raw_tgt, "target")
     src = voxel_sample(raw_src, c.voxel_m, rng)
     tgt = voxel_sample(raw_tgt, c.voxel_m, rng)
     if len(src) < 10 or len(tgt) < 10:
         raise ValueError(f"too few points to register (source {len(src)}, target {len(tgt)})")
-    T0 = project_dof(np.eye(4) if init is None else np.asarray(init, float), c.dof)
+    T0 = project_dof(np.eye(4) if T_given is None else T_given, c.dof)
     thin_s = time.perf_counter() - t_start
 
     T_init, starts, init_score, peak_ratio = T0, [T0], None, float("nan")
