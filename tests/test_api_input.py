@@ -144,3 +144,11 @@ def test_scenario_overrides_take_numpy_values_and_own_their_mistakes():
     assert scen.seed == 3 and scen.terrain.area_m == (20.0, 20.0)
     with pytest.raises(ConfigError, match=r"^command line: terrain.area_m.1"):
         load_scenario(None, {"terrain.area_m": [10.0]})
+
+
+def test_a_world_refuses_an_unknown_body_a_bad_step_or_missing_meshes(small_field):
+    for kw, needle in (({"gravity_body": "jupiter"}, "unknown gravity_body 'jupiter'"),
+                       ({"timestep_s": 0.0}, "timestep_s must be a positive step"),
+                       ({"meshes": small_field.rock_meshes()[:2]}, "one \\(V, F\\) per rock")):
+        with pytest.raises(ValueError, match=needle):
+            build_world(small_field, **kw)

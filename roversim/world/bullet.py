@@ -212,6 +212,13 @@ def build_world(field: RockField, *, gravity_body: str = "moon", timestep_s: flo
 
     ``per_rock``: one body per rock instead of merged tiles (the naive layout, kept as the
     benchmark's baseline)."""
+    if gravity_body not in GRAVITY_MPS2:
+        raise ValueError(f"unknown gravity_body {gravity_body!r}; allowed: "
+                         + ", ".join(GRAVITY_MPS2))
+    if not (isinstance(timestep_s, (int, float)) and 0.0 < timestep_s <= 1.0):
+        raise ValueError(f"timestep_s must be a positive step of at most 1 s, got {timestep_s!r}")
+    if meshes is not None and len(meshes) != len(field):
+        raise ValueError(f"meshes must give one (V, F) per rock ({len(field)}), got {len(meshes)}")
     client = p.connect(p.DIRECT)
     try:
         g = GRAVITY_MPS2[gravity_body]
