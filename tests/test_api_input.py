@@ -152,3 +152,25 @@ def test_a_world_refuses_an_unknown_body_a_bad_step_or_missing_meshes(small_fiel
                        ({"meshes": small_field.rock_meshes()[:2]}, "one \\(V, F\\) per rock")):
         with pytest.raises(ValueError, match=needle):
             build_world(small_field, **kw)
+
+
+def test_registration_settings_and_local_maps_refuse_what_they_cannot_use(small_field):
+    from roversim.mapping.localmap import capture_local_map
+    from roversim.mapping.registration.presets import preset
+
+    with pytest.raises(ConfigError, match="dims: unknown dims"):
+        preset("study", dims="2D")
+    src = _plane(400, 5.0, 1)
+    with pytest.raises(ConfigError, match="cfg: must be a RegistrationConfig"):
+        register(src, src, None, {"method": "icp"})
+    V, F, owner = small_field.scene_mesh()
+    cam = DepthCamera.from_config(CameraConfig(width_px=64, height_px=48), scene=(V, F, owner))
+    P = pose(5.0, 5.0, 0.4, 0.0, 0.0, 0.0)
+    for kw, needle in (({"grid_resolution_m": 0.0}, "grid_resolution_m"),
+                       ({"grid_reducer": "median"}, "grid_reducer")):
+        with pytest.raises(ValueError, match=needle):
+            capture_local_map(cam, P, P, np.random.default_rng(0), **kw)
+    odom = P.copy()
+    odom[0, 3] = np.nan
+    with pytest.raises(ValueError, match="T_world_base_believed has a non-finite entry"):
+        capture_local_map(cam, P, odom, np.random.default_rng(0))

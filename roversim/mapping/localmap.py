@@ -164,6 +164,11 @@ def capture_local_map(sensor: DepthCamera, T_world_base_true: np.ndarray,
     T_odom = T_true.copy() if T_world_base_odom is None else np.asarray(T_world_base_odom, float)
     if T_true.shape != (4, 4) or T_odom.shape != (4, 4):
         raise ValueError("poses must be 4x4 matrices")
+    if not (isinstance(grid_resolution_m, (int, float)) and 0.0 < grid_resolution_m <= 10.0):
+        raise ValueError(f"grid_resolution_m must be a cell size in (0, 10] m, got "
+                         f"{grid_resolution_m!r}")
+    if grid_reducer not in ("max", "mean"):
+        raise ValueError(f"grid_reducer must be max or mean, got {grid_reducer!r}")
     frame = sensor.render(T_true, rng, T_odom)
     lm = LocalMap(frame.points_base(), T_true.copy(), T_odom.copy(), index,
                   frame.depth if keep_depth else None, grid_resolution_m, grid_reducer)

@@ -181,6 +181,10 @@ class RefineInput:
 def resolve_config(cfg: RegistrationConfig | None, overrides: dict[str, Any]) -> RegistrationConfig:
     """``cfg`` (default: the pipeline default) with keyword overrides, validated; a nested
     section given as a dict (``stopping={"max_iterations": 50}``) updates that section."""
+    if cfg is not None and not isinstance(cfg, RegistrationConfig):
+        raise ConfigError("must be a RegistrationConfig (a name: registration.presets.preset; "
+                          "single keys: keyword overrides)", key="cfg",
+                          value=type(cfg).__name__)
     data = (cfg or RegistrationConfig()).model_dump()
     for k, v in overrides.items():
         if isinstance(v, dict) and isinstance(data.get(k), dict):

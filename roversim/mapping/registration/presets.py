@@ -50,6 +50,8 @@ def preset(name: str, base: RegistrationConfig | None = None,
     ``overrides`` (e.g. ``obstacles={"min_height_m": 0.03}``). An unknown name raises
     ConfigError (key ``registration.preset``; callers re-key it to their own setting), and so
     does a plugin that cannot be loaded (with the loader's message)."""
+    if dims not in ("2d", "3d"):
+        raise ConfigError("unknown dims", key="dims", value=dims, allowed="2d, 3d")
     dof: dict[str, Any] = {"dof": "2d"} if dims == "2d" else {}
     if name == "study":
         return resolve_config(None, {**STUDY, **dof, **overrides})
