@@ -174,3 +174,11 @@ def test_registration_settings_and_local_maps_refuse_what_they_cannot_use(small_
     odom[0, 3] = np.nan
     with pytest.raises(ValueError, match="T_world_base_believed has a non-finite entry"):
         capture_local_map(cam, P, odom, np.random.default_rng(0))
+
+
+def test_environment_keywords_take_numpy_numbers():
+    from roversim.envs.config import nav_config
+
+    c = nav_config(goal_distance_m=np.float32(5.0), field_size_m=18.0, slip=np.float32(0.25))
+    assert c.goal_distance_m == (5.0, 5.0) and c.slip.model == "constant"
+    assert c.slip.ratio == pytest.approx(0.25)

@@ -28,8 +28,10 @@ Defaults that differ from a scenario's, and why (see ``docs/envs.md``):
 from __future__ import annotations
 
 import math
+import numbers
 from typing import Any, Literal, Optional
 
+import numpy as np
 from pydantic import Field, ValidationError, field_validator, model_validator
 
 from roversim.config import CameraConfig, OdometryConfig, RoverConfig, SlipConfig, Strict, TerrainConfig
@@ -136,15 +138,15 @@ class NavConfig(Strict):
     @field_validator("slip", mode="before")
     @classmethod
     def _slip_number(cls, v: Any) -> Any:
-        """A bare number means constant slip."""
-        if isinstance(v, (int, float)) and not isinstance(v, bool):
+        """A bare number (a NumPy one too) means constant slip."""
+        if isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)):
             return {"model": "constant", "ratio": float(v)}
         return v
 
     @field_validator("goal_distance_m", mode="before")
     @classmethod
     def _distance_number(cls, v: Any) -> Any:
-        if isinstance(v, (int, float)) and not isinstance(v, bool):
+        if isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_)):
             return (float(v), float(v))
         return v
 
