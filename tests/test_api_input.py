@@ -109,6 +109,10 @@ def test_register_refuses_a_bad_init_seed_sigma_or_a_stray_far_point():
         register(src, tgt, seed=1.5)
     with pytest.raises(ValueError, match="sigma must be a function"):
         register(src, tgt, sigma=0.01)
+    for bad in (lambda q: np.full(len(q), np.nan), lambda q: np.ones(3)):
+        with pytest.raises(ValueError, match="sigma must give one finite standard deviation"):
+            register(src + [0.0, 0.0, 0.3], tgt + [0.0, 0.0, 0.3], sigma=bad, initializer="none",
+                     obstacles={"min_height_m": 0.0})
 
 
 def test_fields_and_pairs_refuse_what_cannot_be_drawn(small_field):

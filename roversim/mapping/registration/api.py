@@ -272,6 +272,16 @@ def _check_extent(points: np.ndarray, name: str) -> None:
                          "(a stray far point?)")
 
 
+def _sigmas(sigma: Callable[[np.ndarray], np.ndarray], points: np.ndarray) -> np.ndarray:
+    """The error model's per-point standard deviations, or a ValueError saying what it gave."""
+    s = np.asarray(sigma(points), float)
+    if s.shape != (len(points),) or not np.all(np.isfinite(s)) or np.any(s < 0):
+        raise ValueError(f"sigma must give one finite standard deviation >= 0 per point "
+                         f"({len(points)}), got shape {s.shape}"
+                         + ("" if s.shape != (len(points),) else " with negative or non-finite values"))
+    return s
+
+
 def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = None,
              cfg: RegistrationConfig | None = None, *, seed: int = 0,
              sigma: Callable[[np.ndarray], np.ndarray] | None = None,
@@ -364,8 +374,7 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
                 src_r, tgt_r, tree_r = s_o, t_o, build_tree(t_o)
     weights = None
     if sigma is not None and c.weighting == "stereo" and dims == 3:
-        weights = PairWeights(np.asarray(sigma(src_r), float), np.asarray(sigma(tgt_r), float),
-                              WEIGHT_FLOOR_M)
+        weights = PairWeights(_sigmas(sigma, src_r), _sigmas(sigma, tgt_r), WEIGHT_FLOOR_M)
     inp = RefineInput(src_r, tgt_r, tree_r, dims, weights)
     # a few rocks: a wrong yaw peak wins the grid often; refine from the runners-up too
     sparse = refined_on == "obstacles" and min(len(src_r), len(tgt_r)) < SPARSE_ROCK_POINTS
