@@ -186,3 +186,13 @@ def test_environment_keywords_take_numpy_numbers():
     c = nav_config(goal_distance_m=np.float32(5.0), field_size_m=18.0, slip=np.float32(0.25))
     assert c.goal_distance_m == (5.0, 5.0) and c.slip.model == "constant"
     assert c.slip.ratio == pytest.approx(0.25)
+
+
+def test_rocks_placed_by_hand_need_finite_paired_positions():
+    from roversim.terrain.field import field_with_rocks_at
+
+    cfg = TerrainConfig(area_m=(10.0, 10.0))
+    assert len(field_with_rocks_at(cfg, 1, np.array([1.0, 2.0]), np.array([3.0, 4.0]))) == 2
+    for x, y, needle in (([1.0, 2.0], [1.0], "one length"), ([np.nan], [1.0], "finite")):
+        with pytest.raises(ValueError, match=needle):
+            field_with_rocks_at(cfg, 1, np.array(x), np.array(y))

@@ -229,6 +229,11 @@ def field_with_rocks_at(terrain_cfg: TerrainConfig, seed: int, x: np.ndarray, y:
     law = law_for(cfg.site, golombek_k=cfg.golombek_k, K=cfg.power_law_K_per_m2,
                   gamma=cfg.power_law_gamma)
     x, y = np.asarray(x, float), np.asarray(y, float)
+    if x.ndim != 1 or x.shape != y.shape:
+        raise ValueError(f"x and y must be 1-D arrays of one length, got shapes {x.shape} and "
+                         f"{y.shape}")
+    if not (np.all(np.isfinite(x)) and np.all(np.isfinite(y))):
+        raise ValueError("rock positions must be finite")
     rng = generator(seed, "rocks_at")
     d = law.inverse_cdf(rng.random(len(x)), cfg.min_diameter_m, cfg.max_diameter_m)
     shapes, h, burial, yaw = _draw_rocks(cfg, d, rng)
