@@ -5,11 +5,10 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-import yaml
 from pydantic import ValidationError
 
 from roversim.commands.common import say
-from roversim.config import Scenario, first_error
+from roversim.config import Scenario, first_error, read_yaml
 from roversim.errors import ConfigError
 from roversim.experiments.study import kind_module, trial_spec
 from roversim.outputs import check_out_dir, staged_out_dir
@@ -30,12 +29,10 @@ def run(args: argparse.Namespace) -> int:
     if not src.is_file():
         raise ConfigError("not a study folder (no scenario.yaml; run `roversim sweep` first)",
                           file=str(src))
-    try:
-        scen = Scenario.model_validate(yaml.safe_load(src.read_text()))
-    except (ValidationError, yaml.YAMLError) as e:
-        if isinstance(e, ValidationError):
-            raise first_error(e, Scenario, str(src)) from None
-        raise ConfigError("malformed YAML", file=str(src)) from None
+    try:  # read_yaml: an unreadable or malformed file is one ConfigError line
+        scen = Scenario.model_validate(read_yaml(src))
+    except ValidationError as e:
+        raise first_error(e, Scenario, str(src)) from None
     spec = trial_spec(scen, args.id)
     out = check_out_dir(args.out if args.out else d / f"trial_{args.id}", key="--out")
     with staged_out_dir(out, "trial") as stage:

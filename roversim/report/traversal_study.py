@@ -89,8 +89,10 @@ def _num(s: str) -> float:
 def _verdict_totals(rows: list[dict[str, str]]) -> dict[str, int]:
     """The group's pairs per registration verdict, and those not registered (too few rock
     points, or a plugin without a verdict)."""
-    out = {v: int(sum(cell_float(r, f"pairs_{v}") for r in rows if math.isfinite(
-        cell_float(r, f"pairs_{v}")))) for v in ("ok", "degenerate", "failed")}
+    out = {}
+    for v in ("ok", "degenerate", "failed"):
+        counts = (cell_float(r, f"pairs_{v}") for r in rows)
+        out[v] = int(sum(c for c in counts if math.isfinite(c)))
     out["not_registered"] = int(sum(cell_float(r, "pairs") for r in rows)) - sum(out.values())
     return out
 

@@ -216,8 +216,6 @@ class DepthCamera:
         """:meth:`_measure_numpy` by the compiled per-pixel passes
         (:mod:`roversim.sensors.frame_compiled`; the same results)."""
         m, noise = self.model, self.noise
-        if noise is not None and rng is None:
-            raise ValueError("stereo noise is on: pass a numpy Generator (rng)")
         n = len(z_true)
         seen, idx = np.empty(n, bool), np.empty(n, np.int64)
         # the lines of sight go straight into the caster's second ray buffer (no copy)
