@@ -970,8 +970,20 @@ def load_scenario(path: str | Path | None = None,
             # the bad value came from a flag or a Python caller's override, not from the file
             err = ConfigError(str(err).split(": ", 2)[-1], file="command line", key=err.key)
         raise err from None
+    _check_across(scen, str(p), {k for k, v in (overrides or {}).items() if v is not None})
     scen._source = str(p)  # type: ignore[attr-defined]
     return scen
+
+
+def _check_across(scen: Scenario, file: str, given: set[str]) -> None:
+    """Rules between sections that no single key states (``given``: the overridden keys)."""
+    s = scen.study
+    if scen.registration.dof == "2d" and not (s.kind == "registration" and s.dims == "2d"):
+        key = "registration.dof"
+        raise ConfigError("registers planar scans (x, y, yaw); this scenario's maps are 3-D",
+                          file="command line" if key in given else file, key=key, value="2d",
+                          allowed="3d or 6dof (planar scans: a registration study with "
+                          "study.dims: 2d)")
 
 
 def scenario_source(scen: Scenario) -> str:

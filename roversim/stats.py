@@ -13,6 +13,7 @@ Davison & Hinkley 1997, section 3.8) and gives that wider interval.
 from __future__ import annotations
 
 import math
+import numbers
 from collections.abc import Hashable, Iterable, Sequence
 
 import numpy as np
@@ -93,6 +94,22 @@ def rate_summary(flags: Iterable[bool]) -> dict[str, float]:
             "ci95_high": hi}
 
 
+def _cluster_index(clusters: Sequence[Hashable]) -> np.ndarray:
+    """Each trial's cluster as 0 .. m-1, in the order of the clusters' text. Labels are any
+    hashable values: a number is the same cluster whatever its type (``1``, ``np.int64(1)``),
+    a text is never a number's cluster (``"1"`` is not ``1``)."""
+    def label(c: Hashable) -> str:
+        if isinstance(c, str):
+            return "str:" + c
+        if isinstance(c, numbers.Integral) and not isinstance(c, (bool, np.bool_)):
+            return f"int:{int(c)}"
+        if isinstance(c, numbers.Real) and not isinstance(c, (bool, np.bool_)):
+            return f"float:{float(c)!r}"
+        return f"{type(c).__name__}:{c}"
+
+    return np.unique(np.asarray([label(c) for c in clusters]), return_inverse=True)[1]
+
+
 def cluster_interval(flags: Sequence[bool], clusters: Sequence[Hashable],
                      rng: np.random.Generator, n_boot: int = 2000,
                      level: float = 0.95) -> tuple[float, float]:
@@ -109,7 +126,7 @@ def cluster_interval(flags: Sequence[bool], clusters: Sequence[Hashable],
                          f"{len(clusters)}")
     if len(f) == 0:
         return 0.0, 1.0
-    _, inv = np.unique(np.asarray([str(c) for c in clusters]), return_inverse=True)
+    inv = _cluster_index(clusters)
     succ = np.bincount(inv, weights=f)
     size = np.bincount(inv).astype(float)
     m = len(size)
@@ -140,7 +157,7 @@ def paired_cluster_difference(flags_a: Sequence[bool], flags_b: Sequence[bool],
         raise ValueError("flags_a, flags_b and clusters must have one entry per paired trial")
     if len(a) == 0:
         return math.nan, -1.0, 1.0
-    _, inv = np.unique(np.asarray([str(c) for c in clusters]), return_inverse=True)
+    inv = _cluster_index(clusters)
     sa, sb = np.bincount(inv, weights=a), np.bincount(inv, weights=b)
     size = np.bincount(inv).astype(float)
     pick = rng.integers(0, len(size), size=(n_boot, len(size)))

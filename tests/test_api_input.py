@@ -196,3 +196,25 @@ def test_rocks_placed_by_hand_need_finite_paired_positions():
     for x, y, needle in (([1.0, 2.0], [1.0], "one length"), ([np.nan], [1.0], "finite")):
         with pytest.raises(ValueError, match=needle):
             field_with_rocks_at(cfg, 1, np.array(x), np.array(y))
+
+
+def test_planar_registration_takes_planar_scans_and_refuses_3d_maps():
+    """``dof: 2d`` finds a known planar motion of a scan of four rock outlines at one height;
+    the same outlines as 3-D walls (0.3 m tall) are refused: projected onto the plane, a 3-D map
+    of ground and rocks is a featureless disc that converged anywhere and still looked
+    constrained (six default pairs ended 0.5-1.0 m off, every one marked ok)."""
+    rng = np.random.default_rng(4)
+    centres = np.array([(1.0, 0.5, 0.3), (2.5, -1.0, 0.5), (3.5, 1.2, 0.4), (1.8, 2.0, 0.25)])
+    c = centres[rng.integers(0, len(centres), 2000)]
+    ang = rng.uniform(0.0, 2.0 * np.pi, 2000)
+    tgt = np.column_stack([c[:, 0] + c[:, 2] * np.cos(ang), c[:, 1] + c[:, 2] * np.sin(ang),
+                           np.full(2000, 0.3)])
+    T = pose(0.2, -0.1, 0.0, 0.0, 0.0, math.radians(4.0))
+    src = (tgt - T[:3, 3]) @ T[:3, :3]  # T maps the source onto the target
+    r = register(src, tgt, dof="2d")
+    assert np.allclose(r.transform[:2, 3], T[:2, 3], atol=0.01)
+    assert abs(math.degrees(math.atan2(r.transform[1, 0], r.transform[0, 0])) - 4.0) < 0.2
+    walls = tgt.copy()
+    walls[:, 2] = rng.uniform(0.0, 0.3, len(walls))
+    with pytest.raises(ValueError, match="the target points span 0.3 m in z: use dof '3d'"):
+        register(src, walls, dof="2d")

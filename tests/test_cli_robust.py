@@ -364,3 +364,11 @@ def test_progress_bar_on_a_terminal_and_none_in_a_log(tmp_path, small):
     assert "drive: 100%|" in text and "1.0/1.0 m [" in text and "<00:00]" in text
     r = cli("drive", str(small(1.0)), "--out", str(tmp_path / "log"))
     assert r.returncode == 0 and "%|" not in r.stderr + r.stdout
+
+
+def test_planar_registration_of_the_pipelines_3d_maps_is_refused_at_once(tmp_path, small):
+    """``registration.dof: 2d`` registers planar scans; a run's local maps are 3-D."""
+    f = small(extra="registration:\n  dof: 2d\n")
+    one_line_exit_2(cli("run", str(f), "--out", str(tmp_path / "o")), str(f),
+                    "registration.dof", "planar scans")
+    nothing_written(tmp_path, "o")

@@ -60,6 +60,16 @@ def test_height_at_matches_the_mesh_triangles():
     rays = np.column_stack([x, y, np.full(500, 50.0), np.zeros(500), np.zeros(500), -np.ones(500)])
     t = scene.cast_rays(o3d.core.Tensor(rays.astype(np.float32)))["t_hit"].numpy()
     np.testing.assert_allclose(50.0 - t, g.height_at(x, y), atol=2e-4)
+    # a NaN coordinate has no height (it used to index the grid at -2^63); the rest keep theirs
+    x[::7] = np.nan
+    y[3::11] = np.nan
+    z = g.height_at(x, y)
+    unknown = np.isnan(x) | np.isnan(y)
+    assert np.array_equal(np.isnan(z), unknown)
+    np.testing.assert_allclose(z[~unknown], (50.0 - t)[~unknown], atol=2e-4)
+    flat = make_ground(load_scenario(None).terrain, (30.0, 30.0), np.random.default_rng(0))
+    assert flat.heights is None
+    assert np.array_equal(np.isnan(flat.height_at(x, y)), unknown)
 
 
 def test_rocks_sit_on_rough_ground_with_craters():

@@ -66,14 +66,19 @@ class Ground:
         return self.heights is None
 
     def height_at(self, x: np.ndarray | float, y: np.ndarray | float) -> np.ndarray:
-        """Ground height at points (bilinear on the grid, 0 for the plane)."""
+        """Ground height at points (bilinear on the grid, 0 for the plane); beyond the grid the
+        edge's height, NaN where x or y is NaN."""
         x = np.asarray(x, float)
         y = np.asarray(y, float)
+        unknown = np.isnan(x) | np.isnan(y)
         if self.heights is None:
-            return np.zeros(np.broadcast(x, y).shape)
+            return np.where(unknown, np.nan, 0.0)
         h = self.heights
         fx = np.clip((x - self.x0) / self.resolution, 0, h.shape[1] - 1.000001)
         fy = np.clip((y - self.y0) / self.resolution, 0, h.shape[0] - 1.000001)
+        if unknown.any():  # looked up at the corner, then unknown
+            return np.where(unknown, np.nan, self.height_at(np.where(unknown, self.x0, x),
+                                                            np.where(unknown, self.y0, y)))
         ix, iy = np.floor(fx).astype(int), np.floor(fy).astype(int)
         tx, ty = fx - ix, fy - iy
         # split each cell along the (ix, iy)-(ix+1, iy+1) diagonal, as the mesh does

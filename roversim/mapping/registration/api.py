@@ -259,6 +259,10 @@ def _cells(points: np.ndarray, res: float = 0.1) -> np.ndarray:
 # never needed; 1e5 m^2 is about a gigabyte of grids (a 316 m square, a 1 km x 100 m strip)
 MAX_AREA_M2 = 1e5
 MAX_HEIGHT_SPAN_M = 1000.0
+# ``dof: 2d`` registers planar scans, whose points share one height; a 3-D map projected onto
+# the plane is a featureless disc of ground points, on which the planar problem converges
+# anywhere and still looks constrained (its in-plane normals fit the noise)
+PLANAR_Z_SPAN_M = 0.01
 
 
 def _check_extent(points: np.ndarray, name: str) -> None:
@@ -270,6 +274,18 @@ def _check_extent(points: np.ndarray, name: str) -> None:
                          f"{span[2]:.4g} m in height; registration rasterises their extent and "
                          f"takes at most {MAX_AREA_M2:g} m^2 and {MAX_HEIGHT_SPAN_M:g} m "
                          "(a stray far point?)")
+
+
+def _check_planar(points: np.ndarray, name: str) -> None:
+    """A ValueError unless the (N, 3) ``points`` (finite rows) lie within ``PLANAR_Z_SPAN_M``
+    of one height, as ``dof: 2d``'s planar scans do ((N, 2) input always does)."""
+    p = np.asarray(points, dtype=np.float64)
+    if p.ndim != 2 or p.shape[1] != 3 or not len(p):
+        return
+    z = p[np.isfinite(p).all(axis=1), 2]
+    if len(z) and float(z.max() - z.min()) > PLANAR_Z_SPAN_M:
+        raise ValueError(f"dof '2d' registers planar scans (one height), but the {name} points "
+                         f"span {float(z.max() - z.min()):.3g} m in z: use dof '3d' for 3-D maps")
 
 
 def _sigmas(sigma: Callable[[np.ndarray], np.ndarray], points: np.ndarray) -> np.ndarray:
@@ -312,6 +328,9 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     refine = refiner(c, seed=seed, sigma=sigma)
     t_start = time.perf_counter()
     dims = 2 if c.dof == "2d" else 3
+    if dims == 2:
+        _check_planar(source, "source")
+        _check_planar(target, "target")
     rng = np.random.Generator(np.random.PCG64(seed))
     raw_src, raw_tgt = as_points(source, dims), as_points(target, dims)
     _check_extent(raw_src, "source")
