@@ -970,13 +970,27 @@ def load_scenario(path: str | Path | None = None,
             # the bad value came from a flag or a Python caller's override, not from the file
             err = ConfigError(str(err).split(": ", 2)[-1], file="command line", key=err.key)
         raise err from None
-    _check_across(scen, str(p), {k for k, v in (overrides or {}).items() if v is not None})
+    given = {k for k, v in (overrides or {}).items() if v is not None}
+    _check_across(scen, str(p), given)
     scen._source = str(p)  # type: ignore[attr-defined]
+    csv_path = scen.terrain.rocks_csv
+    if csv_path and not Path(csv_path).is_absolute():
+        # read where the size estimate and the docs look: a file's path beside the scenario
+        # (else the working folder), a flag's in the working folder
+        at = Path.cwd() / csv_path if "terrain.rocks_csv" in given else resolve_path(scen, csv_path)
+        scen.terrain = scen.terrain.model_copy(update={"rocks_csv": str(at)})
     return scen
 
 
 def _check_across(scen: Scenario, file: str, given: set[str]) -> None:
     """Rules between sections that no single key states (``given``: the overridden keys)."""
+    d = scen.drive
+    past = [x for x in d.stations_m if x > d.distance_m]
+    if past:
+        end = "from the command line" if "drive.distance_m" in given else "drive.distance_m"
+        raise ConfigError(f"station {past[0]:g} m lies past the drive's end ({d.distance_m:g} m, "
+                          f"{end})", file=file, key="drive.stations_m", value=list(d.stations_m),
+                          allowed=f"distances in [0, {d.distance_m:g}] m")
     s = scen.study
     if scen.registration.dof == "2d" and not (s.kind == "registration" and s.dims == "2d"):
         key = "registration.dof"

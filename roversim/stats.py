@@ -44,8 +44,11 @@ def _check_level(level: float, n_boot: int | None = None) -> None:
 
 def wilson_interval(successes: int, trials: int, z: float = Z95) -> tuple[float, float]:
     """Two-sided Wilson score interval for a binomial proportion (0, 1 for no trials)."""
-    if not (0 <= successes <= max(trials, 0)) or not z > 0:
-        raise ValueError(f"need 0 <= successes <= trials and z > 0, got {successes!r} of "
+    whole = all(isinstance(v, numbers.Integral) or (isinstance(v, numbers.Real)
+                                                    and float(v).is_integer())
+                for v in (successes, trials))
+    if not whole or not (0 <= successes <= max(trials, 0)) or not z > 0:
+        raise ValueError(f"need whole counts 0 <= successes <= trials and z > 0, got {successes!r} of "
                          f"{trials!r}, z {z!r}")
     if trials <= 0:
         return 0.0, 1.0
@@ -96,15 +99,14 @@ def rate_summary(flags: Iterable[bool]) -> dict[str, float]:
 
 def _cluster_index(clusters: Sequence[Hashable]) -> np.ndarray:
     """Each trial's cluster as 0 .. m-1, in the order of the clusters' text. Labels are any
-    hashable values: a number is the same cluster whatever its type (``1``, ``np.int64(1)``),
-    a text is never a number's cluster (``"1"`` is not ``1``)."""
+    hashable values: a number is the same cluster whatever its type (``1``, ``1.0``,
+    ``np.int64(1)``), a text is never a number's cluster (``"1"`` is not ``1``)."""
     def label(c: Hashable) -> str:
         if isinstance(c, str):
             return "str:" + c
-        if isinstance(c, numbers.Integral) and not isinstance(c, (bool, np.bool_)):
-            return f"int:{int(c)}"
         if isinstance(c, numbers.Real) and not isinstance(c, (bool, np.bool_)):
-            return f"float:{float(c)!r}"
+            v = float(c)  # a whole number is one cluster as int or float (1, 1.0, np.int64(1))
+            return f"num:{int(v)}" if v.is_integer() else f"num:{v!r}"
         return f"{type(c).__name__}:{c}"
 
     return np.unique(np.asarray([label(c) for c in clusters]), return_inverse=True)[1]

@@ -128,6 +128,10 @@ def test_fields_and_pairs_refuse_what_cannot_be_drawn(small_field):
             make_pair(small_field, cam, rng, **kw)
     with pytest.raises(ValueError, match="rng must be a numpy Generator"):
         make_pair(small_field, cam, 1)
+    quiet = DepthCamera.from_config(cam, scene=small_field.scene_mesh(), backend="embree",
+                                    noise=False)
+    with pytest.raises(ValueError, match="noise=True but the given camera's noise is off"):
+        make_pair(small_field, cam, rng, camera=quiet, noise=True)  # it used to be dropped
 
 
 def test_rates_count_only_true_flags():
@@ -137,8 +141,9 @@ def test_rates_count_only_true_flags():
             stats.rate_summary(bad)
     with pytest.raises(ValueError, match="level is a probability"):
         stats.t_interval([1.0, 2.0, 3.0, 4.0], level=95)
-    with pytest.raises(ValueError, match="successes <= trials"):
-        stats.wilson_interval(20, 15)
+    for k, n in ((20, 15), (2.5, 5)):  # more successes than trials, half a success
+        with pytest.raises(ValueError, match="whole counts 0 <= successes <= trials"):
+            stats.wilson_interval(k, n)
     with pytest.raises(ValueError, match="one entry per trial"):
         stats.cluster_interval([1, 0, 1, 1], ["a", "b"], np.random.default_rng(0))
 

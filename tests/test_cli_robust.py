@@ -372,3 +372,15 @@ def test_planar_registration_of_the_pipelines_3d_maps_is_refused_at_once(tmp_pat
     one_line_exit_2(cli("run", str(f), "--out", str(tmp_path / "o")), str(f),
                     "registration.dof", "planar scans")
     nothing_written(tmp_path, "o")
+
+
+def test_a_station_past_the_drives_end_is_refused_not_dropped(tmp_path, small):
+    """A scenario's station beyond its distance (or beyond a ``--distance`` that shortens the
+    drive) is refused at once, naming the key; it used to vanish, leaving fewer maps."""
+    f = small(extra="  stations_m: [0.0, 1.0, 10.0]\n")
+    one_line_exit_2(cli("drive", str(f), "--capture", "--out", str(tmp_path / "o")), str(f),
+                    "drive.stations_m", "station 10 m lies past the drive's end (2 m")
+    g = small(distance=3.0, extra="  stations_m: [1.0, 2.5]\n")
+    one_line_exit_2(cli("drive", str(g), "--distance", "2", "--out", str(tmp_path / "o")),
+                    "drive.stations_m", "from the command line")
+    nothing_written(tmp_path, "o")

@@ -71,6 +71,41 @@ def test_rocks_csv_round_trip(small_scenario, tmp_path):
     assert _sha(tmp_path / "a" / "rocks.csv") == _sha(tmp_path / "b" / "rocks.csv")
 
 
+
+def test_a_relative_rocks_csv_is_read_beside_its_scenario(tmp_path):
+    """As the size estimate and the docs say: a relative ``terrain.rocks_csv`` is the file
+    beside the scenario, not a same-named file in the working folder."""
+    here, elsewhere = tmp_path / "scen", tmp_path / "cwd"
+    here.mkdir()
+    elsewhere.mkdir()
+    head = "x_m,y_m,diameter_m,height_m,shape\n"
+    (here / "rocks.csv").write_text(head + "5,5,1.0,0.5,cylinder\n")
+    (elsewhere / "rocks.csv").write_text(head + "15,15,1.0,0.5,prism3\n12,12,1.0,0.5,prism3\n")
+    scen = here / "csv.yaml"
+    scen.write_text("terrain:\n  area_m: [20, 20]\n  rocks_csv: rocks.csv\n")
+    r = roversim("terrain", str(scen), "--out", str(tmp_path / "o"), cwd=elsewhere)
+    assert r.returncode == 0, r.stderr
+    rows = list(csv.DictReader((tmp_path / "o" / "rocks.csv").open()))
+    assert [(r["x_m"], r["shape"]) for r in rows] == [("5.000000", "cylinder")]
+
+
+def test_density_scale_scales_the_expected_counts_and_the_size_estimate(tmp_path):
+    """``terrain.density_scale`` multiplies the rocks drawn, so it multiplies what the report
+    expects (the drawn count stays within four Poisson sigmas of it) and the size estimate."""
+    from roversim.config import load_scenario
+    from roversim.experiments.job_size import rock_load
+
+    scen = tmp_path / "dense.yaml"
+    scen.write_text("terrain:\n  area_m: [20, 20]\n  density_scale: 4.0\n  min_diameter_m: 0.2\n")
+    r = roversim("terrain", str(scen), "--out", str(tmp_path / "o"))
+    assert r.returncode == 0, r.stderr
+    t = json.loads((tmp_path / "o" / "terrain.json").read_text())
+    n, mu = t["counts"][">=0.2m"], t["expected_counts"][">=0.2m"]
+    assert abs(n - mu) < 4 * mu ** 0.5, (n, mu)
+    one = load_scenario(str(scen), {"terrain.density_scale": 1.0})
+    assert rock_load(load_scenario(str(scen)))[0] == pytest.approx(4 * rock_load(one)[0])
+
+
 BAD = {
     "unknown_key": ("terrain:\n  sitee: surveyor_vii\n", "terrain.sitee"),
     "negative_area": ("terrain:\n  area_m: [-5, 10]\n", "terrain.area_m"),

@@ -78,7 +78,8 @@ def test_the_constants_keep_the_removed_defaults() -> None:
             start.CORRIDOR_MAX_ROCK_HEIGHT_M) == (0.5, 3.0, 2.0, 0.25)
     assert (ec.PHYSICS_HZ, ec.CONTROL_HZ, ec.FIELD_MARGIN_M, ec.HIT_ROCK_HEIGHT_M,
             ec.CLEAR_ROCK_HEIGHT_M, ec.START_CLEAR_RADIUS_M, ec.TIME_LIMIT_FACTOR,
-            ec.TIME_LIMIT_EXTRA_S, ec.STUCK_WINDOW_S, ec.PATCH_RESOLUTION_M, ec.PATCH_BEHIND_M,
+            ec.TIME_LIMIT_EXTRA_S, nav_config().rover.stuck_window_s, ec.PATCH_RESOLUTION_M,
+            ec.PATCH_BEHIND_M,
             ec.PATCH_HEIGHT_CLIP_M, ec.MAP_REDUCER, ec.CAMERA_EVERY) == \
         (60.0, 5.0, 5.0, 0.15, 0.1, 1.2, 3.0, 30.0, 10.0, 0.1, 1.6, 3.0, "max", 2)
     w = ec.RewardConfig()

@@ -353,10 +353,32 @@ def test_bad_keywords_are_config_errors(tmp_path):
         gym.make(V0, terrain={"site": "atlantis"})
     with pytest.raises(ConfigError, match="unknown"):  # one place for the site: terrain.site
         gym.make(V0, site="surveyor_i")
+    with pytest.raises(ConfigError, match="camera.backend: the environment casts its frames "
+                       "with Embree"):  # it used to be taken and ignored
+        gym.make(V0, camera={"backend": "bullet"})
     env = gym.make(V0, **SMALL)
     try:
         with pytest.raises(ConfigError, match="options.start_xy"):
             env.reset(seed=0, options={"start_xy": (-5.0, 1.0)})
+    finally:
+        env.close()
+
+
+@pytest.mark.parametrize("window_s", [None, 20.0])
+def test_the_stuck_window_is_the_rovers(window_s):
+    """At 95 % slip the wheel centres make 5 % of the encoders' travel, under the 10 % stuck
+    fraction: the episode ends stuck one ``rover.stuck_window_s`` after the start (10 s by
+    default; the key used to be taken and ignored), 5 control steps a second."""
+    kw = {} if window_s is None else {"rover": {"stuck_window_s": window_s}}
+    env = gym.make(V0, goal_distance_m=15.0, field_size_m=30.0, panorama_views=1,
+                   observation="state", slip=0.95, **kw)
+    try:
+        env.reset(seed=0)
+        for steps in range(1, 200):  # noqa: B007 -- the step it ended on is checked
+            _, _, term, trunc, info = env.step(np.array([1.0, 0.0], np.float32))
+            if term or trunc:
+                break
+        assert info["end"] == "stuck" and steps == 5 * (window_s or 10.0)
     finally:
         env.close()
 

@@ -146,11 +146,11 @@ def test_cluster_labels_of_different_kinds_stay_apart_and_numbers_are_one():
     """Two perfectly correlated clusters of two trials, one all successes and one all
     failures: a replicate draws the same cluster twice half of the time, so the 95 % interval
     spans 0 to 1. Labelled ``1`` and ``"1"`` they are still two clusters (merged as text they
-    were one, and the interval collapsed to 0.5); ``1`` and ``np.int64(1)`` are one."""
+    were one, and the interval collapsed to 0.5); ``1``, ``1.0`` and ``np.int64(1)`` are one."""
     from roversim.stats import cluster_interval
 
     flags = [1, 1, 0, 0]
     assert cluster_interval(flags, [1, 1, "1", "1"], np.random.default_rng(0)) == (0.0, 1.0)
-    assert (cluster_interval(flags, [1, np.int64(1), 2.0, np.float64(2.0)], np.random.default_rng(0))
+    assert (cluster_interval(flags, [1.0, np.int64(1), 2, np.float64(2.0)], np.random.default_rng(0))
             == cluster_interval(flags, [1, 1, 2, 2], np.random.default_rng(0)) == (0.0, 1.0))
     assert cluster_interval(flags, [0, 0, 0, 0], np.random.default_rng(0)) == (0.5, 0.5)

@@ -103,12 +103,14 @@ def per_100m(fe: dict[str, float], distance_m: float) -> dict[str, float]:
             / distance_m for w in ("odometry", "corrected") if f"final_position_error_{w}_m" in fe}
 
 
-def score_lines(ms: dict) -> list[str]:
-    """The map score table of ``report.md``: one column per pose source."""
+def score_lines(ms: dict, tolerance_m: float) -> list[str]:
+    """The map score table of ``report.md``: one column per pose source (cells within
+    ``map_score.tolerance_m``)."""
     names = [k for k in ("odometry", "corrected", "true_poses") if k in ms]
     c = ms[names[0]]
-    rows = [("cells within 5 cm (scored cells)", "cells_within_tolerance", "{:.1%}"),
-            ("cells within 5 cm (observed cells)", "cells_within_tolerance_observed", "{:.1%}"),
+    within = f"cells within {100 * tolerance_m:g} cm"
+    rows = [(f"{within} (scored cells)", "cells_within_tolerance", "{:.1%}"),
+            (f"{within} (observed cells)", "cells_within_tolerance_observed", "{:.1%}"),
             ("rock precision", "rock_precision", "{:.2f}"), ("rock recall", "rock_recall", "{:.2f}"),
             ("rock F1", "rock_f1", "{:.2f}"), ("geometric points (of 300)", "geometric_points", "{:.0f}"),
             ("rock points (of 300)", "rock_points", "{:.0f}")]
@@ -152,7 +154,7 @@ def report_markdown(s: dict) -> str:
         f"| global map RMSE vs truth | {100 * s['map_rmse_odometry_m']:.1f} cm | "
         f"{100 * s['map_rmse_m']:.1f} cm |", "",
         "![global map](global_map.png)", "",
-        *score_lines(s["map_score"]),
+        *score_lines(s["map_score"], s["map_score_settings"]["tolerance_m"]),
         "![rock map](rock_map.png)", "",
         "Files: `summary.json` (all numbers), `global_map.npz` (elevation, variance, count), "
         "`rocks_detected.csv`, `trajectory.csv`, `drive.json`, `localmaps/`, `scene.ply`.", "",

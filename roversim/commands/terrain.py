@@ -66,13 +66,15 @@ def write_terrain(scen, out, bar) -> tuple[int, int]:  # noqa: ANN001
         "seed": scen.seed,
         "counts": {"rocks": len(field), **field.counts_at_least([0.1, 0.2, 0.5, 1.0])},
         "expected_counts": None if law is None else {
-            f">={d:g}m": law.expected_count(tc.area_m[0] * tc.area_m[1], d, tc.max_diameter_m)
+            f">={d:g}m": law.expected_count(tc.area_m[0] * tc.area_m[1] * tc.density_scale, d,
+                                            tc.max_diameter_m)
             for d in (0.1, 0.2, 0.5, 1.0) if d >= tc.min_diameter_m},
         "scene": {"vertices": len(V), "triangles": len(F), "pybullet_static_bodies": n_bodies},
         "timings_s": {"generate": round(t1 - t0, 3), "pybullet_build": round(t2 - t1, 3)},
         "versions": versions(),
     })
     plot_rocks_top(field, out / "rocks_top.png", meshes)
-    plot_size_frequency(field, out / "size_frequency.png", tc.min_diameter_m, tc.max_diameter_m)
+    plot_size_frequency(field, out / "size_frequency.png", tc.min_diameter_m, tc.max_diameter_m,
+                        tc.density_scale)
     bar.update(1)
     return len(field), len(F)

@@ -69,9 +69,6 @@ START_CLEAR_RADIUS_M = 1.2
 # towards the goal first
 TIME_LIMIT_FACTOR = 3.0
 TIME_LIMIT_EXTRA_S = 30.0
-# stuck: over 10 s the encoders counted travel but the wheel centres made good less than
-# ``roversim.rover.hazards.STUCK_PROGRESS_FRACTION`` of it (the rover's own hazard window)
-STUCK_WINDOW_S = 10.0
 # the elevation patch: 10 cm cells (the local maps' resolution), 1.6 m of it behind the rover
 # (its half length plus a margin), heights clipped to +/-3 m; the memory keeps each cell's
 # highest point (obstacles win)
@@ -213,6 +210,10 @@ def nav_config(model: type[NavConfig] = NavConfig, **kwargs: Any) -> NavConfig:
         raise ConfigError("the field area is set by the environment", key="terrain.area_m",
                           value=terrain["area_m"],
                           allowed="goal_distance_m and field_size_m instead")
+    camera = kwargs.get("camera")
+    if isinstance(camera, dict) and camera.get("backend", "embree") != "embree":
+        raise ConfigError("the environment casts its frames with Embree", key="camera.backend",
+                          value=camera["backend"], allowed="embree")
     try:
         return model.model_validate(kwargs)
     except ValidationError as e:

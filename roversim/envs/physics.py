@@ -13,7 +13,7 @@ more than ``HIT_ROCK_HEIGHT_M`` (0.15 m, half the chassis clearance) above the g
 into tile bodies, so a contact is assigned to the rocks whose footprint (plus 5 cm) holds its
 point. Wheels rolling over lower rocks are ordinary driving, not collisions.
 
-Stuck: over the last ``STUCK_WINDOW_S`` the drive encoders counted at least 5 cm but the wheel
+Stuck: over the last ``rover.stuck_window_s`` (10 s) the drive encoders counted at least 5 cm but the wheel
 centres really moved (path length, turns included) less than ``STUCK_PROGRESS_FRACTION`` of it,
 i.e. a slip above 90 % by default. The rover's own hazard monitor compares straight-line
 displacement and would call a turn on the spot "stuck"; its tip-over flag is used as it is.
@@ -38,7 +38,6 @@ from roversim.envs.config import (
     PATCH_RESOLUTION_M,
     PHYSICS_HZ,
     SETTLE_S,
-    STUCK_WINDOW_S,
     NavConfig,
 )
 from roversim.envs.elevation import ElevationMemory, PatchSampler
@@ -283,7 +282,8 @@ class NavPhysics:
         self._camera_rng = generator(episode_seed, "camera")
         self.localizer = self._localizer_factory(cfg, self, episode_seed)
         self.localizer.reset(rover.true_pose())
-        self.stuck_monitor = StuckMonitor(L.wheel_xyz, STUCK_WINDOW_S, STUCK_PROGRESS_FRACTION)
+        self.stuck_monitor = StuckMonitor(L.wheel_xyz, cfg.rover.stuck_window_s,
+                                          STUCK_PROGRESS_FRACTION)
         self.stuck_monitor.reset(0.0, rover.true_pose(), rover.wheel_travel_m)
         self.contact = RockContact()
         self.memory.clear()

@@ -102,7 +102,7 @@ def rock_load(scen: Scenario) -> tuple[float, float]:
 
     law = law_for(tc.site, golombek_k=tc.golombek_k, K=tc.power_law_K_per_m2,
                   gamma=tc.power_law_gamma)
-    area = tc.area_m[0] * tc.area_m[1]
+    area = tc.area_m[0] * tc.area_m[1] * tc.density_scale  # as the field draws them
     edges = np.geomspace(tc.min_diameter_m, tc.max_diameter_m,
                          max(2, int(24 * math.log10(tc.max_diameter_m / tc.min_diameter_m)) + 2))
     rocks = tris = 0.0

@@ -179,6 +179,10 @@ def make_pair(field: RockField, camera_cfg: CameraConfig, rng: np.random.Generat
         cam = DepthCamera.from_config(camera_cfg, scene=local.scene_mesh(), backend="embree",
                                       noise=noise)
     else:
+        if noise is not None and bool(noise) != (camera.noise is not None):
+            raise ValueError(f"noise={noise} but the given camera's noise is "
+                             f"{'on' if camera.noise is not None else 'off'}: the camera renders "
+                             "the maps, so build it with the noise wanted or pass noise=None")
         cam = camera
     target = capture_local_map(cam, T_wt, T_wt, rng, index=0, keep_depth=False)
     source = capture_local_map(cam, T_ws, perturb(T_ws, yaw_err, dx, dy), rng, index=1,

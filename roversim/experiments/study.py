@@ -33,6 +33,8 @@ for the whole run and refuses (``ConfigError``) a folder another live sweep is u
 
 from __future__ import annotations
 
+import hashlib
+import json
 import time
 import traceback
 from pathlib import Path
@@ -41,7 +43,7 @@ from typing import Any
 
 import yaml
 
-from roversim.config import Scenario
+from roversim.config import Scenario, resolve_path
 from roversim.errors import ConfigError
 from roversim.experiments import registration_trials, slope_trials, traversal_trials
 from roversim.experiments.executors import execute
@@ -125,10 +127,37 @@ def _write_scenario(scen: Scenario, out: Path) -> None:
 
     text = yaml.safe_dump(scen.model_dump(mode="json"), sort_keys=False)
     path = out / "scenario.yaml"
-    if path.exists() and path.read_text(encoding="utf-8") != text and (out / "trials.csv").exists():
+    has_trials = (out / "trials.csv").exists()
+    if path.exists() and path.read_text(encoding="utf-8") != text and has_trials:
         raise ConfigError("this folder holds another study's trials (its scenario.yaml differs); "
                           "use a new --out folder or the same scenario and seed", file=str(path))
+    inputs, given = out / INPUTS_FILE, input_digests(scen)
+    if inputs.exists() and has_trials:
+        before = json.loads(inputs.read_text(encoding="utf-8"))
+        for key, digest in given.items():
+            if before.get(key, digest) != digest:
+                raise ConfigError("the file changed since this folder's trials were run (its "
+                                  f"SHA-256 differs from {INPUTS_FILE}'s); use a new --out folder "
+                                  "or the file as it was", key=key, file=str(path))
     write_text(path, text)
+    write_json(inputs, given)
+
+
+#: the files a study's scenario reads, with their SHA-256, beside ``scenario.yaml``: a resumed
+#: study must read the same data, not only the same paths
+INPUTS_FILE = "inputs.json"
+
+
+def input_digests(scen: Scenario) -> dict[str, str]:
+    """``{key: SHA-256}`` of each file the scenario names (``terrain.rocks_csv``,
+    ``rover.urdf``; "missing" for a file that is not there)."""
+    files = {"terrain.rocks_csv": scen.terrain.rocks_csv, "rover.urdf": scen.rover.urdf}
+    out = {}
+    for key, value in files.items():
+        if value:
+            f = resolve_path(scen, value)
+            out[key] = hashlib.sha256(f.read_bytes()).hexdigest() if f.is_file() else "missing"
+    return out
 
 
 def run_study(scen: Scenario, out: Path, *, workers: int | None = None, executor: str = "local",

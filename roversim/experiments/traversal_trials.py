@@ -177,6 +177,10 @@ def drive_scenario(scen: Scenario, values: tuple[tuple[str, Any], ...], seed: in
         else:
             set_dotted(data, key, value)
     d = ts.distance_m if ts.distance_m is not None else scen.drive.distance_m
+    if any(x > d for x in scen.drive.stations_m):
+        raise ConfigError("a station lies past the sweep's drive", key="drive.stations_m",
+                          value=list(scen.drive.stations_m), allowed=f"distances in [0, {d:g}] m "
+                          "(traversal_study.distance_m)")
     data["drive"]["distance_m"] = d
     if ts.strip_width_m is not None:
         data["terrain"]["area_m"] = list(strip_area(scen, d))

@@ -57,7 +57,10 @@ def plot_rocks_top(field: RockField, path: Path,
     save_figure(fig, path)
 
 
-def plot_size_frequency(field: RockField, path: Path, d_min: float, d_max: float) -> None:
+def plot_size_frequency(field: RockField, path: Path, d_min: float, d_max: float,
+                        density_scale: float = 1.0) -> None:
+    """Sampled N(>=D) per m^2 against the law the field was drawn from (times
+    ``terrain.density_scale``, as drawn)."""
     area = field.area_m[0] * field.area_m[1]
     fig, ax = plt.subplots(figsize=(6, 5))
     d = np.sort(field.diameter)[::-1]
@@ -65,8 +68,9 @@ def plot_size_frequency(field: RockField, path: Path, d_min: float, d_max: float
         ax.step(d, np.arange(1, len(d) + 1) / area, where="post", label="sampled", color="C0")
     if field.law is not None:
         grid = np.geomspace(d_min, d_max, 200)
-        model = field.law.cumulative(grid) - field.law.cumulative(d_max)
-        ax.plot(grid, model, "k--", label=f"model {field.law.name} (truncated at {d_max:g} m)")
+        model = density_scale * (field.law.cumulative(grid) - field.law.cumulative(d_max))
+        scaled = "" if density_scale == 1.0 else f" x {density_scale:g}"
+        ax.plot(grid, model, "k--", label=f"model {field.law.name}{scaled} (truncated at {d_max:g} m)")
     ax.set_xscale("log")
     ax.set_yscale("log")
     ax.set_xlabel("rock diameter D [m]")

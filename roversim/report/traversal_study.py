@@ -58,8 +58,8 @@ FIGURES = (("final_position_error_m", "final position error [m]", "position_erro
            ("final_heading_error_deg", "final heading error [deg]", "heading_error"),
            ("map_rmse_m", "global map RMSE vs truth [m]", "map_rmse"),
            ("measured_slip", "measured slip 1 - true / odometry distance", "measured_slip"),
-           ("map_cells_within_tolerance", "map score: fraction of cells within 5 cm",
-            "map_cells_within_5cm"),
+           ("map_cells_within_tolerance", "map score: fraction of cells within {cm} cm",
+            "map_cells_within_{cm}cm"),  # {cm}: map_score.tolerance_m in cm
            ("map_rock_f1", "map score: rock-cell F1", "map_rock_f1"))
 DRIVE_METRICS = ("measured_slip", "map_cells_within_tolerance_true_poses",
                  "map_rock_f1_true_poses")  # a property of the drive: one line, not one per method
@@ -138,6 +138,7 @@ def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, 
         "drives": sum(len(d) for d in drives.values()),
         "axes": {k: v for k, v in axes}, "methods": methods, "seeds": ts.seeds,
         "distance_m": ts.distance_m if ts.distance_m is not None else scen.drive.distance_m,
+        "map_tolerance_cm": f"{100 * scen.map_score.tolerance_m:g}",
         "interval": "mean across seeds, normal 95 % interval (roversim.stats.mean_interval)",
         "groups": groups,
         "versions": versions(),
@@ -154,7 +155,7 @@ def summary_markdown(s: dict[str, Any]) -> str:
              "drives (paired).", "",
              "| " + " | ".join(keys + ["method", "drives", "final position error [m]",
                                        "reduction vs odometry [m]", "final heading error [deg]",
-                                       "map RMSE [cm]", "cells within 5 cm",
+                                       "map RMSE [cm]", f"cells within {s['map_tolerance_cm']} cm",
                                        "rock F1 (true poses)", "converged",
                                        "pairs ok / degenerate / failed / not registered",
                                        "measured slip"]) + " |",
@@ -243,6 +244,7 @@ def write_traversal_report(scen, out: Path, rows: list[dict[str, str]],  # noqa:
     if s["groups"]:
         for axis in s["axes"]:
             for metric, label, stem in FIGURES:
+                label, stem = label.format(cm=s["map_tolerance_cm"]), stem.format(cm=s["map_tolerance_cm"])
                 p = out / f"{stem}_vs_{_safe(axis)}.png"
                 plot_axis(s, axis, metric, label, p)
                 figures.append(p.name)

@@ -178,7 +178,12 @@ def drive_straight(world, rover, distance_m: float, speed_mps: float, *,  # noqa
 
 
 def scenario_stations(scen, distance_m: float | None = None) -> list[float]:  # noqa: ANN001
-    """Station distances of a scenario's drive (``drive.stations_m`` up to the distance)."""
+    """Station distances of a scenario's drive (``drive.stations_m``); a station past the
+    drive's end (``distance_m``, default the scenario's) is a ConfigError, not dropped."""
     d = scen.drive.distance_m if distance_m is None else distance_m
-    return [s for s in scen.drive.stations_m if s <= d]
+    past = [s for s in scen.drive.stations_m if s > d]
+    if past:
+        raise ConfigError(f"station {past[0]:g} m lies past the drive's end", key="drive.stations_m",
+                          value=list(scen.drive.stations_m), allowed=f"distances in [0, {d:g}] m")
+    return list(scen.drive.stations_m)
 
