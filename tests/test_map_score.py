@@ -161,3 +161,14 @@ def test_detection_does_not_depend_on_the_box_the_map_is_fused_on() -> None:
     a = detect_rocks(g, 0.05, 2.0).flag
     b = detect_rocks(big, 0.05, 2.0).flag
     assert a.sum() == 18 and np.array_equal(b[3:, 7:], a) and b.sum() == a.sum()
+
+
+def test_the_report_names_the_tolerance_it_scored_with():
+    """report.md's rows say the tolerance the cells were scored with (they said 5 cm always)."""
+    from roversim.commands.run_job import score_lines
+
+    keys = ("cells_within_tolerance", "cells_within_tolerance_observed", "rock_precision",
+            "rock_recall", "rock_f1", "geometric_points", "rock_points")
+    ms = {"corrected": {"resolution_m": 0.2, "cells": 100, **dict.fromkeys(keys, 0.5)}}
+    text = "\n".join(score_lines(ms, 0.10))
+    assert "cells within 10 cm (scored cells)" in text and "5 cm" not in text

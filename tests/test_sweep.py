@@ -455,3 +455,25 @@ def test_bad_flags(tmp_path):
     r = subprocess.run([sys.executable, "-m", "roversim", "trial", str(tmp_path / "nowhere"),
                         "--id", "1"], capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 2 and len(r.stderr.strip().splitlines()) == 1
+
+
+def test_a_resumed_study_refuses_a_rock_file_that_changed(tmp_path):
+    """The scenario names its rocks by a path; a resume checks the file's content too
+    (``inputs.json``): rows of two different fields are never pooled into one summary."""
+    rocks = tmp_path / "rocks.csv"
+    rocks.write_text("x_m,y_m,diameter_m,height_m,shape\n"
+                     + "".join(f"{5 + 3 * (i % 10)},{5 + 3 * (i // 10)},0.4,0.2,cylinder\n"
+                               for i in range(100)))
+    f = tmp_path / "study.yaml"
+    f.write_text(STUDY_2D.format(terrains=2, range_m=8.0).replace(
+        "  area_m: [40.0, 40.0]\n", "  area_m: [40.0, 40.0]\n  rocks_csv: rocks.csv\n"))
+    out = tmp_path / "o"
+    r = run_sweep(f, out, "--trials", "2")
+    assert r.returncode == 0, r.stderr
+    rows = (out / "trials.csv").read_text()
+    rocks.write_text("x_m,y_m,diameter_m,height_m,shape\n")  # the same path, no rocks
+    r = run_sweep(f, out)
+    lines = r.stderr.strip().splitlines()
+    assert r.returncode == 2 and len(lines) == 1, r.stderr
+    assert "terrain.rocks_csv: the file changed since this folder's trials were run" in lines[0]
+    assert (out / "trials.csv").read_text() == rows
