@@ -91,3 +91,21 @@ def test_a_bad_condition_exits_2_before_any_work(tmp_path):
     lines = r.stderr.strip().splitlines()
     assert len(lines) == 1 and "study.conditions.bad.terrain.ground.rms_slope_deg" in lines[0]
     assert not (tmp_path / "out" / "trials.csv").exists()
+
+
+def test_the_convergence_basin_is_per_condition():
+    """Two conditions at the same initial error, one always right and one always wrong, are two
+    points of the basin (rates 1 and 0), not one pooled 50 % point labelled by shape alone."""
+    from roversim.report.registration_study import summarize
+
+    rows = [{"trial_id": str(i), "condition": cond, "shape": "irregular", "method": "default",
+             "success": ok, "terrain_id": str(i), "station_id": "0", "init_dyaw_deg": "10.0",
+             "init_dx_m": "0.1", "init_dy_m": "0.1", "final_error_m": "0.01" if ok == "1" else "1",
+             "final_yaw_error_deg": "0.1" if ok == "1" else "5", "seconds": "0.1",
+             "verdict": "ok" if ok == "1" else "failed", "error": ""}
+            for i, (cond, ok) in enumerate([("rocky", "1"), ("rocky", "1"), ("plain", "0"),
+                                            ("plain", "0")])]
+    s = summarize(_scen(), rows, 4)
+    for basin in (s["by_yaw"], s["by_translation"]):
+        assert [(b["condition"], b["successes"], b["trials"]) for b in basin] == \
+            [("rocky", 2, 2), ("plain", 0, 2)]

@@ -219,6 +219,24 @@ def test_every_method_returns_the_contract_and_improves_a_small_offset(method):
         assert e.yaw_error_deg < e0.yaw_error_deg
 
 
+def test_the_kernel_recorded_is_the_kernel_that_ran():
+    """The default (point-to-point overlap ICP) takes no kernel: every kernel gives the same
+    pose to the last bit, so its record says ``none``; point-to-plane steps use it."""
+    from roversim.config import RegistrationConfig
+    from roversim.mapping.registration.api import applied_kernel
+
+    src, tgt, _, Ti, _ = synthetic_pair(12, yaw_deg=2.0, off=(0.05, 0.04))
+    poses = [register(src, tgt, Ti, initializer="none", kernel=k).transform
+             for k in ("none", "tukey", "cauchy")]
+    assert all(np.array_equal(poses[0], T) for T in poses[1:])
+    assert applied_kernel(RegistrationConfig()) == "none"
+    plane = RegistrationConfig(inner="point_to_plane", kernel="cauchy", rough_ground_deg=None)
+    assert applied_kernel(plane) == "cauchy"  # on the rock points (relief matching takes none)
+    tukey = register(src, tgt, Ti, plane.model_copy(update={"kernel": "tukey"}), initializer="none")
+    none = register(src, tgt, Ti, plane.model_copy(update={"kernel": "none"}), initializer="none")
+    assert not np.array_equal(tukey.transform, none.transform)
+
+
 def test_2d_variant_on_planar_scans():
     rng = np.random.default_rng(13)
     # a 2D "scan": points on circles (rock sections), two windows

@@ -134,6 +134,18 @@ def test_paired_differences_are_the_hand_count():
     assert trans["rate_b"] == 4 / 8 and trans["difference"] == 0.25
     assert main["ci95_low"] <= 0.5 <= main["ci95_high"]
     assert main["criterion"].startswith(f"{100 * SUCCESS_ERROR_M:g} cm and")
+    # asked the other way round, the report gets that order: prism3 minus cylinder
+    back = _scen([{"name": "a"}], shapes=["cylinder", "prism3", "irregular"],
+                 compare_shapes=["prism3", "cylinder"])
+    d = [x for x in paired_differences(back, rows) if x["shape_a"] == "prism3"
+         and x["shape_b"] == "cylinder"]
+    assert len(d) == 2 and d[0]["difference"] == -0.5 and d[0]["rate_a"] == 2 / 8
+
+
+def test_shapes_to_compare_are_two_the_study_runs():
+    for pair in (["prism5", "irregular"], ["cylinder", "cylinder"]):
+        with pytest.raises(ConfigError, match="study.compare_shapes"):
+            rt.validate(_scen([{"name": "a"}], compare_shapes=pair))
 
 
 SLICE = ("in_view_3", "low_res", "scan_2d", "default_method")

@@ -14,6 +14,7 @@ from roversim.config import Scenario
 from roversim.experiments.traversal import OnlineMapping, drive, final_errors
 from roversim.io import write_json, write_npz, write_text
 from roversim.mapping.gridmap import map_error
+from roversim.mapping.registration.api import applied_kernel
 from roversim.mapping.metrics import SUCCESS_ERROR_M
 from roversim.mapping.rockmap import write_rocks_csv
 from roversim.progress import bar
@@ -50,7 +51,8 @@ def run_job(scen: Scenario, out: Path, show_progress: bool = False) -> dict[str,
         "scenario": scen.name, "seed": scen.seed,
         "registration": {"method": scen.registration.method,
                          "initializer": scen.registration.initializer,
-                         "inner": scen.registration.inner, "kernel": scen.registration.kernel},
+                         "inner": scen.registration.inner,
+                         "kernel": applied_kernel(scen.registration)},
         "local_maps": len(pipe.maps),
         "pairs": pairs,
         "pairs_under_success_error": n_ok,

@@ -202,6 +202,11 @@ def validate(scen: Scenario) -> None:
     scenario checked as a whole; keys named under ``study.conditions.<name>``)."""
     for m in scen.study.methods:
         method_config(scen, m)
+    pair = scen.study.compare_shapes
+    if pair is not None and (pair[0] == pair[1] or not set(pair) <= set(scen.study.shapes)):
+        raise ConfigError("the shapes to compare are two different shapes the study runs",
+                          key="study.compare_shapes", value=list(pair),
+                          allowed="two of study.shapes (" + ", ".join(scen.study.shapes) + ")")
     for c in scen.study.conditions:
         shapes = c.terrain.get("shapes")
         if shapes is not None and (not isinstance(shapes, list) or len(shapes) != 1

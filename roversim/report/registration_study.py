@@ -136,21 +136,27 @@ def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, 
             "reference_rate": s.reference_rates.get(shape),
         })
         groups.append(summ)
+    # the convergence basin, per condition as well: a matrix's conditions are not one curve
+    order = {c: i for i, c in enumerate(conds)}
     by_yaw = []
-    for (shape, method, yaw), rs in _groups(ok_rows, ("shape", "method", "init_dyaw_deg")).items():
-        by_yaw.append({"shape": shape, "method": method, "init_yaw_deg": float(yaw),
-                       **rate_summary(r["success"] == "1" for r in rs)})
-    by_yaw.sort(key=lambda d: (d["shape"], d["method"], d["init_yaw_deg"]))
+    for (cond, shape, method, yaw), rs in _groups(
+            ok_rows, ("condition", "shape", "method", "init_dyaw_deg")).items():
+        by_yaw.append({"condition": cond, "shape": shape, "method": method,
+                       "init_yaw_deg": float(yaw), **rate_summary(r["success"] == "1" for r in rs)})
+    by_yaw.sort(key=lambda d: (order.get(d["condition"], -1), d["shape"], d["method"],
+                               d["init_yaw_deg"]))
     edges = np.linspace(0.0, max(1e-9, s.translation_error_m * math.sqrt(2)), 6)
     by_t = []
-    for (shape, method), rs in _groups(ok_rows, ("shape", "method")).items():
+    for (cond, shape, method), rs in sorted(
+            _groups(ok_rows, ("condition", "shape", "method")).items(),
+            key=lambda kv: (order.get(kv[0][0], -1), kv[0][1], kv[0][2])):
         mag = np.array([math.hypot(cell_float(r, "init_dx_m"), cell_float(r, "init_dy_m")) for r in rs])
         succ = np.array([r["success"] == "1" for r in rs])
         for a, b in zip(edges[:-1], edges[1:]):
             sel = (mag >= a) & (mag < b) if b < edges[-1] else (mag >= a)
             if sel.any():
-                by_t.append({"shape": shape, "method": method, "init_translation_m": [a, b],
-                             **rate_summary(succ[sel])})
+                by_t.append({"condition": cond, "shape": shape, "method": method,
+                             "init_translation_m": [a, b], **rate_summary(succ[sel])})
     return {
         "study": scen.name, "seed": scen.seed, "kind": s.kind, "dims": s.dims,
         "trials_total": trials_total, "trials_done": len(rows),
@@ -202,8 +208,11 @@ def paired_differences(scen, rows: list[dict[str, str]]) -> list[dict[str, Any]]
         methods = list(dict.fromkeys(k[1] for k in by if k[0] == cond))
         for method in methods:
             keys = [k for k in by if k[0] == cond and k[1] == method]
-            for i, a in enumerate(shapes):
-                for b in shapes[i + 1:]:
+            wanted = compare_pair(s)
+            for i, first in enumerate(shapes):
+                for second in shapes[i + 1:]:
+                    # the pair the report plots in the order it names (first minus second)
+                    a, b = (second, first) if wanted == (second, first) else (first, second)
                     both = [by[k] for k in keys if a in by[k] and b in by[k]]
                     if not both:
                         continue
@@ -363,8 +372,10 @@ def plot_differences(summary: dict[str, Any], path: Path) -> None:
 def plot_basin(summary: dict[str, Any], key: str, path: Path) -> None:
     rows = summary["by_yaw" if key == "yaw" else "by_translation"]
     fig, ax = subplots(figsize=(7, 4.5))
-    for (shape, method) in dict.fromkeys((r["shape"], r["method"]) for r in rows):
-        rs = [r for r in rows if r["shape"] == shape and r["method"] == method]
+    for (cond, shape, method) in dict.fromkeys((r.get("condition", ""), r["shape"], r["method"])
+                                               for r in rows):
+        rs = [r for r in rows if (r.get("condition", ""), r["shape"], r["method"])
+              == (cond, shape, method)]
         if key == "yaw":
             x = [r["init_yaw_deg"] for r in rs]
         else:
@@ -373,7 +384,8 @@ def plot_basin(summary: dict[str, Any], key: str, path: Path) -> None:
         lo = np.clip(y - np.array([r["ci95_low"] for r in rs]), 0, None)
         hi = np.clip(np.array([r["ci95_high"] for r in rs]) - y, 0, None)
         ax.errorbar(x, y, yerr=[lo, hi],
-                    marker="o", capsize=2, label=f"{shape} / {method}")
+                    marker="o", capsize=2,
+                    label=(f"{cond}: " if cond else "") + f"{shape} / {method}")
     ax.set_xlabel("initial yaw error [deg]" if key == "yaw" else "initial translation error [m]")
     ax.set_ylabel("success rate (95 % Wilson interval)")
     ax.set_ylim(-0.02, 1.05)

@@ -298,6 +298,19 @@ def _sigmas(sigma: Callable[[np.ndarray], np.ndarray], points: np.ndarray) -> np
     return s
 
 
+def applied_kernel(cfg: RegistrationConfig) -> str:
+    """The robust kernel ``cfg`` registers with: ``cfg.kernel`` where a step uses one
+    (``overlap_icp`` with ``inner: point_to_plane``, ``open3d_icp``'s point-to-plane steps, and a
+    plugin, which gets it in its options), else ``none`` (point-to-point and GICP steps take
+    no kernel), so a record of the method says what ran. Pairs refined on the relief of rolling
+    ground (``rough_ground_deg``, :func:`surface_match`) take none either way."""
+    if cfg.method not in REGISTRATION_METHODS:  # a plugin
+        return cfg.kernel
+    uses = ((cfg.method == "overlap_icp" and cfg.inner == "point_to_plane")
+            or (cfg.method == "open3d_icp" and OPEN3D_ESTIMATION == "point_to_plane"))
+    return cfg.kernel if uses else "none"
+
+
 def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = None,
              cfg: RegistrationConfig | None = None, *, seed: int = 0,
              sigma: Callable[[np.ndarray], np.ndarray] | None = None,
