@@ -14,8 +14,8 @@ from roversim.config import Scenario
 from roversim.experiments.traversal import OnlineMapping, drive, final_errors
 from roversim.io import write_json, write_npz, write_text
 from roversim.mapping.gridmap import map_error
-from roversim.mapping.registration.api import applied_kernel
 from roversim.mapping.metrics import SUCCESS_ERROR_M
+from roversim.mapping.registration.api import applied_kernel
 from roversim.mapping.rockmap import write_rocks_csv
 from roversim.progress import bar
 from roversim.report.provenance import versions_line
