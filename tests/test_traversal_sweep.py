@@ -325,3 +325,24 @@ def test_bad_terramechanics_axis_is_a_config_error(tmp_path, old, new, needle):
     scen = load_scenario(_scenario(tmp_path, SWEEP.replace(old, new)))
     with pytest.raises(ConfigError, match=needle.replace(".", r"\.")):
         validate(scen)
+
+
+STOCHASTIC = SWEEP.replace("  model: constant\n", "  model: stochastic\n  distribution: uniform\n")
+WHEELS = SWEEP.replace("    slip.ratio: [0.0, 0.3]\n", "    odometry.gyro_bias_rad_s: [0.0, 1.0e-4]\n") \
+    + "odometry:\n  heading_source: wheels\n"
+
+
+@pytest.mark.parametrize("text,allowed", [
+    (STOCHASTIC, "slip.low"),  # a uniform stochastic slip reads low and high, not the ratio
+    (WHEELS, "odometry.encoder_scale_error"),  # heading from the wheels reads no gyro
+])
+def test_an_axis_no_drive_reads_is_refused(tmp_path, text, allowed):
+    """Every value of such an axis drives the same drive: the rows would repeat one result
+    (every digit) as if they were several."""
+    from roversim.errors import ConfigError
+    from roversim.experiments.traversal_trials import validate
+
+    with pytest.raises(ConfigError, match="no drive of the sweep reads it") as e:
+        validate(load_scenario(_scenario(tmp_path, text)))
+    assert allowed in str(e.value)
+    validate(load_scenario(_scenario(tmp_path, SWEEP)))  # a constant slip reads its ratio

@@ -49,6 +49,7 @@ from roversim.mapping.metrics import PairRecord, score_pairs
 from roversim.report.run_figs import plot_global_map
 from roversim.report.traversal_study import write_traversal_report
 from roversim.rng import derive_seed
+from roversim.rover.slip import keys_read as slip_keys_read
 from roversim.rover.start import ROVER_HALF_LENGTH_M, START_MARGIN_M
 
 AXIS_SECTIONS = ("slip", "odometry")   # any field, nested ones too (``slip.soil.preset``)
@@ -234,6 +235,15 @@ def method_config(scen: Scenario, name: str) -> RegistrationConfig | None:
     return cfg.model_copy(update={"obstacles": scen.registration.obstacles})
 
 
+def _keys_read(section: str, scen: Scenario) -> set[str]:
+    """The keys of ``slip`` or ``odometry`` a drive of ``scen`` reads."""
+    if section == "slip":
+        return slip_keys_read(scen.slip)
+    o = scen.odometry
+    return {"encoder_scale_error"} | ({"gyro_bias_rad_s", "gyro_noise_rad_s_rthz"}
+                                      if o.heading_source == "gyro" else set())
+
+
 def _is_field(model: BaseModel, dotted: str) -> bool:
     """Whether ``dotted`` names a field of ``model``, through nested sections
     (``soil.preset`` of a SlipConfig)."""
@@ -270,8 +280,20 @@ def validate(scen: Scenario) -> None:
             raise ConfigError("an incline axis needs terrain.ground.type: incline",
                               key="traversal_study.axes", value=key,
                               allowed=f"terrain.ground.type incline (it is {scen.terrain.ground.type})")
-    for c in range(combo_count(scen)):
-        drive_scenario(scen, combo_values(scen, c), 0)
+    drives = [drive_scenario(scen, combo_values(scen, c), 0) for c in range(combo_count(scen))]
+    for key, _ in _axes(scen):
+        section, _, name = key.partition(".")
+        top = name.split(".")[0]
+        if section in AXIS_SECTIONS and top not in ("model", "heading_source") and not any(
+                top in _keys_read(section, d) for d in drives):
+            chosen = sorted({d.slip.model if section == "slip" else
+                             d.odometry.heading_source for d in drives})
+            raise ConfigError(f"no drive of the sweep reads it ({section} "
+                              f"{'model' if section == 'slip' else 'heading_source'} "
+                              f"{', '.join(chosen)}): every value would drive the same drive",
+                              key="traversal_study.axes", value=key,
+                              allowed=", ".join(f"{section}.{k}" for k in sorted(
+                                  set().union(*(_keys_read(section, d) for d in drives)))))
     for m in scen.traversal_study.methods:
         method_config(scen, m)
 

@@ -86,6 +86,22 @@ class SlipModel:
         return np.clip(np.where(left, s + 0.5 * self.dslip, s - 0.5 * self.dslip), -1.0, 1.0)
 
 
+def keys_read(cfg) -> set[str]:  # noqa: ANN001
+    """The ``slip`` keys a ``SlipConfig`` of its ``model`` reads (``model`` itself aside): a
+    sweep of any other key would drive the same drive at every value."""
+    turn = {"lateral_slip_deg", "yaw_drift_dslip"}  # every prescribed model turns the wheels
+    if cfg.model == "terramechanics":
+        return {"soil"}
+    if cfg.model == "constant":
+        return {"ratio"} | turn
+    if cfg.model == "stochastic":
+        spread = {"mean", "std", "low", "high"} if cfg.distribution == "normal" else {"low", "high"}
+        return {"distribution", "segment_m"} | spread | turn
+    if cfg.model == "slope":
+        return {"slope_a", "slope_n", "slope_c", "slope_noise_std", "segment_m"} | turn
+    return turn
+
+
 def make_slip_model(cfg, rng: np.random.Generator) -> SlipModel:  # noqa: ANN001
     """The slip model of a ``SlipConfig`` with its own random stream."""
     return SlipModel(cfg, rng)
