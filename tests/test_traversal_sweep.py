@@ -188,6 +188,7 @@ def test_summary_means_and_intervals_across_seeds(tmp_path):
     from roversim.report.traversal_study import summarize
 
     scen = load_scenario(_scenario(tmp_path, SWEEP.replace("seeds: 1", "seeds: 4")))
+    T975_3 = 3.182446  # Student t, 97.5 % quantile, 3 degrees of freedom (4 seeds), from tables
     odo = {0: [0.1, 0.2, 0.3, 0.4], 1: [1.0, 1.2, 1.1, 0.9]}
     reg = {0: [0.15, 0.1, 0.2, 0.25], 1: [0.1, 0.3, 0.2, 0.2]}
     rows = []
@@ -202,7 +203,7 @@ def test_summary_means_and_intervals_across_seeds(tmp_path):
     for g in s["groups"]:
         c = g["combo_id"]
         v = np.array(odo[c] if g["method"] == "none" else reg[c])
-        half = 1.959964 * v.std(ddof=1) / 2.0
+        half = T975_3 * v.std(ddof=1) / 2.0
         e = g["final_position_error_m"]
         assert (e["mean"], e["ci95_low"], e["ci95_high"], e["n"]) == pytest.approx(
             (v.mean(), v.mean() - half, v.mean() + half, 4), rel=1e-6)
@@ -210,7 +211,7 @@ def test_summary_means_and_intervals_across_seeds(tmp_path):
             d = np.array(odo[c]) - np.array(reg[c])
             assert g["position_error_reduction_m"]["mean"] == pytest.approx(d.mean())
             assert g["position_error_reduction_m"]["ci95_high"] == pytest.approx(
-                d.mean() + 1.959964 * d.std(ddof=1) / 2.0, rel=1e-6)
+                d.mean() + T975_3 * d.std(ddof=1) / 2.0, rel=1e-6)
 
 
 def test_trial_rerun_alone_reproduces_its_row(reference, tmp_path):

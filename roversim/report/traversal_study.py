@@ -2,7 +2,7 @@
 
 Every drive appears once per method in trials.csv; the odometry-only baseline (method ``none``)
 is read from the drive columns of each drive, so it is there whichever methods ran. Per axis
-combination and method: the mean across seeds with its 95 % interval (``stats.mean_interval``)
+combination and method: the mean across seeds with its 95 % interval (Student t, ``stats.t_interval``)
 of the final position and heading error, the global map's RMSE against the true scene and the
 fraction of registrations converged, the pairs per registration verdict, the map score of the
 Lunar Autonomy Challenge (cells within 5 cm, rock precision, recall and F1;
@@ -35,7 +35,7 @@ from roversim.io import save_figure, write_json, write_text
 from roversim.report import subplots  # pyplot on first use, Agg backend
 from roversim.report.provenance import versions_line
 from roversim.report.trial_rows import cell_float, format_interval, unique_trials
-from roversim.stats import mean_interval
+from roversim.stats import t_interval
 from roversim.versions import versions
 
 BASELINE = "none"
@@ -66,8 +66,10 @@ DRIVE_METRICS = ("measured_slip", "map_cells_within_tolerance_true_poses",
 
 
 def _interval(values: list[float]) -> dict[str, float | int]:
+    """Mean and Student-t 95 % interval of the finite values: a sweep has a handful of seeds
+    per cell (8-20), where the normal interval is too narrow (by 17 % at 8)."""
     v = [x for x in values if math.isfinite(x)]
-    m, lo, hi = mean_interval(v)
+    m, lo, hi = t_interval(v)
     return {"mean": m, "ci95_low": lo, "ci95_high": hi, "n": len(v)}
 
 
@@ -139,7 +141,7 @@ def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, 
         "axes": {k: v for k, v in axes}, "methods": methods, "seeds": ts.seeds,
         "distance_m": ts.distance_m if ts.distance_m is not None else scen.drive.distance_m,
         "map_tolerance_cm": f"{100 * scen.map_score.tolerance_m:g}",
-        "interval": "mean across seeds, normal 95 % interval (roversim.stats.mean_interval)",
+        "interval": "mean across seeds, Student-t 95 % interval (roversim.stats.t_interval)",
         "groups": groups,
         "versions": versions(),
     }
