@@ -15,6 +15,7 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Hashable, Iterable, Sequence
+from statistics import NormalDist
 
 import numpy as np
 
@@ -137,6 +138,21 @@ def cluster_interval(flags: Sequence[bool], clusters: Sequence[Hashable],
     a = (1.0 - level) / 2.0
     lo, hi = np.quantile(rates, [a, 1.0 - a])
     return float(lo), float(hi)
+
+
+def station_interval(flags: Sequence[bool], clusters: Sequence[Hashable],
+                     rng: np.random.Generator, n_boot: int = 2000,
+                     level: float = 0.95) -> tuple[float, float]:
+    """A pooled rate's interval for trials clustered by station: the wider of the
+    cluster-bootstrap interval (:func:`cluster_interval`) and the Wilson interval of all the
+    trials, bound by bound. Clustering can only widen a binomial interval; the bootstrap alone
+    collapses to a point when every station has the same rate (a 100 % cell, or one station)
+    and runs narrow at rates near 0 or 1, where Wilson's holds its coverage."""
+    f = _flags(flags)
+    lo, hi = cluster_interval(f, clusters, rng, n_boot, level)
+    z = float(NormalDist().inv_cdf(0.5 + level / 2.0))
+    wlo, whi = wilson_interval(int(f.sum()), len(f), z)
+    return min(lo, wlo), max(hi, whi)
 
 
 def paired_cluster_difference(flags_a: Sequence[bool], flags_b: Sequence[bool],

@@ -154,3 +154,20 @@ def test_cluster_labels_of_different_kinds_stay_apart_and_numbers_are_one():
     assert (cluster_interval(flags, [1.0, np.int64(1), 2, np.float64(2.0)], np.random.default_rng(0))
             == cluster_interval(flags, [1, 1, 2, 2], np.random.default_rng(0)) == (0.0, 1.0))
     assert cluster_interval(flags, [0, 0, 0, 0], np.random.default_rng(0)) == (0.5, 0.5)
+
+
+def test_the_station_interval_is_never_narrower_than_wilson():
+    """Thirty successes in thirty trials on three stations: the bootstrap cannot vary (every
+    station 100 %), Wilson's 88.6-100 % is the interval; with outcomes shared inside stations
+    (two stations all right, two all wrong) the bootstrap is the wider one and is kept."""
+    from roversim.stats import cluster_interval, station_interval, wilson_interval
+
+    st = np.repeat([0, 1, 2], 10)
+    assert cluster_interval([1] * 30, st, np.random.default_rng(0)) == (1.0, 1.0)
+    assert station_interval([1] * 30, st, np.random.default_rng(0)) == pytest.approx(
+        wilson_interval(30, 30))
+    flags, st = [1] * 20 + [0] * 20, np.repeat([0, 1, 2, 3], 10)
+    boot = cluster_interval(flags, st, np.random.default_rng(1))
+    lo, hi = wilson_interval(20, 40)
+    assert boot[0] < lo and boot[1] > hi
+    assert station_interval(flags, st, np.random.default_rng(1)) == boot

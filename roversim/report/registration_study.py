@@ -1,7 +1,8 @@
 """Summaries and figures of a registration Monte Carlo study.
 
 ``summary.json``: per group (condition x shape x method) successes, trials, convergence rate,
-its Wilson 95 % interval and the station-resampled interval (``roversim.stats.cluster_interval``),
+its Wilson 95 % interval and the station-resampled interval (``roversim.stats.station_interval``:
+the whole-station bootstrap, widened to Wilson's where that is wider),
 the median time per pair and the verdicts (how many ``ok`` / ``degenerate`` / ``failed``), plus
 the verdict's quality pooled over all groups (``verdict_quality``: of the ``ok`` pairs, the
 fraction within ``GROSS_ERROR_M`` / ``GROSS_YAW_DEG`` and the fraction of successes; of the
@@ -35,7 +36,7 @@ from roversim.report import subplots  # pyplot on first use, Agg backend
 from roversim.report.provenance import versions_line
 from roversim.report.trial_rows import cell_float, unique_trials
 from roversim.rng import generator
-from roversim.stats import cluster_interval, paired_cluster_difference, rate_summary
+from roversim.stats import paired_cluster_difference, rate_summary, station_interval
 from roversim.versions import versions
 
 
@@ -108,13 +109,13 @@ def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, 
                             s.methods.index(kv[0][2]) if kv[0][2] in s.methods else 99)):
         summ = rate_summary(r["success"] == "1" for r in rs)
         stations = [(r["terrain_id"], r["station_id"]) for r in rs]
-        lo, hi = cluster_interval([r["success"] == "1" for r in rs], stations,
+        lo, hi = station_interval([r["success"] == "1" for r in rs], stations,
                                   generator(scen.seed, "bootstrap", shape, method,
                                             *([cond] if cond else [])))
         summ.update({"stations": len(set(stations)), "ci95_station_low": lo,
                      "ci95_station_high": hi})
         tflags = [r.get("success_translation", r["success"]) == "1" for r in rs]
-        tlo, thi = cluster_interval(tflags, stations,
+        tlo, thi = station_interval(tflags, stations,
                                     generator(scen.seed, "bootstrap_translation", shape, method,
                                               *([cond] if cond else [])))
         summ.update({"rate_translation": sum(tflags) / len(tflags) if tflags else math.nan,
@@ -284,7 +285,8 @@ def summary_markdown(summary: dict[str, Any]) -> str:
                   f"{_pct(q['failures_not_ok'])} of the {q['failures']} failures not marked ok."]
     lines += ["", "The Wilson interval treats every trial as independent; the trials of one "
               "station share its rocks, so the interval from resampling whole stations "
-              "(percentile bootstrap, 2,000 replicates) is the one to quote."]
+              "(percentile bootstrap, 2,000 replicates, never narrower than Wilson's: it cannot "
+              "vary where every station has the same rate) is the one to quote."]
     lines += ["", versions_line(summary.get("versions"))]
     return "\n".join(lines) + "\n"
 
