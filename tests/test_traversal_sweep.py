@@ -347,3 +347,16 @@ def test_an_axis_no_drive_reads_is_refused(tmp_path, text, allowed):
         validate(load_scenario(_scenario(tmp_path, text)))
     assert allowed in str(e.value)
     validate(load_scenario(_scenario(tmp_path, SWEEP)))  # a constant slip reads its ratio
+
+
+def test_a_strip_sweep_refuses_a_drive_across_its_strip(tmp_path):
+    """The strip field runs along +x: a drive heading elsewhere leaves it (every trial used to
+    end in an error row instead of one line before the sweep)."""
+    from roversim.errors import ConfigError
+    from roversim.experiments.traversal_trials import validate
+
+    text = SWEEP + "drive:\n  start_yaw_deg: 90.0\n"
+    scen = load_scenario(_scenario(tmp_path, text.replace("  distance_m: 1.8\n",
+                                                          "  distance_m: 1.8\n  strip_width_m: 6.0\n")))
+    with pytest.raises(ConfigError, match="drive.start_yaw_deg: a strip field runs along"):
+        validate(scen)

@@ -184,6 +184,10 @@ def drive_scenario(scen: Scenario, values: tuple[tuple[str, Any], ...], seed: in
                           "(traversal_study.distance_m)")
     data["drive"]["distance_m"] = d
     if ts.strip_width_m is not None:
+        if data["drive"]["start_yaw_deg"] not in (None, 0.0):
+            raise ConfigError("a strip field runs along +x, and so does its drive",
+                              key="drive.start_yaw_deg", value=data["drive"]["start_yaw_deg"],
+                              allowed="null or 0 with traversal_study.strip_width_m")
         data["terrain"]["area_m"] = list(strip_area(scen, d))
         if data["drive"]["start_yaw_deg"] is None:
             data["drive"]["start_yaw_deg"] = 0.0
