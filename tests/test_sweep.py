@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import csv
 import json
+import os
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -243,9 +245,15 @@ def test_a_second_sweep_into_a_folder_in_use_is_refused(big, tmp_path):
     first = start_sweep(scen, out, workers=1, cwd=ROOT)
     try:
         assert wait_rows(out, 0, proc=first) > 0 and first.poll() is None
-        before = {f: (out / f).read_bytes() for f in ("scenario.yaml", "sweep.lock")}
-        second = run_sweep(scen, out, "--workers", "1")
-        assert first.poll() is None, "the first sweep ended before the second was tried"
+        # held mid-sweep (it keeps its lock), so the second meets a live sweep however fast
+        # the machine finishes the first; then let go to finish
+        os.killpg(first.pid, signal.SIGSTOP)
+        try:
+            before = {f: (out / f).read_bytes() for f in ("scenario.yaml", "sweep.lock")}
+            second = run_sweep(scen, out, "--workers", "1")
+            assert first.poll() is None, "the first sweep ended before the second was tried"
+        finally:
+            os.killpg(first.pid, signal.SIGCONT)
         assert second.returncode == 2, second.stderr
         assert len(second.stderr.strip().splitlines()) == 1 and "Traceback" not in second.stderr
         assert str(out) in second.stderr and f"pid {first.pid}" in second.stderr
