@@ -384,3 +384,14 @@ def test_a_station_past_the_drives_end_is_refused_not_dropped(tmp_path, small):
     one_line_exit_2(cli("drive", str(g), "--distance", "2", "--out", str(tmp_path / "o")),
                     "drive.stations_m", "from the command line")
     nothing_written(tmp_path, "o")
+
+
+def test_workers_that_would_be_ignored_are_refused(tmp_path, small):
+    """``run --workers`` without ``--seeds`` (one run is one process) and ``sweep --workers``
+    with a cluster ``--address`` (the cluster's CPUs decide) were taken and ignored."""
+    one_line_exit_2(cli("run", str(small()), "--workers", "2", "--out", str(tmp_path / "o")),
+                    "--workers", "with --seeds")
+    one_line_exit_2(cli("sweep", "study_table1", "--executor", "ray", "--address",
+                        "127.0.0.1:1", "--workers", "2", "--out", str(tmp_path / "o")),
+                    "--workers", "no --workers with --address")
+    nothing_written(tmp_path, "o")

@@ -169,3 +169,23 @@ def test_init_continues_the_earlier_runs_statistics_and_stochastic_evaluation_is
     assert np.all(np.abs(share - (1 - cdf(hi))) < 4.5 * 0.5 / math.sqrt(n))
     det = PolicyAgent(model, vn, "deterministic").act(obs)
     assert np.allclose(det, np.clip(mu, -1, 1), atol=1e-6)
+
+
+def test_report_refuses_runs_of_different_evaluation_policies(tmp_path, capsys):
+    """A policy's samples and its mean action succeed at different rates: pooling a
+    stochastic 20 % run with a deterministic 90 % one gave one 55 % rate."""
+    runs = []
+    for name, policy, k in (("a", "stochastic", 2), ("b", "deterministic", 9)):
+        run = tmp_path / name
+        run.mkdir()
+        ev = {"ppo": {"success_rate": k / 10, "successes": k, "episodes": 10,
+                      "contact_steps_mean": 0.0}}
+        (run / "train.json").write_text(json.dumps({
+            "rung": "easy", "observation": "compact", "eval_policy": policy, "eval": ev,
+            "eval_seeds": list(range(10)), "seed": 0, "steps": 100, "train_wall_s": 1.0}))
+        (run / "curve.csv").write_text("steps,success_rate\n100,0.5\n")
+        runs.append(str(run))
+    assert main(["train-report", *runs, "--out", str(tmp_path / "rep")]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "different --eval-policy" in err[0]
+    assert not (tmp_path / "rep").exists()

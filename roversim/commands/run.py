@@ -19,6 +19,7 @@ from roversim.commands import common
 from roversim.commands.drive import _overrides, add_soil_arg
 from roversim.commands.run_job import run_job
 from roversim.commands.run_seeds import run_seeds
+from roversim.errors import ConfigError
 from roversim.outputs import staged_out_dir
 
 
@@ -49,6 +50,9 @@ def run(args: argparse.Namespace) -> int:
     slip_flag = "--slip" if args.slip is not None else None
     if args.seeds is not None:
         return run_seeds(args, scen, slip_flag)
+    if args.workers is not None:
+        raise ConfigError("runs seeds side by side: one run is one process", key="--workers",
+                          value=args.workers, allowed="--workers with --seeds N")
     out = common.out_dir(args)
     common.preflight(args, scen, "run", slip_flag=slip_flag)
     common.say(args, f"roversim run: {scen.name}: driving {scen.drive.distance_m:g} m ...")

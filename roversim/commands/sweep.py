@@ -45,6 +45,10 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("must be at least 1", key="--workers", value=args.workers)
     if args.trials is not None and args.trials < 1:
         raise ConfigError("must be at least 1", key="--trials", value=args.trials)
+    if args.address is not None and args.workers is not None:
+        raise ConfigError("a Ray cluster runs one trial task per CPU it has; --workers sets the "
+                          "local pool or the local Ray", key="--workers", value=args.workers,
+                          allowed="no --workers with --address")
     check_ray_address(args.executor, args.address)
     scen = load_scenario(args.scenario, {"seed": args.seed})
     if "study" not in scen.model_fields_set:

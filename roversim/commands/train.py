@@ -304,6 +304,10 @@ def report(args: argparse.Namespace) -> int:
     if len(keys) > 1:
         raise ConfigError("the runs differ in rung or observation", key="runs",
                           value=sorted(keys))
+    policies = {s.get("eval_policy", "stochastic") for s, _ in runs}
+    if len(policies) > 1:  # a policy's samples and its mean action succeed at different rates
+        raise ConfigError("the runs were evaluated with different --eval-policy", key="runs",
+                          value=sorted(policies), allowed="runs of one evaluation policy")
     agents = sorted({a for s, _ in runs for a in s["eval"]})
     combined = {}
     for a in agents:
@@ -323,7 +327,8 @@ def report(args: argparse.Namespace) -> int:
                        "contact_steps_mean_per_run": [s["eval"][a]["contact_steps_mean"]
                                                       for s in with_a]}
     rung, obs = next(iter(keys))
-    summary = {"rung": rung, "observation": obs, "runs": [str(Path(f)) for f in args.runs],
+    summary = {"rung": rung, "observation": obs, "eval_policy": next(iter(policies)),
+               "runs": [str(Path(f)) for f in args.runs],
                "seeds": [s["seed"] for s, _ in runs], "steps": [s["steps"] for s, _ in runs],
                "train_wall_min": [round(s["train_wall_s"] / 60, 1) for s, _ in runs],
                "agents": combined}
