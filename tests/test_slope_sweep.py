@@ -81,6 +81,19 @@ def test_bad_key_or_value_is_one_config_error(tmp_path: Path, old: str, new: str
     assert key in str(e.value) and "\n" not in str(e.value)
 
 
+def test_soil_parameters_a_slope_sweep_would_ignore_are_refused(tmp_path: Path) -> None:
+    """The trials and the model's columns run slope_study.soils' presets as they are: a soil
+    of phi 20 deg and no cohesion (which cannot climb 10 deg) gave the preset's rows exactly."""
+    from roversim.experiments.slope_trials import validate
+
+    text = TINY + ("slip:\n  model: terramechanics\n"
+                   "  soil: {preset: lunar_regolith, phi_deg: 20.0, c_pa: 0.0}\n")
+    with pytest.raises(ConfigError, match="slip.soil: a slope sweep runs the presets") as e:
+        validate(load_scenario(_scenario(tmp_path, text)))
+    assert "c_pa, phi_deg" in str(e.value)
+    validate(load_scenario(_scenario(tmp_path)))
+
+
 def test_tiny_run_matches_the_single_wheel_model(tmp_path: Path) -> None:
     scen = load_scenario(_scenario(tmp_path))
     out = tmp_path / "out"

@@ -179,6 +179,12 @@ def validate(scen: Scenario) -> None:
         raise ConfigError("drive speed above the rover's limit", key="drive.speed_mps",
                           value=scen.drive.speed_mps,
                           allowed=f"<= rover.max_speed_mps = {scen.rover.max_speed_mps:g}")
+    given = scen.slip.soil.overrides()
+    if given:  # the trials and the model's columns run the named presets as they are
+        raise ConfigError("a slope sweep runs the presets of slope_study.soils as they are; "
+                          f"these parameters would be ignored: {', '.join(sorted(given))}",
+                          key="slip.soil", value=given,
+                          allowed="no slip.soil parameters in a slope sweep")
     for c in range(cell_count(scen)):
         trial_scenario(scen, trial_spec(scen, c * scen.slope_study.seeds), 0)
 
