@@ -502,3 +502,30 @@ def test_nav_command_bad_flags_are_one_line_errors(tmp_path, capsys, argv, needl
     assert main(["nav", "--out", str(tmp_path / "o"), *argv]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and needle in err[0] and "Traceback" not in err[0]
+
+
+def test_mapped_registration_keys_change_the_study_method_and_impossible_ones_are_refused():
+    """One key given changes that key of the default (the study's method on 3 cm rock points);
+    it used to swap the whole method for RegistrationConfig()'s (grid initialiser, two
+    thresholds, stereo weighting). Settings the environment's maps cannot use are refused:
+    with dof 2d every registration raised and the env fell back to odometry without a word."""
+    from roversim.mapping.registration import preset
+
+    env = gym.make(MAPPED, registration={"obstacles": {"min_height_m": 0.05}})
+    try:
+        got = env.unwrapped.cfg.registration
+    finally:
+        env.close()
+    assert got == preset("study", obstacles={"min_height_m": 0.05})
+    for bad, needle in (({"dof": "2d"}, "planar scans"), ({"weighting": "stereo"}, "panorama")):
+        with pytest.raises(ConfigError, match=needle):
+            gym.make(MAPPED, registration=bad)
+
+
+def test_the_mapped_slip_prior_starts_at_the_slip_models_nominal_slip():
+    """As a drive's planner does (it started at 0 in the environment)."""
+    from roversim.envs.config import nav_config
+    from roversim.envs.mapped import MappedLocalizer, MappedNavConfig
+
+    cfg = nav_config(MappedNavConfig, slip=0.1, mapping={"slip_prior": "online"})
+    assert MappedLocalizer(cfg, 0).pipeline.slip_estimate == pytest.approx(0.1)

@@ -42,7 +42,7 @@ import math
 from typing import Any
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, field_validator
 
 from roversim.config import MappingConfig, RegistrationConfig
 from roversim.envs.config import PATCH_RESOLUTION_M, NavConfig
@@ -52,7 +52,8 @@ from roversim.envs.physics import NavPhysics
 from roversim.geometry import invert, yaw_of
 from roversim.mapping.localmap import LocalMap
 from roversim.mapping.pipeline import MappingPipeline
-from roversim.mapping.registration import preset
+from roversim.mapping.capture import nominal_slip
+from roversim.mapping.registration import preset, resolve_config
 
 ENV_MIN_HEIGHT_M = 0.03  # the rock cut on the decimated depth image (see the module)
 
@@ -70,6 +71,25 @@ class MappedNavConfig(NavConfig):
     registration: RegistrationConfig = Field(default_factory=_study_registration)
     mapping: MappingConfig = Field(default_factory=MappingConfig)
 
+    @field_validator("registration", mode="before")
+    @classmethod
+    def _on_the_study(cls, v: Any) -> Any:
+        """Keys given as a dict change the default (the study's method on 3 cm rock points),
+        not ``RegistrationConfig()``'s defaults: ``{"obstacles": {"min_height_m": 0.05}}``
+        keeps the study's method."""
+        return resolve_config(_study_registration(), v) if isinstance(v, dict) else v
+
+    @field_validator("registration")
+    @classmethod
+    def _for_these_maps(cls, v: RegistrationConfig) -> RegistrationConfig:
+        if v.dof == "2d":
+            raise ValueError("dof 2d registers planar scans; the environment's maps are 3-D")
+        if v.weighting == "stereo":
+            raise ValueError("weighting stereo needs each map seen from one camera pose; the "
+                             "environment's first map joins a panorama of mast headings "
+                             "(weighting: none)")
+        return v
+
 
 class MappedLocalizer(OdometryLocalizer):
     """Odometry corrected by registering each new local map onto the previous one."""
@@ -78,8 +98,10 @@ class MappedLocalizer(OdometryLocalizer):
 
     def __init__(self, cfg: MappedNavConfig, episode_seed: int) -> None:
         self.cfg = cfg
+        # the slip prior starts where a planner would: at the slip model's nominal slip
         self.pipeline = MappingPipeline.from_config(cfg.registration, cfg.mapping,
-                                                    seed=int(episode_seed % (2**31)))
+                                                    seed=int(episode_seed % (2**31)),
+                                                    expected_slip=nominal_slip(cfg.slip))
         self._panorama: list[np.ndarray] = []
         self._last_odom: np.ndarray | None = None
         self._last_distance = 0.0
@@ -120,7 +142,9 @@ class MappedLocalizer(OdometryLocalizer):
                       grid_resolution_m=PATCH_RESOLUTION_M)
         try:
             rec = self.pipeline.add(lm)
-        except ValueError:  # too few points to register: keep odometry, skip the map
+        except ValueError as e:  # too few points to register: keep odometry, skip the map
+            if "too few points" not in str(e):
+                raise
             return
         if rec is not None and rec.accepted:
             self.accepted += 1
