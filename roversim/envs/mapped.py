@@ -50,9 +50,9 @@ from roversim.envs.localization import OdometryLocalizer, TrueLocalizer
 from roversim.envs.lunar_nav import LunarNavEnv
 from roversim.envs.physics import NavPhysics
 from roversim.geometry import invert, yaw_of
+from roversim.mapping.capture import nominal_slip
 from roversim.mapping.localmap import LocalMap
 from roversim.mapping.pipeline import MappingPipeline
-from roversim.mapping.capture import nominal_slip
 from roversim.mapping.registration import preset, resolve_config
 
 ENV_MIN_HEIGHT_M = 0.03  # the rock cut on the decimated depth image (see the module)
