@@ -389,6 +389,17 @@ def test_curriculum_ids_carry_their_rungs_and_accept_overrides():
     assert rung_kwargs("dense", terrain={"shapes": ["prism3"]})["terrain"] == \
         {"density_scale": 3.0, "shapes": ["prism3"]}
     assert RUNGS["dense"]["reward"]["collision_per_step"] > 0.1
+    # through gymnasium.make too: one nested key changes that key of the rung (it used to
+    # replace the rung's whole section: the dense rung lost its contact costs)
+    env = gym.make(RUNG_IDS["dense"], observation="state", terrain={"shapes": ["prism3"]},
+                   reward={"goal": 20.0})
+    try:
+        cfg = env.unwrapped.cfg
+        assert cfg.terrain.density_scale == 3.0 and cfg.terrain.shapes == ["prism3"]
+        assert cfg.reward.goal == 20.0
+        assert cfg.reward.collision_per_step == RUNGS["dense"]["reward"]["collision_per_step"]
+    finally:
+        env.close()
 
 
 def test_density_scale_multiplies_the_laws_count():

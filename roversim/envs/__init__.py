@@ -39,8 +39,8 @@ def register_envs() -> None:
             register(id=env_id, entry_point=entry_point, nondeterministic=False)
     for env_id, rung in CURRICULUM_IDS.items():
         if env_id not in registry:
-            register(id=env_id, entry_point=ENV_IDS["roversim/LunarNav-v0"],
-                     nondeterministic=False, kwargs=RUNGS[rung])
+            register(id=env_id, entry_point="roversim.envs.curriculum:make_rung_env",
+                     nondeterministic=False, kwargs={"rung": rung})
 
 
 __all__ = ["CURRICULUM_IDS", "ENV_IDS", "register_envs"]

@@ -67,3 +67,12 @@ def rung_kwargs(rung: str, **overrides: Any) -> dict[str, Any]:
         else:
             out[k] = v
     return out
+
+
+def make_rung_env(rung: str, **overrides: Any):  # noqa: ANN201
+    """The entry point of a rung's id: ``LunarNav-v0`` with :func:`rung_kwargs` (a dict keyword
+    given to ``gymnasium.make`` changes those keys of the rung's section, not the whole
+    section: ``terrain={"shapes": [...]}`` keeps the rung's density)."""
+    from roversim.envs.lunar_nav import LunarNavEnv
+
+    return LunarNavEnv(**rung_kwargs(rung, **overrides))
