@@ -53,7 +53,7 @@ from roversim.geometry import invert, yaw_of
 from roversim.mapping.capture import nominal_slip
 from roversim.mapping.localmap import LocalMap
 from roversim.mapping.pipeline import MappingPipeline
-from roversim.mapping.registration import preset, resolve_config
+from roversim.mapping.registration import TooFewPoints, preset, resolve_config
 
 ENV_MIN_HEIGHT_M = 0.03  # the rock cut on the decimated depth image (see the module)
 
@@ -142,9 +142,7 @@ class MappedLocalizer(OdometryLocalizer):
                       grid_resolution_m=PATCH_RESOLUTION_M)
         try:
             rec = self.pipeline.add(lm)
-        except ValueError as e:  # too few points to register: keep odometry, skip the map
-            if "too few points" not in str(e):
-                raise
+        except TooFewPoints:  # keep odometry, skip the map
             return
         if rec is not None and rec.accepted:
             self.accepted += 1

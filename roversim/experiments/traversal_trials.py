@@ -49,6 +49,8 @@ from roversim.mapping.metrics import PairRecord, score_pairs
 from roversim.report.run_figs import plot_global_map
 from roversim.report.traversal_study import write_traversal_report
 from roversim.rng import derive_seed
+from roversim.rover.drive import scenario_stations
+from roversim.rover.odometry import keys_read as odometry_keys_read
 from roversim.rover.slip import keys_read as slip_keys_read
 from roversim.rover.start import ROVER_HALF_LENGTH_M, START_MARGIN_M
 
@@ -178,10 +180,7 @@ def drive_scenario(scen: Scenario, values: tuple[tuple[str, Any], ...], seed: in
         else:
             set_dotted(data, key, value)
     d = ts.distance_m if ts.distance_m is not None else scen.drive.distance_m
-    if any(x > d for x in scen.drive.stations_m):
-        raise ConfigError("a station lies past the sweep's drive", key="drive.stations_m",
-                          value=list(scen.drive.stations_m), allowed=f"distances in [0, {d:g}] m "
-                          "(traversal_study.distance_m)")
+    scenario_stations(scen, d)  # a station past the sweep's drive is refused
     data["drive"]["distance_m"] = d
     if ts.strip_width_m is not None:
         if data["drive"]["start_yaw_deg"] not in (None, 0.0):
@@ -241,11 +240,7 @@ def method_config(scen: Scenario, name: str) -> RegistrationConfig | None:
 
 def _keys_read(section: str, scen: Scenario) -> set[str]:
     """The keys of ``slip`` or ``odometry`` a drive of ``scen`` reads."""
-    if section == "slip":
-        return slip_keys_read(scen.slip)
-    o = scen.odometry
-    return {"encoder_scale_error"} | ({"gyro_bias_rad_s", "gyro_noise_rad_s_rthz"}
-                                      if o.heading_source == "gyro" else set())
+    return slip_keys_read(scen.slip) if section == "slip" else odometry_keys_read(scen.odometry)
 
 
 def _is_field(model: BaseModel, dotted: str) -> bool:

@@ -204,12 +204,12 @@ def paired_differences(scen, rows: list[dict[str, str]]) -> list[dict[str, Any]]
     for r in rows:
         by[(r["condition"], r["method"], r["terrain_id"], r["station_id"], r["error_id"])][r["shape"]] = r
     conds = [c.name for c in s.conditions] or [""]
+    wanted = compare_pair(s)
     out = []
     for cond in conds:
         methods = list(dict.fromkeys(k[1] for k in by if k[0] == cond))
         for method in methods:
             keys = [k for k in by if k[0] == cond and k[1] == method]
-            wanted = compare_pair(s)
             for i, first in enumerate(shapes):
                 for second in shapes[i + 1:]:
                     # the pair the report plots in the order it names (first minus second)
@@ -374,10 +374,9 @@ def plot_differences(summary: dict[str, Any], path: Path) -> None:
 def plot_basin(summary: dict[str, Any], key: str, path: Path) -> None:
     rows = summary["by_yaw" if key == "yaw" else "by_translation"]
     fig, ax = subplots(figsize=(7, 4.5))
-    for (cond, shape, method) in dict.fromkeys((r.get("condition", ""), r["shape"], r["method"])
-                                               for r in rows):
-        rs = [r for r in rows if (r.get("condition", ""), r["shape"], r["method"])
-              == (cond, shape, method)]
+    for group in dict.fromkeys((r["condition"], r["shape"], r["method"]) for r in rows):
+        cond, shape, method = group
+        rs = [r for r in rows if (r["condition"], r["shape"], r["method"]) == group]
         if key == "yaw":
             x = [r["init_yaw_deg"] for r in rs]
         else:

@@ -76,3 +76,10 @@ class Odometry:
     def pose(self) -> np.ndarray:
         """Believed pose of the base frame (4x4)."""
         return pose(self.x, self.y, self.z, self.roll, self.pitch, self.yaw)
+
+
+def keys_read(cfg) -> set[str]:  # noqa: ANN001
+    """The ``odometry`` keys an ``OdometryConfig`` of its ``heading_source`` reads
+    (``heading_source`` itself aside): the gyro's only with heading from the gyro."""
+    gyro = {"gyro_bias_rad_s", "gyro_noise_rad_s_rthz"} if cfg.heading_source == "gyro" else set()
+    return {"encoder_scale_error"} | gyro

@@ -14,7 +14,15 @@ overlap, the source perturbed by yaw U(+/-30 deg) and offset U(+/-0.7 m), succes
 displacement under 5 cm, 90 trials.
 """
 
-from roversim.mapping.registration.api import METHODS, RegistrationResult, Timings, register, resolve_config
+from roversim.mapping.registration.api import (
+    METHODS,
+    RegistrationResult,
+    Timings,
+    TooFewPoints,
+    register,
+    resolve_config,
+)
 from roversim.mapping.registration.presets import preset
 
-__all__ = ["METHODS", "RegistrationResult", "Timings", "preset", "register", "resolve_config"]
+__all__ = ["METHODS", "RegistrationResult", "Timings", "TooFewPoints", "preset", "register",
+           "resolve_config"]

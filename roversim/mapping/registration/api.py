@@ -265,6 +265,11 @@ MAX_HEIGHT_SPAN_M = 1000.0
 PLANAR_Z_SPAN_M = 0.01
 
 
+class TooFewPoints(ValueError):
+    """Too few points left to register (after thinning and filtering): the caller keeps
+    odometry for the pair. A ValueError, as before it had a name."""
+
+
 def _check_extent(points: np.ndarray, name: str) -> None:
     if not len(points):
         return
@@ -351,7 +356,7 @@ def register(source: np.ndarray, target: np.ndarray, init: np.ndarray | None = N
     src = voxel_sample(raw_src, c.voxel_m, rng)
     tgt = voxel_sample(raw_tgt, c.voxel_m, rng)
     if len(src) < 10 or len(tgt) < 10:
-        raise ValueError(f"too few points to register (source {len(src)}, target {len(tgt)})")
+        raise TooFewPoints(f"too few points to register (source {len(src)}, target {len(tgt)})")
     T0 = project_dof(np.eye(4) if T_given is None else T_given, c.dof)
     thin_s = time.perf_counter() - t_start
 
