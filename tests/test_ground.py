@@ -20,6 +20,30 @@ def test_crater_profile_is_continuous_and_matches_published_floor():
     assert crater_profile(np.array([1.0]))[0] > 0.03
 
 
+def test_an_isolated_crater_is_0_11_of_its_diameter_deep_rim_to_floor():
+    """Crater depth as morphometry measures it (rim crest to floor, Pike 1977): 0.11 D for small
+    fresh lunar craters (Stopar et al. 2017), read off the built height grid of level ground."""
+    scen = load_scenario(None, {"terrain.craters.enabled": True, "terrain.area_m": [60, 60],
+                                "terrain.craters.min_diameter_m": 4.0})
+    g = make_ground(scen.terrain, (60.0, 60.0), np.random.default_rng(3))
+    c = np.array([[cr.x, cr.y, cr.diameter] for cr in g.craters])
+    checked = 0
+    for i, (x, y, d) in enumerate(c):
+        others = np.delete(c, i, axis=0)
+        far = np.hypot(others[:, 0] - x, others[:, 1] - y) > 1.5 * (d + others[:, 2]) / 2
+        inside = 1.5 * d / 2 < min(x, y, 60.0 - x, 60.0 - y)
+        if not (np.all(far) and inside):
+            continue
+        # the crest of each of 360 radii (the grid's linear interpolation rounds it off a little)
+        t, rho = np.meshgrid(np.linspace(0.0, 2.0 * np.pi, 360, endpoint=False),
+                             np.linspace(0.4, 0.6, 41) * d)
+        crest = g.height_at(x + rho * np.cos(t), y + rho * np.sin(t)).max(axis=0)
+        floor = g.height_at(np.array([x]), np.array([y]))[0]
+        assert np.mean(crest) - floor == pytest.approx(0.11 * d, rel=0.03)   # 0.132 D before
+        checked += 1
+    assert checked >= 3
+
+
 def _rough(slope_deg, hurst=0.7, seed=0):
     scen = load_scenario(None, {"terrain.ground.type": "fbm", "terrain.ground.rms_slope_deg": slope_deg,
                                 "terrain.ground.hurst": hurst, "terrain.area_m": [30, 30]})

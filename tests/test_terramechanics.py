@@ -16,6 +16,7 @@ from scipy.integrate import quad
 
 from roversim.config import OdometryConfig, RoverConfig, SlipConfig, TerrainConfig
 from roversim.rover import Rover, drive_straight, spawn_pose
+from roversim.rover.soil_contact import SoilContact
 from roversim.terrain.field import generate_field
 from roversim.terrain.ground import Ground
 from roversim.terramechanics import (
@@ -74,6 +75,57 @@ def test_resting_rover_sinks_as_bekker_predicts(soil, payload):
         load = r.mass_kg * MOON / 6.0
         z = float(np.mean(r.soil.sinkage))
     assert z == pytest.approx(bekker_sinkage(load, SOILS[soil], R, B), rel=0.10)
+
+
+@pytest.mark.parametrize("deg", [0.0, 10.0, 20.0])
+@pytest.mark.parametrize("compiled", [False, True])
+@pytest.mark.parametrize("z_true", [0.002, 0.008])
+def test_sinkage_is_the_hubs_depth_below_an_incline(deg, compiled, z_true):
+    """Geometry: a hub placed r - z from a uniform incline (along its normal) is sunk by z, on
+    both paths; taking the height under the foot as the plane's distance would add r sin^2."""
+    a = math.radians(deg)
+    field = incline_field(deg)
+    normal = np.array([-math.sin(a), 0.0, math.cos(a)])
+    foot = np.array([10.1, 4.2, math.tan(a) * 10.1])
+    hub = (foot + (R - z_true) * normal)[None, :]
+    sc = SoilContact(WheelSoilModel(SOILS["lunar_regolith"], R, B), field.ground, 22.0, 2.0,
+                     1.0 / 120.0, compiled=compiled)
+    for _ in range(3):                 # the normal settles; later steps take the compiled path
+        sc.wrenches(hub, np.array([[0.0, 1.0, 0.0]]), np.zeros((1, 3)), np.zeros((1, 3)))
+    assert float(sc.sinkage[0]) == pytest.approx(z_true, abs=1e-9)
+
+
+def test_rover_resting_on_an_incline_sinks_by_bekker_and_no_more():
+    """The full rover at rest on a 15 deg incline: each hub's distance from the plane (PyBullet's
+    link positions, exact geometry) is r - the sinkage the soil reports, and the mean sinkage is
+    Bekker's z0 for the mean wheel load m g cos(15 deg) / 6 (the wheels neither float above the
+    slope nor sink past the load's depth)."""
+    a = math.radians(15.0)
+    field = incline_field(15.0)
+    with build_world(field) as world:
+        r = soil_rover(world, field, 5.0, 4.0)
+        hubs = r.body.wheel_links()[:, 0:3]
+        depth = R - (hubs[:, 2] - math.tan(a) * hubs[:, 0]) * math.cos(a)
+        reported = np.array(r.soil.sinkage, float)
+        load = r.mass_kg * MOON * math.cos(a) / 6.0
+    assert np.all(depth > 0.0)
+    np.testing.assert_allclose(reported, depth, atol=2e-4)
+    assert float(np.mean(depth)) == pytest.approx(bekker_sinkage(load, SOILS["lunar_regolith"], R, B),
+                                                  rel=0.10)
+
+
+@pytest.mark.parametrize("z", [0.002, 0.01, 0.03])
+@pytest.mark.parametrize("s", [0.0, 0.3, -0.4])
+def test_peak_stress_angle_is_wong_reeces_with_rear_contact(z, s):
+    """Wong & Reece 1967: theta_m = (a0 + a1 s) theta_f from the vertical, also when the soil
+    rebounds behind the axle (theta_r < 0), and 0 (under the axle) for a wheel at rest."""
+    soil = dataclasses.replace(SOILS["lunar_regolith"], rebound=0.3)
+    m = WheelSoilModel(soil, R, B)
+    tf, tr, tm = (float(a) for a in m.angles(np.array(z), np.array(s)))
+    assert tf == pytest.approx(math.acos(1.0 - z / R), rel=1e-12)
+    assert tr == pytest.approx(-math.acos(1.0 - 0.3 * z / R), rel=1e-12)
+    assert tm == pytest.approx((soil.a0 + soil.a1 * abs(s)) * tf, rel=1e-12)
+    assert float(m.angles(np.array(z), np.array(s), rolling=0.0)[2]) == 0.0
 
 
 # --- acceptance 2: the fixed quadrature against adaptive quadrature --------------------------

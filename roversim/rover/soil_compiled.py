@@ -52,12 +52,8 @@ def wheel_forces(z: float, s: float, beta: float, rolling: float, lateral: float
     zr = min(max(z * (1.0 / r), 0.0), 1.0)
     theta_f = math.acos(1.0 - zr)
     a = min(max((p[A0] + p[A1] * abs(s)) * rolling, 0.0), 1.0)
-    if p[REBOUND] > 0:
-        theta_r = -math.acos(1.0 - p[REBOUND] * zr)
-        theta_m = theta_r + a * (theta_f - theta_r)
-    else:
-        theta_r = 0.0
-        theta_m = a * theta_f
+    theta_r = -math.acos(1.0 - p[REBOUND] * zr) if p[REBOUND] > 0 else 0.0
+    theta_m = a * theta_f              # Wong-Reece: from the vertical, whatever the rebound
     w_lo = theta_m - theta_r
     w_hi = theta_f - theta_m
     span = max(theta_m - theta_r, 1e-12)
@@ -169,9 +165,11 @@ def rolling_wrenches(centres: np.ndarray, axles: np.ndarray, v: np.ndarray, w: n
     out = np.empty(OUT)
     for k in range(len(centres)):
         cx, cy, cz = centres[k, 0], centres[k, 1], centres[k, 2]
-        h = _surface(cx - r * normals[k, 0], cy - r * normals[k, 1], heights, x0, y0, res, n)
+        px, py = cx - r * normals[k, 0], cy - r * normals[k, 1]
+        h = _surface(px, py, heights, x0, y0, res, n)
         normals[k, 0], normals[k, 1], normals[k, 2] = n[0], n[1], n[2]
-        z = r - (cz - h) * n[2]
+        # the hub's distance from the tangent plane through the foot (SoilContact._numpy_step)
+        z = r - ((cx - px) * n[0] + (cy - py) * n[1] + (cz - h) * n[2])
         inside = z > 0.0
         # travel direction f = unit(axle x n), lateral = n x f
         ax, ay, az = axles[k, 0], axles[k, 1], axles[k, 2]

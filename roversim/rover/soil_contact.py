@@ -136,7 +136,10 @@ class SoilContact:
         foot = centres - r * n_prev
         h, n = self.ground.surface(foot[:, 0], foot[:, 1])
         self._normal = n
-        d = (centres[:, 2] - h) * n[:, 2]            # hub distance from the tangent plane
+        # the hub's distance from the tangent plane through the foot (foot_x, foot_y, h): the
+        # foot lies r * n_prev from the hub, so on an incline of angle a the horizontal part
+        # adds r sin^2(a) to the vertical part's (cz - h) cos(a)
+        d = _dot(centres - np.column_stack([foot[:, 0], foot[:, 1], h]), n)
         z = r - d
         inside = z > 0.0
         f = _unit(_cross(axles, n))

@@ -13,8 +13,9 @@ Models (sources tagged [S] published, [E] commonly quoted engineering figures):
 - Craters: lunar equilibrium N(>=D) = 10^-1.1 D^-2 per m^2 (Trask 1966 [S], confirmed by Minton
   et al. 2019 [P]) or the VIPER spec 0.0292 D^-1.92 [S]; radial profile of Fassett & Thomson
   2014 eq. 4 [S] (floor, wall and rim polynomials in units of D, r = distance / radius),
-  scaled so the depth/diameter ratio matches ``CRATER_DEPTH_RATIO`` (about 0.10-0.11 for
-  small fresh craters, Stopar et al. 2017 [S]).
+  scaled so the depth/diameter ratio, rim crest to floor as crater morphometry measures it
+  (Pike 1977; the unscaled profile's 0.218 is Pike's fresh 0.2), matches ``CRATER_DEPTH_RATIO``
+  (about 0.10-0.11 for small fresh craters, Stopar et al. 2017 [S]).
 """
 
 from __future__ import annotations
@@ -29,7 +30,8 @@ if TYPE_CHECKING:
     from roversim.config import TerrainConfig
 
 CRATER_LAWS = {"trask": (10 ** -1.1, -2.0), "viper": (0.0292, -1.92)}
-FT_FLOOR_DEPTH = 0.181  # Fassett & Thomson floor depth in units of D
+FT_FLOOR_DEPTH = 0.181  # Fassett & Thomson floor depth below the surroundings, in units of D
+FT_RIM_RADIUS = 0.98  # ... and the rim crest's radius (the wall and rim polynomials meet there)
 # depth / diameter of the craters (formerly the key ``craters.depth_ratio``, never set): 0.11,
 # small fresh lunar craters measure 0.10-0.11 (Stopar et al. 2017)
 CRATER_DEPTH_RATIO = 0.11
@@ -189,6 +191,11 @@ def crater_profile(r: np.ndarray) -> np.ndarray:
     return z
 
 
+def rim_to_floor() -> float:
+    """The Fassett & Thomson profile's depth from rim crest to floor, in units of D (0.218)."""
+    return float(crater_profile(np.array([FT_RIM_RADIUS]))[0]) + FT_FLOOR_DEPTH
+
+
 def sample_craters(law: str, area_m2: float, d_min: float, d_max: float,
                    extent: tuple[float, float, float, float], rng: np.random.Generator) -> list[Crater]:
     """Poisson number of craters from the equilibrium law, diameters by inverse CDF."""
@@ -230,7 +237,7 @@ def make_ground(cfg: TerrainConfig, area_m: tuple[float, float], rng: np.random.
                                  (0.0, area_m[0], 0.0, area_m[1]), rng)
         xs = extent[0] + res * np.arange(nx)
         ys = extent[2] + res * np.arange(ny)
-        scale = CRATER_DEPTH_RATIO / FT_FLOOR_DEPTH
+        scale = CRATER_DEPTH_RATIO / rim_to_floor()
         for cr in craters:
             R = cr.diameter / 2.0
             ix0, ix1 = np.searchsorted(xs, [cr.x - 1.5 * R, cr.x + 1.5 * R])

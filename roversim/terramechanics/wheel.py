@@ -96,8 +96,7 @@ class WheelSoilModel:
         theta_f = np.arccos(1.0 - zr)
         theta_r = -np.arccos(1.0 - soil.rebound * zr) if soil.rebound > 0 else np.zeros_like(zr)
         a = (soil.a0 + soil.a1 * np.abs(s)) * np.asarray(rolling, float)
-        theta_m = theta_r + np.clip(a, 0.0, 1.0) * (theta_f - theta_r) if soil.rebound > 0 else \
-            np.clip(a, 0.0, 1.0) * theta_f
+        theta_m = np.clip(a, 0.0, 1.0) * theta_f     # from the vertical, whatever the rebound
         return theta_f, theta_r, theta_m
 
     def stresses(self, theta: np.ndarray, z: np.ndarray, s: np.ndarray,
