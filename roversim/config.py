@@ -520,7 +520,7 @@ class ObstacleConfig(Strict):
     than ``ground_filter.LEVEL_TILT_DEG``. The pipeline keeps odometry when a
     map has too few such points."""
 
-    min_height_m: float = Field(0.05, ge=0.0, le=5.0)
+    min_height_m: float = Field(0.04, ge=0.0, le=5.0)
     voxel_m: float = Field(0.01, ge=0.0, le=5.0)
     ground: Literal["auto", "plane", "quantile"] = "auto"
 

@@ -71,10 +71,13 @@ def test_every_shipped_scenario_loads():
 
     names = resources.shipped_scenarios()
     assert len(names) == 15
+    default_height = RegistrationConfig().obstacles.min_height_m
+    assert load_scenario("registration_matrix").registration == RegistrationConfig()
     for n in names:
         s = load_scenario(n)
         if s.study.kind != "slope":  # slope sweeps capture no maps
-            assert s.registration.obstacles.min_height_m == 0.05
+            # the default 4 cm, or the 5 cm the drives' measured scenarios pin
+            assert s.registration.obstacles.min_height_m in (default_height, 0.05)
         if s.study.kind == "traversal":  # every axis combination builds its drive's scenario
             traversal_trials.validate(s)
         if s.study.kind == "registration":  # every condition builds its scenario
