@@ -666,7 +666,8 @@ class MappingConfig(Strict):
     how it is fused with odometry. (Which points are registered: ``registration.obstacles``.)
 
     Corrections larger than ``max_correction_m`` / ``max_correction_deg`` or with an estimated
-    overlap under ``min_overlap`` are rejected (odometry's increment is kept).
+    overlap under ``min_overlap`` are rejected: the pair keeps the registration's start
+    (odometry's increment; with ``slip_prior: online``, odometry scaled by the slip estimate).
     ``heading_from_odometry``: keep the gyro's heading increment, take the registration's
     translation. ``slip_prior``: ``online`` starts each registration from odometry scaled by an
     estimated slip (the planner's, then moved towards each accepted registration's) and gates

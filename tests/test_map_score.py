@@ -88,6 +88,26 @@ def test_detection_counts_the_boxes_taller_than_the_threshold(slope_deg: float) 
         assert r.diameter_m == pytest.approx(2 * math.sqrt(r.cells * RES ** 2 / math.pi))
 
 
+@pytest.mark.parametrize("slope_deg", [5.0, 10.0, 15.0])
+def test_a_bare_incline_cut_mid_block_has_no_rocks(slope_deg: float) -> None:
+    """A map whose edges cut the 2 m ground blocks (x 0.5-5.3 m, y 0-1.7 m) on a bare incline:
+    the ground is the plane (a block's median sits at the middle of its observed part, off by
+    up to slope x 0.5 m), so no cell is a rock; a 10 cm box at the uphill edge is found, 10 cm
+    tall."""
+    g = GridMap.empty((0.5, 5.3, 0.0, 1.7), RES)
+    xc, _ = g.centers()
+    plane = math.tan(math.radians(slope_deg)) * xc[None, :] * np.ones((g.shape[0], 1))
+    g.elevation[:] = plane
+    g.count[:] = 1
+    g.variance[:] = 0.0
+    rm = detect_rocks(g, min_height_m=0.05, ground_block_m=2.0)
+    np.testing.assert_allclose(rm.ground, plane, atol=1e-9)
+    assert rm.flag.sum() == 0
+    g.elevation[5:8, -4:-1] += 0.10
+    rm = detect_rocks(g, min_height_m=0.05, ground_block_m=2.0)
+    assert [(r.cells, round(r.height_m, 6)) for r in rm.rocks] == [(9, 0.1)]
+
+
 def test_truth_of_boxes_on_a_plane() -> None:
     """The true map: box tops as elevation; rock cells where a box of at least 0.2 m stands
     at least 5 cm above the ground (A and B; not C, too small, nor D, too low)."""

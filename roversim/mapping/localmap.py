@@ -143,7 +143,10 @@ class LocalMap:
         return invert(other.T_world_base_true) @ self.T_world_base_true
 
     def relative_odom_pose(self, other: "LocalMap") -> np.ndarray:
-        """Odometry's ``T_other_self`` (the registration's initial guess)."""
+        """Odometry's ``T_other_self`` between the base frames: the initial guess of a 6-DoF
+        registration of base-frame points. A 3d / 2d registration runs on ``points_level()``
+        and starts from the level frames' pose (``metrics.level_pose``, as the pipeline does):
+        this one, projected to x, y, z and yaw, would drop the attitude change between them."""
         return invert(other.T_world_base_odom) @ self.T_world_base_odom
 
 

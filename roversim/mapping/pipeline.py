@@ -25,7 +25,9 @@ moves by ``SLIP_PRIOR_GAIN`` towards the slip each accepted registration implies
 registration whose implied along-track slip lies outside ``PLAUSIBLE_SLIP`` is rejected, and
 the ``max_correction_m`` gate applies to the across-track correction only.
 
-A registration the pipeline cannot trust is rejected and odometry's increment kept: too little
+A registration the pipeline cannot trust is rejected and the pair keeps its start (odometry's
+increment, scaled by (1 - s_hat) under the slip prior: the prior is part of the estimator, so a
+drive's corrected error includes it even where no pair is used): too little
 overlap at the result, or a correction larger than odometry can plausibly be wrong
 (``max_correction_m`` / ``max_correction_deg``: over one station spacing of about a metre,
 odometry is off by about slip x spacing, 11 cm at 10 % slip, and its gyro heading by hundredths

@@ -2,12 +2,16 @@
 
 A cell is a **rock cell** when it is observed and its elevation stands more than
 ``min_height_m`` above the local ground (a per-cell threshold, not a blob test). The local
-ground is the median elevation of the observed cells of each ``ground_block_m`` square,
-interpolated bilinearly between block centres and extrapolated beyond the outer ones: on a
-plane the median of a block is the height at its centre, so the ground follows slopes, and a
-rock covering less than half a block does not raise it. The rocks are the 8-connected blobs
-of rock cells (``rocks_detected.csv``): the centroid of their cells, the diameter of the circle
-of their area, the highest cell's height above the ground.
+ground is a height at the centre of each ``ground_block_m`` square, interpolated bilinearly
+between block centres and extrapolated beyond the outer ones, so the ground follows slopes:
+on level ground the median elevation of the block's observed cells (a rock covering less than
+half a block does not raise it); where the map's ground tilts by more than
+``ground_filter.LEVEL_TILT_DEG`` a plane fitted to the block's observed cells, trimmed of the
+cells standing above it, evaluated at the centre. On a slope the median is the height at the
+middle of the observed part, not at the block's centre: a block a map's edge cuts in half is
+off by slope x 0.5 m (9 cm on 10 deg), which flagged the bare uphill edge of every map. The
+rocks are the 8-connected blobs of rock cells (``rocks_detected.csv``): the centroid of their
+cells, the diameter of the circle of their area, the highest cell's height above the ground.
 
 A 5 cm threshold is 2.5 times the fused map's per-cell height error (``POINT_SIGMA_M``, 2 cm),
 the fusion's own gate; it was set by that argument, not by measuring detection scores.
@@ -25,6 +29,14 @@ from scipy.interpolate import RegularGridInterpolator
 
 from roversim.io import atomic_writer
 from roversim.mapping.gridmap import GridMap
+from roversim.mapping.ground_filter import (
+    LEVEL_TILT_DEG,
+    MIN_PLANE_POINTS,
+    PLANE_ITERATIONS,
+    TRIM_FLOOR_M,
+    TRIM_SIGMA,
+    ground_shape,
+)
 
 ROCK_COLUMNS = ("id", "x_m", "y_m", "diameter_m", "height_m", "cells")
 
@@ -77,6 +89,12 @@ def local_ground(grid: GridMap, block_m: float) -> np.ndarray:
     blocks = blocks[q0:rs[-1] + 1, p0:cs[-1] + 1]
     med = np.full(seen.shape, np.nan)
     med[seen] = np.nanmedian(blocks[seen], axis=1)
+    xc, yc = grid.centers()
+    ok = np.isfinite(E)
+    pts = np.column_stack([np.broadcast_to(xc[None, :], E.shape)[ok],
+                           np.broadcast_to(yc[:, None], E.shape)[ok], E[ok]])
+    if ground_shape(pts)[0] > LEVEL_TILT_DEG:
+        med[seen] = _centre_heights(blocks[seen], b, med[seen])
     if not seen.all():  # fill empty blocks inside from the nearest observed one
         _, (ii, jj) = ndimage.distance_transform_edt(~seen, return_indices=True)
         med = med[ii, jj]
@@ -92,6 +110,34 @@ def local_ground(grid: GridMap, block_m: float) -> np.ndarray:
     cols = (np.arange(nx) + c0 + 0.5) / b - 0.5 - p0
     rr, cc = np.meshgrid(rows, cols, indexing="ij")
     return f(np.stack([rr.ravel(), cc.ravel()], axis=1)).reshape(ny, nx)
+
+
+def _centre_heights(z: np.ndarray, b: int, fallback: np.ndarray) -> np.ndarray:
+    """Height at the centre of each b x b block (rows of ``z``, NaN where unobserved) of a
+    plane fitted to the block's lower half, then refitted on the cells within ``TRIM_SIGMA``
+    residual RMS (at least ``TRIM_FLOOR_M``) above it: rocks stand above the ground, one-sided
+    outliers. ``fallback`` (the median) where a block has too few cells to fit."""
+    k = np.arange(b) + 0.5 - 0.5 * b            # cell centres about the block's centre
+    v, u = np.repeat(k, b), np.tile(k, b)       # row-major within a block: row v, column u
+    A = np.stack([np.ones_like(u), u, v], axis=1)
+    seen = np.isfinite(z)
+    zz = np.where(seen, z, 0.0)
+    keep = seen & (zz <= np.where(seen, fallback[:, None], -np.inf))
+    coef = np.zeros((len(z), 3))
+    good = np.zeros(len(z), bool)
+    for _ in range(PLANE_ITERATIONS):
+        w = keep.astype(float)
+        N = np.einsum("nk,ki,kj->nij", w, A, A)
+        rhs = np.einsum("nk,ki,nk->ni", w, A, zz)
+        good = (w.sum(axis=1) >= MIN_PLANE_POINTS) & (np.abs(np.linalg.det(N)) > 1e-9)
+        if not good.any():
+            break
+        coef[good] = np.linalg.solve(N[good], rhs[good][..., None])[..., 0]
+        res = zz - coef @ A.T
+        rms = np.sqrt((w * res ** 2).sum(axis=1) / np.maximum(w.sum(axis=1), 1.0))
+        keep = np.where(good[:, None], seen & (res <= np.maximum(TRIM_SIGMA * rms, TRIM_FLOOR_M)[:, None]),
+                        keep)
+    return np.where(good, coef[:, 0], fallback)
 
 
 def detect_rocks(grid: GridMap, min_height_m: float = 0.05, ground_block_m: float = 2.0
