@@ -81,3 +81,31 @@ def test_extent_and_npz_fields():
     d = g.to_npz_dict()
     assert set(d) == {"elevation", "variance", "count", "resolution_m", "origin_xy_m"}
     assert g.shape == (30, 20)
+
+
+def test_a_point_on_a_cell_edge_lands_in_one_world_cell_whatever_the_map_origin():
+    """Lattice data (x = 0.0, 0.1, ..., 2.9 on the 10 cm edges): every map puts each point in
+    the world cell [k r, (k + 1) r) with k = floor(x / r), so maps of other origins, a cropped
+    map and a growing map agree cell for cell (x - x0 used to round differently per origin)."""
+    from roversim.mapping.gridmap import GrowingGridMap
+
+    xs = np.round(np.arange(0.0, 3.0, 0.1), 10)
+    pts = np.column_stack([xs, np.full(len(xs), 0.35), 1.0 + xs])
+    maps = [GridMap.empty((x0, 4.0, 0.0, 1.0), 0.1) for x0 in (-1.0, 0.2, 0.3, -0.7)]
+    for g in maps:
+        g.fuse(pts)
+        xc, _ = g.centers()
+        cols = np.flatnonzero(g.count[3])
+        k = np.floor(xs / 0.1)          # the world cell of each point (0.3 / 0.1 < 3 in floats)
+        k = k[k >= round(g.x0 / 0.1)]   # those inside the map
+        np.testing.assert_array_equal(np.round((xc[cols] - 0.05) / 0.1), np.unique(k))
+        np.testing.assert_array_equal(g.count[3, cols], [np.sum(k == c) for c in np.unique(k)])
+    ref = maps[2]
+    assert np.array_equal(maps[0].cropped((0.3, 4.0, 0.0, 1.0)).count, ref.count)
+    grow = GrowingGridMap(0.1)
+    grow.fuse(pts)
+    batch = GridMap.empty(extent_of([pts], [np.eye(4)]), 0.1)
+    batch.fuse(pts)
+    got = grow.result(0.5)
+    assert (got.x0, got.y0) == (batch.x0, batch.y0)
+    assert np.array_equal(got.count, batch.count)

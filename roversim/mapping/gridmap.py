@@ -95,8 +95,10 @@ class GridMap:
 
     def _scan_cells(self, pts: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Flat cell index, per-cell max height and point count of one scan (inside the map)."""
-        j = np.floor((pts[:, 0] - self.x0) / self.resolution).astype(np.int64)
-        i = np.floor((pts[:, 1] - self.y0) / self.resolution).astype(np.int64)
+        # the world lattice's cell less the map's first: the same cell whatever the map's origin
+        # (x - x0 rounds differently for each x0, which moved points on a cell edge)
+        j = lattice_index(pts[:, 0], self.resolution) - round(self.x0 / self.resolution)
+        i = lattice_index(pts[:, 1], self.resolution) - round(self.y0 / self.resolution)
         ny, nx = self.shape
         ok = (i >= 0) & (i < ny) & (j >= 0) & (j < nx) & np.isfinite(pts[:, 2])
         flat = i[ok] * nx + j[ok]
@@ -164,6 +166,11 @@ class GridMap:
                 "origin_xy_m": np.array([self.x0, self.y0])}
 
 
+def lattice_index(v: np.ndarray, resolution: float) -> np.ndarray:
+    """The world lattice's cell index of coordinates ``v`` (cell k spans [k r, (k + 1) r))."""
+    return np.floor(np.asarray(v, float) / resolution).astype(np.int64)
+
+
 class GrowingGridMap:
     """A :class:`GridMap` fused scan by scan that grows with the area the scans cover (in
     ``GROW_CHUNK_M`` steps), not with their number; :meth:`result` is the map
@@ -184,8 +191,12 @@ class GrowingGridMap:
         lo, hi = pts[:, :2].min(axis=0), pts[:, :2].max(axis=0)
         self.lo, self.hi = np.minimum(self.lo, lo), np.maximum(self.hi, hi)
         g = self.grid
-        inside = g is not None and lo[0] >= g.x0 and lo[1] >= g.y0 and \
-            hi[0] < g.x0 + g.shape[1] * g.resolution and hi[1] < g.y0 + g.shape[0] * g.resolution
+        inside = False
+        if g is not None:   # in the map's cells, binned as GridMap.fuse bins them
+            r = g.resolution
+            j0, i0 = round(g.x0 / r), round(g.y0 / r)
+            (jl, il), (jh, ih) = lattice_index(lo, r), lattice_index(hi, r)
+            inside = jl >= j0 and il >= i0 and jh < j0 + g.shape[1] and ih < i0 + g.shape[0]
         if not inside:
             c = self.GROW_CHUNK_M
             box = (np.floor(self.lo / c) * c, (np.floor(self.hi / c) + 1) * c)
