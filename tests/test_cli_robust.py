@@ -3,7 +3,9 @@ work, outputs are whole or absent, a failed drive says so, versions are recorded
 
 from __future__ import annotations
 
+import csv
 import json
+import math
 import os
 import subprocess
 import sys
@@ -321,6 +323,19 @@ def test_run_over_seeds_gives_each_seeds_run_and_their_median(tmp_path, small):
     assert summary["seeds"] == [3, 4, 5]
     per_seed = {s: json.loads((out / f"seed_{s}" / "summary.json").read_text()) for s in (3, 4, 5)}
     assert {s: p["seed"] for s, p in per_seed.items()} == {3: 3, 4: 4, 5: 5}
+    for s, p in per_seed.items():
+        # the drift rate: the last map's errors over odometry's distance to that map, read off
+        # trajectory.csv's row of the last station (the drive goes on up to a spacing further)
+
+        rows = list(csv.DictReader((out / f"seed_{s}" / "trajectory.csv").open()))
+        last = max((r for r in rows if int(r["station"]) >= 0), key=lambda r: int(r["station"]))
+        odom_err = math.hypot(float(last["x_m"]) - float(last["odom_x_m"]),
+                              float(last["y_m"]) - float(last["odom_y_m"]))
+        d = float(last["odom_distance_m"])
+        assert d < float(rows[-1]["odom_distance_m"])
+        assert p["final_position_error_odometry_m"] == pytest.approx(odom_err, abs=2e-6)
+        assert p["final_position_error_per_100m_odometry_m"] == pytest.approx(100 * odom_err / d,
+                                                                            rel=1e-4)
     for key, m in summary["metrics"].items():
         vals = []
         for s in (3, 4, 5):

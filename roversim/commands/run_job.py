@@ -15,6 +15,7 @@ from roversim.experiments.traversal import OnlineMapping, drive, final_errors
 from roversim.io import write_json, write_npz, write_text
 from roversim.mapping.gridmap import map_error
 from roversim.mapping.metrics import SUCCESS_ERROR_M
+from roversim.mapping.pipeline import MappingPipeline
 from roversim.mapping.registration.api import applied_kernel
 from roversim.mapping.rockmap import write_rocks_csv
 from roversim.progress import bar
@@ -69,7 +70,7 @@ def run_job(scen: Scenario, out: Path, show_progress: bool = False) -> dict[str,
         "map_score_settings": scen.map_score.model_dump(),
         # the final errors are those of the last local map's pose (where the last map was taken)
         **fe,
-        **per_100m(fe, dsum["distance_m"]["odometry"]),
+        **per_100m(fe, last_map_distance(trav.log.stations, pipe)),
         "drive": {"end_reason": trav.log.end_reason, "completed": trav.log.completed,
                   "measured_slip": dsum["slip"]["measured"], "distance_m": dsum["distance_m"],
                   "events": dsum["events"],
@@ -97,7 +98,17 @@ def run_job(scen: Scenario, out: Path, show_progress: bool = False) -> dict[str,
     return summary
 
 
-def per_100m(fe: dict[str, float], distance_m: float) -> dict[str, float]:
+def last_map_distance(stations: list[dict], pipe: MappingPipeline) -> float | None:
+    """Odometry's distance at the last local map's station: the final errors are that map's,
+    so their rate per 100 m divides by it (not by the drive's whole distance, which runs up to a
+    station spacing further)."""
+    if not pipe.maps:
+        return None
+    last = pipe.maps[-1].index
+    return next((float(st["odom_distance_m"]) for st in stations if st["index"] == last), None)
+
+
+def per_100m(fe: dict[str, float], distance_m: float | None) -> dict[str, float]:
     """The final position errors per 100 m of odometry (how drift over long traverses reads)."""
     if not distance_m or distance_m <= 0:
         return {}
