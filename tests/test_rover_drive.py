@@ -347,3 +347,28 @@ def test_slope_slip_follows_benchnav_up_and_down_a_ramp(direction):
     d_true = float(np.linalg.norm(T1[:3, 3] - T0[:3, 3]))
     assert 1.0 - d_true / log.odom_distance_m == pytest.approx(expected, abs=0.02)
     assert (T1[2, 3] - T0[2, 3]) * direction > 0.5  # it really climbed (or descended) the ramp
+
+
+@pytest.mark.parametrize(("slip", "stuck"), [(0.0, False), (0.95, True)])
+def test_a_turn_on_the_spot_is_stuck_only_when_the_heading_does_not_follow(slip, stuck):
+    """A pivot (v = 0, 20 deg/s) on bare flat ground for 12 s: with free wheels the heading
+    turns as commanded (about 230 deg after the ramp) and the stuck hazard stays quiet; with
+    95 % prescribed slip the wheels roll 20 times the arc the base turns and it fires (progress
+    in a pivot is the arc its wheels roll: the turned angle times their mean radius)."""
+    field = flat_field((20.0, 20.0))
+    with build_world(field) as world:
+        rov = Rover(world, spawn_pose(field, 10.0, 10.0, 0.0, 0.4),
+                    slip_cfg=SlipConfig(model="constant", ratio=slip), odom_cfg=IDEAL)
+        rov.settle(1.0)
+        rov.reset_odometry()
+        rov.command(0.0, math.radians(20.0))
+        yaw0, turned, events = rov.true_xy_yaw()[2], 0.0, []
+        for _ in range(120):
+            events += rov.step()
+            yaw = rov.true_xy_yaw()[2]
+            turned += wrap_angle(yaw - yaw0)
+            yaw0 = yaw
+    kinds = [e.kind for e in events]
+    assert ("stuck" in kinds) == stuck
+    if not stuck:
+        assert math.degrees(turned) == pytest.approx(20.0 * 12.0, abs=15.0)

@@ -1,7 +1,8 @@
 """Hazard detection from ground truth: tip-over (attitude) and stuck (no progress).
 
-Tip-over: |roll| or |pitch| beyond a threshold (the static stability limit of the default rover
-is about 53 deg: half track 0.5 m over a centre of mass 0.38 m up, ``docs/rover.md``).
+Tip-over: |roll| or |pitch| beyond a threshold (the static stability limits of the default rover
+are about 56 deg in roll and 51 deg in pitch: the tyres' outer edges 0.58 m out and the front
+wheels 0.49 m ahead of a centre of mass 0.393 m up, ``docs/rover.md``).
 Stuck: over the last ``window_s`` the wheels rolled (or were commanded to roll) at least
 ``min_travel_m`` but the base made good, along the commanded direction of travel, less than
 ``fraction`` of that (slip above 1 - fraction: MER drives ran with a 40 % slip

@@ -132,6 +132,9 @@ class Rover:
         self.hazards = HazardMonitor(self.cfg.tip_over_deg, self.cfg.stuck_window_s,
                                      STUCK_PROGRESS_FRACTION)
         self._left = L.wheel_xyz[:, 1] > 0.0
+        # a turn on the spot rolls each wheel along its circle about the base: the mean radius
+        # turns the heading's change into the wheel travel it accounts for
+        self._pivot_arm_m = float(np.mean(np.hypot(L.wheel_xyz[:, 0], L.wheel_xyz[:, 1])))
         # yaw acceleration whose wheel-speed change matches the linear limit at the track's edge
         self._yaw_accel = MAX_ACCEL_MPS2 / max(float(np.abs(L.wheel_xyz[:, 1]).max()), 1e-3)
         self.track_penetration = track_penetration
@@ -261,11 +264,13 @@ class Rover:
         self.odometry.update(d_enc, steer_enc, dyaw, roll, pitch, dt)
         self.wheel_travel_m += float(np.mean(np.abs(d_enc))) * L.wheel_radius
         self.t_s += dt
-        # progress along the commanded direction of travel (negative when sliding back)
+        # progress along the commanded direction of travel (negative when sliding back); in a
+        # turn on the spot the arc the wheels roll when the heading turns as commanded
         if self._v != 0.0:
             self.progress_m += math.copysign(1.0, self._v) * float((T1[:3, 3] - T[:3, 3]) @ T[:3, 0])
         else:
-            self.progress_m += float(np.linalg.norm(T1[:3, 3] - T[:3, 3]))
+            turned = abs(dyaw) if self._w * dyaw > 0.0 else 0.0
+            self.progress_m += float(np.linalg.norm(T1[:3, 3] - T[:3, 3])) + turned * self._pivot_arm_m
         # stuck: the wheels spin (wheel travel) or stall (commanded travel) without progress
         new = self.hazards.update(self.t_s, T1[:3, 3], roll, pitch,
                                   max(self.wheel_travel_m, self.commanded_travel_m), self.progress_m)
