@@ -410,3 +410,20 @@ def test_workers_that_would_be_ignored_are_refused(tmp_path, small):
                         "127.0.0.1:1", "--workers", "2", "--out", str(tmp_path / "o")),
                     "--workers", "no --workers with --address")
     nothing_written(tmp_path, "o")
+
+
+def test_the_true_pose_map_shows_the_sensors_floor(tmp_path, small):
+    """``map_rmse_true_poses_m``: the map fused from the true poses. Each cell keeps its highest
+    stereo point, and the maximum of noisy samples lies above the surface: with stereo noise
+    the floor's mean error is positive and larger than without it, where the map is the mesh's
+    own sampling (under 1 cm)."""
+    quiet = "camera:\n  sigma_disparity_px: 0.0\n  disparity_step_px: 0.0\n"
+    got = {}
+    for name, extra in (("noisy", ""), ("exact", quiet)):
+        assert main(["--quiet", "run", str(small(2.5, extra)), "--out", str(tmp_path / name)]) == 0
+        s = json.loads((tmp_path / name / "summary.json").read_text())
+        assert s["map_rmse_true_poses_m"] == s["map_error_true_poses"]["rmse_m"]
+        got[name] = s["map_error_true_poses"]
+    assert got["exact"]["rmse_m"] < 0.01
+    assert got["noisy"]["mean_m"] > got["exact"]["mean_m"] + 0.005
+    assert "The map fused from the true poses" in (tmp_path / "noisy" / "report.md").read_text()

@@ -40,6 +40,7 @@ def run_job(scen: Scenario, out: Path, show_progress: bool = False) -> dict[str,
     grid = online.global_map("corrected")
     err = map_error(grid, trav.scene)
     err_odom = map_error(online.global_map("odom"), trav.scene)
+    err_true = map_error(online.global_map("true"), trav.scene)
     trav.timings_s["global_map"] = time.perf_counter() - t_map + online.fusion_s
     t_score = time.perf_counter()
     scored = online.map_scores(trav)
@@ -65,6 +66,9 @@ def run_job(scen: Scenario, out: Path, show_progress: bool = False) -> dict[str,
         "median_error_after_m": statistics.median(p["error_after_m"] for p in pairs) if pairs else None,
         "map_rmse_m": err["rmse_m"], "map_rmse_odometry_m": err_odom["rmse_m"],
         "map_error": err, "map_error_odometry": err_odom,
+        # the floor: the map fused from the true poses (each cell keeps its highest noisy
+        # stereo point, which lies above the surface, so this is not zero)
+        "map_rmse_true_poses_m": err_true["rmse_m"], "map_error_true_poses": err_true,
         # the Lunar Autonomy Challenge's score of the maps fused from each pose source
         "map_score": {SCORE_NAMES[k]: v.score.to_dict() for k, v in scored.items()},
         "map_score_settings": scen.map_score.model_dump(),
@@ -166,6 +170,10 @@ def report_markdown(s: dict) -> str:
         f"{s.get('final_heading_error_corrected_deg', nan):.2f} deg |",
         f"| global map RMSE vs truth | {100 * s['map_rmse_odometry_m']:.1f} cm | "
         f"{100 * s['map_rmse_m']:.1f} cm |", "",
+        f"The map fused from the true poses, the sensor's floor: RMSE "
+        f"{100 * s['map_rmse_true_poses_m']:.1f} cm, mean error "
+        f"{100 * s['map_error_true_poses']['mean_m']:+.1f} cm (each cell keeps its highest noisy "
+        f"stereo point, which lies above the surface).", "",
         "![global map](global_map.png)", "",
         *score_lines(s["map_score"], s["map_score_settings"]["tolerance_m"]),
         "![rock map](rock_map.png)", "",

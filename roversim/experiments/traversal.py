@@ -186,7 +186,7 @@ class OnlineMapping:
         m = scen.mapping
         self.keep_last = (m.window_maps if m.registration_target == "window" else 1) + 1
         res_g, res_s = scen.gridmap.resolution_m, scen.map_score.resolution_m
-        self.grids = {("corrected", "map"): GrowingGridMap(res_g), ("odom", "map"): GrowingGridMap(res_g),
+        self.grids = {**{(w, "map"): GrowingGridMap(res_g) for w in ("corrected", "odom", "true")},
                       **{(w, "score"): GrowingGridMap(res_s) for w in ("corrected", "odom", "true")}}
         self.pairs: list[PairRecord] = []
         self.registration_s = 0.0
@@ -208,8 +208,9 @@ class OnlineMapping:
         self.fusion_s += time.perf_counter() - t1
 
     def global_map(self, which: str = "corrected") -> GridMap:
-        """The global map of ``which`` poses (``corrected`` or ``odom``), as
-        :meth:`MappingPipeline.global_map` would fuse it."""
+        """The global map of ``which`` poses (``corrected``, ``odom`` or ``true``: the map's
+        floor, what the sensor gives with perfect poses), as :meth:`MappingPipeline.global_map`
+        would fuse it."""
         return self.grids[(which, "map")].result(margin=0.5)
 
     def map_scores(self, trav: Traversal) -> dict[str, "ScoredMap"]:
