@@ -65,7 +65,7 @@ def above_ground(points: np.ndarray, min_height_m: float, cell_m: float | None =
     if method not in GROUND_METHODS:
         raise ValueError(f"ground method {method!r}; allowed: {', '.join(GROUND_METHODS)}")
     cell_m = (PLANE_CELL_M if method == "plane" else GROUND_CELL_M) if cell_m is None else cell_m
-    lo, nx, ny, _, planes = _cell_planes(ref, cell_m, quantile, fit=method == "plane")
+    lo, nx, ny, _, planes = cell_planes(ref, cell_m, quantile, fit=method == "plane")
     # a kept point stands higher than the lowest ground plus the cut (a plane spans at most
     # half a cell times its slope either way): test that first, so the cell look-up runs on
     # the few candidates (most of a map is ground)
@@ -84,7 +84,7 @@ def above_ground(points: np.ndarray, min_height_m: float, cell_m: float | None =
     return cand[np.isfinite(pl[:, 0]) & (height > min_height_m)]
 
 
-def _cell_planes(ref: np.ndarray, cell_m: float, quantile: float, fit: bool
+def cell_planes(ref: np.ndarray, cell_m: float, quantile: float, fit: bool
                  ) -> tuple[np.ndarray, int, int, np.ndarray, np.ndarray]:
     """The local ground of ``ref`` on the ``cell_m`` lattice from ``lo`` (cell (i, j) is
     ``i * ny + j``): ``(lo, nx, ny, cell of each point, planes)`` with, per cell, the height at
@@ -184,7 +184,7 @@ def ground_shape(points: np.ndarray, cell_m: float = PLANE_CELL_M) -> tuple[floa
     ref = np.asarray(points, float)
     if len(ref) < MIN_PLANE_POINTS:
         return 0.0, 0.0
-    _, nx, ny, cell, planes = _cell_planes(ref, cell_m, GROUND_QUANTILE, fit=True)
+    _, nx, ny, cell, planes = cell_planes(ref, cell_m, GROUND_QUANTILE, fit=True)
     fitted = np.bincount(cell, minlength=nx * ny) >= MIN_PLANE_POINTS
     if not fitted.any():
         return 0.0, 0.0

@@ -29,14 +29,7 @@ from scipy.interpolate import RegularGridInterpolator
 
 from roversim.io import atomic_writer
 from roversim.mapping.gridmap import GridMap
-from roversim.mapping.ground_filter import (
-    LEVEL_TILT_DEG,
-    MIN_PLANE_POINTS,
-    PLANE_ITERATIONS,
-    TRIM_FLOOR_M,
-    TRIM_SIGMA,
-    ground_shape,
-)
+from roversim.mapping.ground_filter import LEVEL_TILT_DEG, cell_planes, ground_shape
 
 ROCK_COLUMNS = ("id", "x_m", "y_m", "diameter_m", "height_m", "cells")
 
@@ -94,7 +87,13 @@ def local_ground(grid: GridMap, block_m: float) -> np.ndarray:
     pts = np.column_stack([np.broadcast_to(xc[None, :], E.shape)[ok],
                            np.broadcast_to(yc[:, None], E.shape)[ok], E[ok]])
     if ground_shape(pts)[0] > LEVEL_TILT_DEG:
-        med[seen] = _centre_heights(blocks[seen], b, med[seen])
+        # the ground filter's trimmed plane per block (its cells on the same world lattice),
+        # its median where a block holds too few cells to fit
+        lo, _, n_rows, _, planes = cell_planes(pts, b * grid.resolution, 0.5, fit=True)
+        qq, pp = np.nonzero(seen)
+        bx0 = (int(round(grid.x0 / grid.resolution)) - c0) // b + p0 - int(lo[0])
+        by0 = (int(round(grid.y0 / grid.resolution)) - r0) // b + q0 - int(lo[1])
+        med[qq, pp] = planes[(bx0 + pp) * n_rows + by0 + qq, 0]
     if not seen.all():  # fill empty blocks inside from the nearest observed one
         _, (ii, jj) = ndimage.distance_transform_edt(~seen, return_indices=True)
         med = med[ii, jj]
@@ -110,34 +109,6 @@ def local_ground(grid: GridMap, block_m: float) -> np.ndarray:
     cols = (np.arange(nx) + c0 + 0.5) / b - 0.5 - p0
     rr, cc = np.meshgrid(rows, cols, indexing="ij")
     return f(np.stack([rr.ravel(), cc.ravel()], axis=1)).reshape(ny, nx)
-
-
-def _centre_heights(z: np.ndarray, b: int, fallback: np.ndarray) -> np.ndarray:
-    """Height at the centre of each b x b block (rows of ``z``, NaN where unobserved) of a
-    plane fitted to the block's lower half, then refitted on the cells within ``TRIM_SIGMA``
-    residual RMS (at least ``TRIM_FLOOR_M``) above it: rocks stand above the ground, one-sided
-    outliers. ``fallback`` (the median) where a block has too few cells to fit."""
-    k = np.arange(b) + 0.5 - 0.5 * b            # cell centres about the block's centre
-    v, u = np.repeat(k, b), np.tile(k, b)       # row-major within a block: row v, column u
-    A = np.stack([np.ones_like(u), u, v], axis=1)
-    seen = np.isfinite(z)
-    zz = np.where(seen, z, 0.0)
-    keep = seen & (zz <= np.where(seen, fallback[:, None], -np.inf))
-    coef = np.zeros((len(z), 3))
-    good = np.zeros(len(z), bool)
-    for _ in range(PLANE_ITERATIONS):
-        w = keep.astype(float)
-        N = np.einsum("nk,ki,kj->nij", w, A, A)
-        rhs = np.einsum("nk,ki,nk->ni", w, A, zz)
-        good = (w.sum(axis=1) >= MIN_PLANE_POINTS) & (np.abs(np.linalg.det(N)) > 1e-9)
-        if not good.any():
-            break
-        coef[good] = np.linalg.solve(N[good], rhs[good][..., None])[..., 0]
-        res = zz - coef @ A.T
-        rms = np.sqrt((w * res ** 2).sum(axis=1) / np.maximum(w.sum(axis=1), 1.0))
-        keep = np.where(good[:, None], seen & (res <= np.maximum(TRIM_SIGMA * rms, TRIM_FLOOR_M)[:, None]),
-                        keep)
-    return np.where(good, coef[:, 0], fallback)
 
 
 def detect_rocks(grid: GridMap, min_height_m: float = 0.05, ground_block_m: float = 2.0
