@@ -9,7 +9,8 @@ import path (``PYTHONPATH=examples``, or installed in a package of your own)::
     traversal_study: {methods: [none, default, "open3d_gicp_plugin:gicp"]}  # a sweep
 
 roversim hands the plugin the thinned maps (one point per ``registration.voxel_m`` voxel; the
-rock points when ``registration.obstacles.min_height_m`` > 0) and the start pose (odometry's
+rock points, one per ``registration.obstacles.voxel_m`` voxel, when
+``registration.obstacles.min_height_m`` > 0 and both maps hold 30 or more) and the start pose (odometry's
 guess, or the grid initialiser's pose with ``initializer: grid``); it returns the pose, its
 own verdict and nothing else. roversim projects the pose onto ``registration.dof`` and scores
 it like any built-in method.

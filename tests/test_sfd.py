@@ -1,4 +1,5 @@
-"""Size-frequency laws against the published numbers (shared/reference/terrain_and_slip.md)."""
+"""Size-frequency laws against the published numbers: the in-situ fits of Li et al. 2017 (the
+Surveyor counts of Shoemaker & Morris 1969/1970), Golombek et al. 2003 and NASA Ames synthterrain."""
 
 import math
 

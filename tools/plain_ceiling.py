@@ -3,7 +3,7 @@
 ``python tools/plain_ceiling.py SEED CONDITION [CONDITION ...]`` captures the condition matrix's
 pairs (``registration_matrix``: the same 40 stations, fields and stereo noise as
 ``roversim sweep registration_matrix`` with that seed) and counts, per pair, the field's rocks
-that stand at least 5, 4, 3, 2 and 1 cm above the ground with at least 5 points of each map on
+that stand at least 5, 4, 3, 2 and 1 cm above the ground with at least 10 points of each map on
 them (``roversim.experiments.pairs.rocks_in_both``, taken from the truth). On a level plain two
 such rocks fix x, y and the heading and one fixes x and y only, so the share of pairs with two
 or more is a ceiling on any method that registers on rock positions, whatever its threshold.

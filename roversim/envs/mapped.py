@@ -15,7 +15,7 @@ trust (too little overlap, an implausibly large correction) keep odometry's incr
 - Registration is the study's method (the ``study`` preset of
   ``roversim.mapping.registration.presets``, the one Table 1 runs) on only the points standing
   above the local ground (``registration.obstacles.min_height_m``, 3 cm here,
-  ``roversim.mapping.ground_filter``): the rocks. (The scenario default is 5 cm; the decimated
+  ``roversim.mapping.ground_filter``): the rocks. (``scenarios/default.yaml`` pins 5 cm; the decimated
   depth image has a sixteenth of the full camera's points, and at 5 cm the final errors of
   seeds 0-2 were 0.27, 0.11, 0.58 m against 0.04, 0.10, 0.20 m at 3 cm; these and the figures
   below were measured with the env's earlier registration, overlap ICP with thresholds

@@ -202,7 +202,7 @@ def true_overlap_points(pair: MapPair, radius: float = 0.1) -> float:
     return float(np.isfinite(d).mean())
 
 
-ROCK_MIN_HEIGHT_M = 0.05  # a rock counts from this height: the ground filter's (ObstacleConfig)
+ROCK_MIN_HEIGHT_M = 0.05  # a rock counts from this height (the drive scenarios' obstacle threshold)
 ROCK_MIN_POINTS = 10  # ... and when this many of a map's points lie on it above that height
 
 

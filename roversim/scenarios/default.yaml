@@ -11,7 +11,7 @@ terrain:
 world:
   gravity_body: moon
 # the main job (`roversim run`): a straight drive of 30 m with 10 % wheel slip, local maps
-# every station at 70 % overlap, registered by the pipeline's default method
+# every station at 70 % overlap, registered as set below
 drive:
   distance_m: 30.0
 slip:
@@ -21,7 +21,8 @@ localmap:
   target_overlap: 0.7
 # registration of consecutive local maps: the study's iterative overlap estimation with
 # point-to-point steps, started from odometry, on the rock points only (5 cm above the local
-# ground); see README "Registration on the default drive" for the measured alternatives
+# ground; the registration default since is 4 cm, this run keeps the 5 cm it was measured with);
+# see docs/results.md, "Registration on the default drive", for the measured alternatives
 registration:
   method: overlap_icp
   inner: point_to_point

@@ -9,12 +9,15 @@ The contract (``docs/registration.md``, "Bring your own method")::
     fn(source, target, init, options) -> pose | {"transform": pose, "verdict": ..., "iterations": n}
 
 ``source`` (N, 3) and ``target`` (M, 3) float64 are the points the built-in methods refine on:
-each map thinned to one random point per ``voxel_m`` voxel, the rock points only when
-``obstacles.min_height_m`` > 0 and both maps have enough of them (z = 0 for ``dof: 2d``).
+the whole maps thinned to one random point per ``voxel_m`` voxel, or, when
+``obstacles.min_height_m`` > 0 and both maps have at least 30 rock points, the raw maps' rock
+points thinned to one per ``obstacles.voxel_m`` voxel (z = 0 for ``dof: 2d``); with an
+initialiser and fewer rock points the plugin is not called (the initialiser's pose stands).
 ``init`` is the 4x4 ``T_target_source`` start: odometry's guess, or the initialiser's pose when
-``initializer`` is ``grid`` or ``fpfh_fgr`` (called once per candidate when ``grid.candidates``
-> 1). ``options`` is a :class:`PluginOptions`. The pose is a finite 4x4 array mapping source
-points into the target frame (its last row ``0 0 0 1``); it is projected onto ``dof`` as the
+``initializer`` is ``grid`` or ``fpfh_fgr`` (called once per start: the grid's candidates, three
+on sparse rocks, and the rock constellation's pose). ``options`` is a :class:`PluginOptions`.
+The pose is a finite 4x4 array mapping source points into the target frame (its last row
+``0 0 0 1``); it is projected onto ``dof`` as the
 Open3D and small_gicp answers are. ``verdict``: a :class:`Verdict`, a status string (``ok``,
 ``degenerate``, ``failed``) or a dict of Verdict fields (``{"status": "degenerate", "axes":
 ["x"]}``), recorded with ``source="plugin"``.
