@@ -26,7 +26,17 @@ Metrics:
 - ``vector_scaling_2`` = ``vector_steps_per_s / single_thread_steps_per_s`` (target: at least
   1.8 on 2 cores);
 - ``vector_vs_default_env``: ``vector_steps_per_s`` over one default environment (all cores
-  to itself) on the same actions.
+  to itself) on the same actions;
+- where the vector's time goes (each worker's ``env.step`` timed inside the worker, on the
+  monotonic clock every process shares): ``vector_worker_step_ms``, a worker's step, mean over
+  the workers; ``vector_slowest_step_ms``, the slower worker's step, which each lock-step vector
+  step waits for; ``vector_sync_ms``, the rest of a vector step (the actions to the workers, the
+  answers back, Gymnasium's stacking); ``vector_contention``, ``vector_worker_step_ms`` over the
+  same step alone (``1000 / single_thread_steps_per_s``);
+- ``vector_lockstep_ceiling``: the scaling the lock-step would allow if each worker stepped as
+  fast as alone: ``n * single / (single + (slowest - mean) + sync)``; what is lost below it is
+  the workers' contention, what is lost above it the waiting for the slower worker and the
+  round trip.
 """
 
 from __future__ import annotations
@@ -165,22 +175,59 @@ def _single(actions: np.ndarray, threads: int) -> float:
         env.close()
 
 
-def _vector(actions: np.ndarray) -> float:
+class _StepClock(gym.Wrapper):
+    """An environment that keeps the wall time of each of its ``step`` and ``reset`` calls
+    (an autoreset step of the vector is a ``reset``), one per vector step."""
+
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+        self.call_seconds: list[float] = []
+
+    def step(self, action):
+        t0 = time.perf_counter()
+        try:
+            return self.env.step(action)
+        finally:
+            self.call_seconds.append(time.perf_counter() - t0)
+
+    def reset(self, **kwargs):
+        t0 = time.perf_counter()
+        try:
+            return self.env.reset(**kwargs)
+        finally:
+            self.call_seconds.append(time.perf_counter() - t0)
+
+
+def _clocked_env(**kwargs) -> gym.Env:
+    """A vector worker's environment (the spawned process imports this module, so roversim)."""
+    return _StepClock(gym.make(ENV_ID, **kwargs))
+
+
+def _vector(actions: np.ndarray) -> tuple[float, dict[str, float]]:
     """Environment steps per second of an ``AsyncVectorEnv`` of ``actions.shape[1]``
-    single-thread environments (start-up and the first resets excluded)."""
+    single-thread environments (start-up and the first resets excluded), and where a vector
+    step's time goes (milliseconds): the workers' own steps (mean and slowest) and the rest."""
     n = actions.shape[1]
-    make = functools.partial(gym.make, "roversim:" + ENV_ID, threads=1)  # imports roversim
+    make = functools.partial(_clocked_env, threads=1)
     envs = gym.vector.AsyncVectorEnv([make] * n, context="spawn")  # fresh processes
     try:
         envs.reset(seed=0)
         for a in actions[:10]:
             envs.step(a)
+        walls = []
         t0 = time.perf_counter()
         for a in actions:
+            t = time.perf_counter()
             envs.step(a)
-        return n * len(actions) / (time.perf_counter() - t0)
+            walls.append(time.perf_counter() - t)
+        sps = n * len(actions) / (time.perf_counter() - t0)
+        own = np.array([c[-len(actions):] for c in envs.get_attr("call_seconds")]) * 1e3
     finally:
         envs.close()
+    vector_ms = 1e3 * float(np.mean(walls))
+    slowest = float(own.max(axis=0).mean())
+    return sps, {"vector_worker_step_ms": float(own.mean()), "vector_slowest_step_ms": slowest,
+                 "vector_sync_ms": vector_ms - slowest}
 
 
 def run() -> dict[str, float]:
@@ -194,9 +241,15 @@ def run() -> dict[str, float]:
     out["reset_first_s"], out["reset_s"] = _resets()
     space = gym.make(ENV_ID).action_space
     acts = _actions(space, VECTOR_STEPS, 2)
-    out["vector_steps_per_s"] = _vector(acts)
+    out["vector_steps_per_s"], parts = _vector(acts)
     out["single_thread_steps_per_s"] = _single(acts, threads=1)
     out["vector_scaling_2"] = out["vector_steps_per_s"] / out["single_thread_steps_per_s"]
+    single_ms = 1e3 / out["single_thread_steps_per_s"]
+    out.update(parts)
+    out["vector_contention"] = parts["vector_worker_step_ms"] / single_ms
+    wait = parts["vector_slowest_step_ms"] - parts["vector_worker_step_ms"]
+    out["vector_lockstep_ceiling"] = acts.shape[1] * single_ms / (single_ms + wait
+                                                                   + parts["vector_sync_ms"])
     out["vector_vs_default_env"] = out["vector_steps_per_s"] / _single(acts, threads=0)
     try:
         gym.spec("roversim/LunarNavMapped-v0")

@@ -57,7 +57,9 @@ def wilson_interval(successes: int, trials: int, z: float = Z95) -> tuple[float,
     denom = 1.0 + z * z / trials
     centre = (p + z * z / (2 * trials)) / denom
     half = z * math.sqrt(p * (1 - p) / trials + z * z / (4 * trials * trials)) / denom
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # 0 of n starts at 0 and n of n ends at 1 exactly (centre -/+ half leaves rounding there)
+    return (0.0 if successes == 0 else max(0.0, centre - half),
+            1.0 if successes == trials else min(1.0, centre + half))
 
 
 def _mean_sd(values: Sequence[float]) -> tuple[int, float, float]:
@@ -155,12 +157,43 @@ def station_interval(flags: Sequence[bool], clusters: Sequence[Hashable],
     return min(lo, wlo), max(hi, whi)
 
 
+def newcombe_paired_interval(flags_a: Sequence[bool], flags_b: Sequence[bool],
+                             level: float = 0.95) -> tuple[float, float]:
+    """Interval of the difference of two paired rates (a minus b) from the Wilson intervals of
+    the two rates: Newcombe's hybrid score interval for paired data (Newcombe 1998, Statistics
+    in Medicine 17:2635, method 10, with its continuity-corrected correlation phi). Unlike a
+    bootstrap it keeps a width where the outcomes leave nothing to resample: with no trial that
+    the two treatments decide differently, 0 of n against 0 of n gives minus to plus Wilson's
+    upper bound of 0 of n. It assumes independent pairs."""
+    _check_level(level)
+    a, b = _flags(flags_a, "flags_a"), _flags(flags_b, "flags_b")
+    if len(a) != len(b):
+        raise ValueError("flags_a and flags_b must have one entry per paired trial")
+    n = len(a)
+    if n == 0:
+        return -1.0, 1.0
+    both, only_a = int((a * b).sum()), int((a * (1 - b)).sum())
+    only_b, neither = int(((1 - a) * b).sum()), int(((1 - a) * (1 - b)).sum())
+    z = float(NormalDist().inv_cdf(0.5 + level / 2.0))
+    p1, p2 = (both + only_a) / n, (both + only_b) / n
+    l1, u1 = wilson_interval(both + only_a, n, z)
+    l2, u2 = wilson_interval(both + only_b, n, z)
+    margins = (both + only_a) * (only_b + neither) * (both + only_b) * (only_a + neither)
+    cross = both * neither - only_a * only_b
+    cross = cross - n / 2.0 if cross > n / 2.0 else min(cross, 0)
+    phi = cross / math.sqrt(margins) if margins > 0 else 0.0
+    low = math.sqrt(max((p1 - l1) ** 2 - 2 * phi * (p1 - l1) * (u2 - p2) + (u2 - p2) ** 2, 0.0))
+    high = math.sqrt(max((u1 - p1) ** 2 - 2 * phi * (u1 - p1) * (p2 - l2) + (p2 - l2) ** 2, 0.0))
+    return max(-1.0, p1 - p2 - low), min(1.0, p1 - p2 + high)
+
+
 def paired_cluster_difference(flags_a: Sequence[bool], flags_b: Sequence[bool],
                               clusters: Sequence[Hashable], rng: np.random.Generator,
                               n_boot: int = 2000, level: float = 0.95
                               ) -> tuple[float, float, float]:
-    """Difference of two paired rates (a minus b) and its percentile-bootstrap interval,
-    resampling whole clusters.
+    """Difference of two paired rates (a minus b) and its interval: the wider, bound by bound,
+    of a percentile bootstrap resampling whole clusters and Newcombe's paired interval
+    (:func:`newcombe_paired_interval`).
 
     ``flags_a[i]`` and ``flags_b[i]`` are the outcomes of the same trial under two treatments
     (two rock shapes on the same station and initial error), ``clusters[i]`` its cluster (the
@@ -168,7 +201,9 @@ def paired_cluster_difference(flags_a: Sequence[bool], flags_b: Sequence[bool],
     the difference of the pooled rates over the same draw, so what the two treatments share
     (the station's rocks) cancels: the interval is narrower than one from two independent
     rates whenever the outcomes are positively correlated (Davison & Hinkley 1997, section 3.8,
-    for the cluster bootstrap)."""
+    for the cluster bootstrap). The bootstrap alone collapses to a point where the two
+    treatments decide every trial alike (0 of 16 against 0 of 16 gave "+0.0 .. +0.0"); as for
+    :func:`station_interval`, clustering can only widen the independent-pairs interval."""
     _check_level(level, n_boot)
     a, b = _flags(flags_a, "flags_a"), _flags(flags_b, "flags_b")
     if len(a) != len(b) or len(a) != len(clusters):
@@ -182,4 +217,5 @@ def paired_cluster_difference(flags_a: Sequence[bool], flags_b: Sequence[bool],
     diffs = (sa[pick].sum(axis=1) - sb[pick].sum(axis=1)) / size[pick].sum(axis=1)
     q = (1.0 - level) / 2.0
     lo, hi = np.quantile(diffs, [q, 1.0 - q])
-    return float((a.sum() - b.sum()) / len(a)), float(lo), float(hi)
+    nlo, nhi = newcombe_paired_interval(a, b, level)
+    return float((a.sum() - b.sum()) / len(a)), min(float(lo), nlo), max(float(hi), nhi)

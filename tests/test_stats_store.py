@@ -20,6 +20,18 @@ def test_wilson_interval_reference_values(k, n, lo, hi):
     assert a == pytest.approx(lo, abs=6e-4) and b == pytest.approx(hi, abs=6e-4)
 
 
+def test_wilson_interval_ends_exactly_at_the_bounds_of_a_rate():
+    """0 of n starts at 0 and n of n ends at 1, not at a rounding error beside them (0 of 16
+    gave a lower bound of 5.55e-17); the other ends are the closed form z^2 / (n + z^2)."""
+    from roversim.stats import Z95
+
+    for n in (1, 16, 1000, 12345):
+        u = Z95 ** 2 / (n + Z95 ** 2)
+        assert wilson_interval(0, n)[0] == 0.0 and wilson_interval(n, n)[1] == 1.0
+        assert wilson_interval(0, n)[1] == pytest.approx(u, rel=1e-12)
+        assert wilson_interval(n, n)[0] == pytest.approx(1 - u, rel=1e-12)
+
+
 def test_wilson_interval_coverage_by_simulation():
     rng = np.random.default_rng(0)
     p, n = 0.1, 50
@@ -133,13 +145,42 @@ def test_paired_difference_covers_a_known_difference_and_pairing_narrows_it():
     assert narrower == reps  # shared stations cancel in the paired difference
 
 
-def test_paired_difference_of_identical_outcomes_is_exactly_zero():
+def test_paired_difference_of_identical_outcomes_is_zero_with_an_interval_of_some_width():
+    """Where the two treatments decide every trial alike the bootstrap has nothing to resample
+    (it gave 0 .. 0); the interval is Newcombe's: 0 of 16 against 0 of 16 spans minus to plus
+    Wilson's upper bound of 0 of 16, z^2 / (16 + z^2) in closed form, and identical mixed
+    outcomes keep a narrow interval around 0."""
     import numpy as np
 
-    from roversim.stats import paired_cluster_difference
+    from roversim.stats import Z95, newcombe_paired_interval, paired_cluster_difference
 
+    st = np.repeat(np.arange(4), 4)
+    u = Z95 ** 2 / (16 + Z95 ** 2)
+    d, lo, hi = paired_cluster_difference([0] * 16, [0] * 16, st, np.random.default_rng(0))
+    assert d == 0.0 and lo == pytest.approx(-u, abs=1e-12) and hi == pytest.approx(u, abs=1e-12)
+    assert newcombe_paired_interval([1] * 16, [1] * 16) == pytest.approx((-u, u), abs=1e-12)
     a, _, st = _clustered(np.random.default_rng(13))
-    assert paired_cluster_difference(a, a, st, np.random.default_rng(0)) == (0.0, 0.0, 0.0)
+    d, lo, hi = paired_cluster_difference(a, a, st, np.random.default_rng(0))
+    assert d == 0.0 and lo < 0.0 < hi and hi - lo < 0.1
+
+
+def test_newcombe_paired_interval_holds_its_coverage_on_independent_pairs():
+    """Pairs drawn independently with correlated outcomes (a shared latent draw): the 95 %
+    interval covers the true difference in at least 93 % of 2,000 studies of 40 pairs, at a
+    difference of 0 and of 0.15 (Newcombe 1998 reports method 10 close to nominal at such n)."""
+    import numpy as np
+
+    from roversim.stats import newcombe_paired_interval
+
+    rng = np.random.default_rng(21)
+    for pa, pb in ((0.5, 0.5), (0.8, 0.65)):
+        hits, reps = 0, 2000
+        for _ in range(reps):
+            u = rng.uniform(size=40)
+            v = np.where(rng.uniform(size=40) < 0.6, u, rng.uniform(size=40))  # correlated
+            lo, hi = newcombe_paired_interval(u < pa, v < pb)
+            hits += lo <= pa - pb <= hi
+        assert 0.93 <= hits / reps <= 0.99
 
 
 def test_cluster_labels_of_different_kinds_stay_apart_and_numbers_are_one():
