@@ -80,15 +80,22 @@ def mean_interval(values: Sequence[float], z: float = Z95) -> tuple[float, float
     return m, m - half, m + half
 
 
-def t_interval(values: Sequence[float], level: float = 0.95) -> tuple[float, float, float]:
+def t_interval(values: Sequence[float], level: float = 0.95,
+               bounds: tuple[float, float] = (-math.inf, math.inf)) -> tuple[float, float, float]:
     """Mean and its Student-t interval (two-sided ``level``): for a handful of samples, where
-    the normal interval of :func:`mean_interval` is too narrow (n = 4: t = 3.18, not 1.96)."""
+    the normal interval of :func:`mean_interval` is too narrow (n = 4: t = 3.18, not 1.96).
+    ``bounds``: the range the quantity cannot leave (a fraction's [0, 1], an error's
+    [0, inf)); the interval is cut to it, which drops only impossible values (two drives'
+    fractions gave -1.02 to 2.68)."""
     _check_level(level)
     n, m, sd = _mean_sd(values)
     from scipy.stats import t as student_t  # on first use: scipy.stats takes 0.9 s to import
 
     half = float(student_t.ppf(0.5 + level / 2.0, n - 1)) * sd / math.sqrt(n) if n > 1 else math.nan
-    return m, m - half, m + half
+    lo, hi = m - half, m + half
+    if math.isfinite(half):
+        lo, hi = max(lo, bounds[0]), min(hi, bounds[1])
+    return m, lo, hi
 
 
 def rate_summary(flags: Iterable[bool]) -> dict[str, float]:

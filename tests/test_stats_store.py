@@ -40,6 +40,19 @@ def test_wilson_interval_coverage_by_simulation():
     assert 0.93 <= cover <= 0.97
 
 
+def test_t_interval_is_cut_to_the_quantity_s_range_and_only_there():
+    """Two drives' fractions 0.66 and 1.0: Student's t (12.71 at one degree of freedom) gives
+    0.83 -/+ 12.71 * 0.24 / sqrt(2), cut to [0, 1]; unbounded it is the closed form."""
+    from roversim.stats import t_interval
+
+    m, lo, hi = t_interval([0.66, 1.0])
+    half = 12.706204736 * np.std([0.66, 1.0], ddof=1) / np.sqrt(2)
+    assert m == pytest.approx(0.83) and (lo, hi) == pytest.approx((0.83 - half, 0.83 + half))
+    assert t_interval([0.66, 1.0], bounds=(0.0, 1.0)) == pytest.approx((0.83, 0.0, 1.0))
+    assert t_interval([0.4, 0.5, 0.6], bounds=(0.0, 1.0)) == pytest.approx(t_interval([0.4, 0.5, 0.6]))
+    assert np.isnan(t_interval([0.5], bounds=(0.0, 1.0))[1])
+
+
 def test_mean_interval():
     m, lo, hi = mean_interval([1.0, 2.0, 3.0, 4.0])
     assert m == 2.5 and lo < 2.5 < hi

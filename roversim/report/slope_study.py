@@ -73,9 +73,11 @@ def _clean(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def _interval(values: list[float]) -> dict[str, Any]:
+def _interval(values: list[float], bounds: tuple[float, float] = (-math.inf, math.inf)
+              ) -> dict[str, Any]:
+    """Mean and Student-t 95 % interval of the finite values, cut to ``bounds``."""
     v = [x for x in values if math.isfinite(x)]
-    m, lo, hi = t_interval(v)
+    m, lo, hi = t_interval(v, bounds=bounds)
     return {"mean": _clean(m), "ci95_low": _clean(lo), "ci95_high": _clean(hi), "n": len(v)}
 
 
@@ -113,7 +115,8 @@ def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, 
                     "drives": len(rs),
                     "steady_slip": _interval([cell_float(r, "steady_slip") for r in rs]),
                     "step_slip_median": _interval([cell_float(r, "steady_step_slip_median") for r in rs]),
-                    "sinkage_m": _interval([cell_float(r, "sinkage_mean_m") for r in rs]),
+                    "sinkage_m": _interval([cell_float(r, "sinkage_mean_m") for r in rs],
+                                           (0.0, math.inf)),
                     "climbed_fraction": {"rate": rate["rate"], "ci95_low": rate["ci95_low"],
                                          "ci95_high": rate["ci95_high"], "n": rate["trials"]},
                     "end_reasons": dict(ends),

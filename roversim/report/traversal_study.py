@@ -65,11 +65,21 @@ DRIVE_METRICS = ("measured_slip", "map_cells_within_tolerance_true_poses",
                  "map_rock_f1_true_poses")  # a property of the drive: one line, not one per method
 
 
-def _interval(values: list[float]) -> dict[str, float | int]:
-    """Mean and Student-t 95 % interval of the finite values: a sweep has a handful of seeds
-    per cell (8-20), where the normal interval is too narrow (by 17 % at 8)."""
+FRACTION, NONNEGATIVE = (0.0, 1.0), (0.0, math.inf)
+RANGES = {  # what a metric's interval cannot leave (others, e.g. slip and reductions: none)
+    "final_position_error_m": NONNEGATIVE, "final_heading_error_deg": (0.0, 180.0),
+    "map_rmse_m": NONNEGATIVE, "seconds": NONNEGATIVE, "converged_fraction": FRACTION,
+    "accepted_fraction": FRACTION,
+    **{k: FRACTION for k in METRICS if k.startswith("map_") and k != "map_rmse_m"},
+}
+
+
+def _interval(values: list[float], bounds: tuple[float, float] = (-math.inf, math.inf)
+              ) -> dict[str, float | int]:
+    """Mean and Student-t 95 % interval of the finite values, cut to ``bounds``: a sweep has a
+    handful of seeds per cell (8-20), where the normal interval is too narrow (by 17 % at 8)."""
     v = [x for x in values if math.isfinite(x)]
-    m, lo, hi = t_interval(v)
+    m, lo, hi = t_interval(v, bounds=bounds)
     return {"mean": m, "ci95_low": lo, "ci95_high": hi, "n": len(v)}
 
 
@@ -126,7 +136,8 @@ def summarize(scen, rows: list[dict[str, str]], trials_total: int) -> dict[str, 
                 use = odo_col if m == BASELINE else col
                 if use is None:
                     continue
-                g[key] = _interval([cell_float(r, use) for r in rs])
+                g[key] = _interval([cell_float(r, use) for r in rs],
+                                   RANGES.get(key, (-math.inf, math.inf)))
             if m != BASELINE:
                 paired = [cell_float(base[int(r["seed_id"])], "final_position_error_odometry_m")
                           - cell_float(r, "final_position_error_m") for r in rs if int(r["seed_id"]) in base]
