@@ -336,6 +336,16 @@ def test_run_over_seeds_gives_each_seeds_run_and_their_median(tmp_path, small):
         assert p["final_position_error_odometry_m"] == pytest.approx(odom_err, abs=2e-6)
         assert p["final_position_error_per_100m_odometry_m"] == pytest.approx(100 * odom_err / d,
                                                                             rel=1e-4)
+        # the registered final error, from the corrected poses written beside the true ones
+        true_last = list(csv.DictReader((out / f"seed_{s}" / "localmaps" / "poses.csv").open()))[-1]
+        corr = list(csv.DictReader((out / f"seed_{s}" / "localmaps" / "poses_corrected.csv").open()))
+        assert len(corr) == p["local_maps"] and corr[-1]["index"] == true_last["index"]
+        dyaw = math.degrees(float(corr[-1]["yaw_rad"]) - float(true_last["yaw_rad"]))
+        assert p["final_position_error_corrected_m"] == pytest.approx(math.hypot(
+            float(corr[-1]["x_m"]) - float(true_last["x_m"]),
+            float(corr[-1]["y_m"]) - float(true_last["y_m"])), abs=2e-6)
+        assert p["final_heading_error_corrected_deg"] == pytest.approx(
+            abs((dyaw + 180) % 360 - 180), abs=1e-4)
     for key, m in summary["metrics"].items():
         vals = []
         for s in (3, 4, 5):

@@ -13,6 +13,7 @@ from roversim.commands.drive import write_drive_outputs
 from roversim.config import Scenario
 from roversim.experiments.traversal import OnlineMapping, drive, final_errors
 from roversim.io import write_json, write_npz, write_text
+from roversim.mapping.capture import write_base_poses
 from roversim.mapping.gridmap import map_error
 from roversim.mapping.metrics import SUCCESS_ERROR_M
 from roversim.mapping.pipeline import MappingPipeline
@@ -83,6 +84,8 @@ def run_job(scen: Scenario, out: Path, show_progress: bool = False) -> dict[str,
         "versions": versions(),
     }
     write_drive_outputs(trav, out)
+    write_base_poses(out / "localmaps" / "poses_corrected.csv", [m.index for m in pipe.maps],
+                     pipe.poses("corrected"))
     write_npz(out / "global_map.npz", **grid.to_npz_dict())
     plot_global_map(grid, trav.log, {"true": pipe.poses("true"), "odom": pipe.poses("odom"),
                                      "corrected": pipe.poses("corrected")},

@@ -11,6 +11,9 @@ with the previous map (``roversim.mapping.stations``). :meth:`StationCapture.wri
   pose), ``odom_x_m, odom_y_m, odom_yaw_rad`` (odometry), ``overlap_prev`` (achieved overlap
   with the previous map, NaN for the first), ``odom_z_m, odom_roll_rad, odom_pitch_rad,
   n_points``.
+
+:func:`write_base_poses` writes other poses of the same maps in the true pose's columns
+(``roversim run``: ``localmaps/poses_corrected.csv``, the poses the registration gave).
 """
 
 from __future__ import annotations
@@ -230,6 +233,19 @@ class StationCapture:
                             "nan" if math.isnan(ov) else f"{ov:.4f}",
                             f"{To[2, 3]:.6f}", f"{ro[0]:.6f}", f"{ro[1]:.6f}", len(lm)])
         return d
+
+
+BASE_POSE_COLUMNS = POSE_COLUMNS[:7]
+
+
+def write_base_poses(path: str | Path, indices: Iterable[int], poses: Iterable[np.ndarray]) -> None:
+    """``index, x_m, y_m, z_m, roll_rad, pitch_rad, yaw_rad`` of each map's 4x4 base pose."""
+    Path(path).parent.mkdir(parents=True, exist_ok=True)
+    with atomic_writer(path) as f:
+        w = csv.writer(f, lineterminator="\n")
+        w.writerow(BASE_POSE_COLUMNS)
+        for k, T in zip(indices, poses):
+            w.writerow([k, *(f"{v:.6f}" for v in (*T[:3, 3], *rpy_from_matrix(T[:3, :3])))])
 
 
 def read_poses_csv(path: str | Path) -> list[dict[str, float]]:
