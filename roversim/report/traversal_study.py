@@ -44,7 +44,8 @@ METRICS = {  # summary key: (method's column, odometry's column)
     "final_heading_error_deg": ("final_heading_error_deg", "final_heading_error_odometry_deg"),
     "map_rmse_m": ("map_rmse_m", "map_rmse_odometry_m"),
     "converged_fraction": ("converged_fraction", None),
-    "accepted_fraction": ("accepted_fraction", None),
+    "accepted_fraction": ("accepted_fraction", None),  # the pairs the pipeline used
+    "success_fraction": ("success_fraction", None),  # the pairs whose estimate is a success
     "measured_slip": ("measured_slip", "measured_slip"),
     "seconds": ("seconds", None),
     # the Lunar Autonomy Challenge's map score (roversim.mapping.map_score) ...
@@ -69,7 +70,7 @@ FRACTION, NONNEGATIVE = (0.0, 1.0), (0.0, math.inf)
 RANGES = {  # what a metric's interval cannot leave (others, e.g. slip and reductions: none)
     "final_position_error_m": NONNEGATIVE, "final_heading_error_deg": (0.0, 180.0),
     "map_rmse_m": NONNEGATIVE, "seconds": NONNEGATIVE, "converged_fraction": FRACTION,
-    "accepted_fraction": FRACTION,
+    "accepted_fraction": FRACTION, "success_fraction": FRACTION,
     **{k: FRACTION for k in METRICS if k.startswith("map_") and k != "map_rmse_m"},
 }
 
@@ -169,10 +170,10 @@ def summary_markdown(s: dict[str, Any]) -> str:
              "| " + " | ".join(keys + ["method", "drives", "final position error [m]",
                                        "reduction vs odometry [m]", "final heading error [deg]",
                                        "map RMSE [cm]", f"cells within {s['map_tolerance_cm']} cm",
-                                       "rock F1 (true poses)", "converged",
+                                       "rock F1 (map from the true poses)", "converged",
                                        "pairs ok / degenerate / failed / not registered",
-                                       "measured slip"]) + " |",
-             "|" + "---|" * (len(keys) + 11)]
+                                       "pairs used; within 5 cm, 0.5 deg", "measured slip"]) + " |",
+             "|" + "---|" * (len(keys) + 12)]
     for g in s["groups"]:
         vals = [str(g["values"][k]) for k in keys]
         lines.append("| " + " | ".join(vals + [
@@ -187,9 +188,18 @@ def summary_markdown(s: dict[str, Any]) -> str:
             format_interval(g.get("converged_fraction"), 1.0, 2),
             " / ".join(str(n) for n in g["pairs_verdicts"].values()) if "pairs_verdicts" in g
             else "-",
-            format_interval(g.get("measured_slip"), 1.0, 3)]) + " |")
+            _used(g), format_interval(g.get("measured_slip"), 1.0, 3)]) + " |")
     lines += ["", versions_line(s.get("versions"))]
     return "\n".join(lines) + "\n"
+
+
+def _used(g: dict[str, Any]) -> str:
+    """The mean share of a drive's pairs the pipeline used, and of those whose relative pose
+    it ends with (registered or odometry's) is within 5 cm and 0.5 deg of the truth."""
+    a, b = g.get("accepted_fraction"), g.get("success_fraction")
+    if not a or not a["n"] or not b or not b["n"]:
+        return "-"
+    return f"{100 * a['mean']:.0f} %, {100 * b['mean']:.0f} %"
 
 
 def _safe(name: str) -> str:
