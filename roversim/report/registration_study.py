@@ -298,6 +298,7 @@ def plot_convergence(summary: dict[str, Any], path: Path) -> None:
     methods = list(dict.fromkeys(g["method"] for g in groups))
     fig, ax = subplots(figsize=(max(6, 1.2 * len(shapes) * max(1, len(methods)) / 1.5), 4.5))
     width = 0.8 / max(1, len(methods))
+    marked = False  # the triangles mean the same on every method's bar: one legend entry
     for j, m in enumerate(methods):
         xs, ys, lo, hi, inf = [], [], [], [], []
         for i, sh in enumerate(shapes):
@@ -313,8 +314,10 @@ def plot_convergence(summary: dict[str, Any], path: Path) -> None:
         ax.bar(xs, ys, width=width * 0.9, yerr=[lo, hi], capsize=3, label=m)
         if inf:
             ax.plot([x for x, _ in inf], [r for _, r in inf], "v", color="darkorange", ms=7,
-                    label=f"{m}: pairs with >= {INFORMATIVE_ROCKS} rocks in both maps"
-                    if j == 0 else None)
+                    markeredgecolor="black",
+                    label=None if marked else f"on each bar: its pairs with >= {INFORMATIVE_ROCKS} "
+                    "rocks in both maps")
+            marked = True
     refs = [(i, next(g["reference_rate"] for g in groups if g["shape"] == sh))
             for i, sh in enumerate(shapes)]
     refs = [(i, r) for i, r in refs if r is not None]
