@@ -183,8 +183,11 @@ def test_report_tables_and_figures(reference):
 
 
 def test_summary_means_and_intervals_across_seeds(tmp_path):
-    """Per combination and method: the mean across seeds and its normal 95 % interval; the
-    baseline from each drive's odometry columns; the paired reduction on the same drives."""
+    """Per combination and method: the mean across seeds and its Student-t 95 % interval; the
+    baseline from each drive's odometry columns; the paired reduction on the same drives; the
+    same summary whatever order the rows come in."""
+    import json
+
     from roversim.report.traversal_study import summarize
 
     scen = load_scenario(_scenario(tmp_path, SWEEP.replace("seeds: 1", "seeds: 4")))
@@ -195,11 +198,15 @@ def test_summary_means_and_intervals_across_seeds(tmp_path):
     for c in (0, 1):
         for k in range(4):
             for m, e in (("none", odo[c][k]), ("default", reg[c][k])):
-                rows.append({"combo_id": str(c), "seed_id": str(k), "method": m, "error": "",
-                             "slip.ratio": ["0.0", "0.3"][c],
+                rows.append({"trial_id": str(len(rows)), "combo_id": str(c), "seed_id": str(k),
+                             "method": m, "error": "", "slip.ratio": ["0.0", "0.3"][c],
                              "final_position_error_odometry_m": str(odo[c][k]),
                              "final_position_error_m": str(e)})
-    s = summarize(scen, rows, len({r["combo_id"] + "/" + r["seed_id"] for r in rows}) * 2)
+    s = summarize(scen, rows, len(rows))
+    assert len(s["groups"]) == 4  # two combinations x (odometry, default)
+    # the rows in the order workers finished them: the same summary to the last bit
+    shuffled = [rows[i] for i in np.random.default_rng(0).permutation(len(rows))]
+    assert json.dumps(summarize(scen, shuffled, len(rows)), default=str) == json.dumps(s, default=str)
     for g in s["groups"]:
         c = g["combo_id"]
         v = np.array(odo[c] if g["method"] == "none" else reg[c])

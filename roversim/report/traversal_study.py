@@ -106,7 +106,8 @@ def _verdict_totals(rows: list[dict[str, str]]) -> dict[str, int]:
     for v in ("ok", "degenerate", "failed"):
         counts = (cell_float(r, f"pairs_{v}") for r in rows)
         out[v] = int(sum(c for c in counts if math.isfinite(c)))
-    out["not_registered"] = int(sum(cell_float(r, "pairs") for r in rows)) - sum(out.values())
+    pairs = (cell_float(r, "pairs") for r in rows)
+    out["not_registered"] = int(sum(p for p in pairs if math.isfinite(p))) - sum(out.values())
     return out
 
 

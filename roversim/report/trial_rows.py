@@ -10,7 +10,9 @@ from typing import Any
 def unique_trials(rows: Iterable[dict[str, str]], key: str = "trial_id") -> list[dict[str, str]]:
     """One row per trial id (the first written, as :meth:`TrialStore.open` keeps), dropping
     rows without an integer id or with missing cells (a torn line): a summary must never count
-    a trial twice, whatever wrote the file."""
+    a trial twice, whatever wrote the file. In trial-id order: the file holds the trials in the
+    order the workers finished them, and a summary's sums must not depend on that (floating-point
+    sums in another order differ in the last digits)."""
     seen: set[int] = set()
     out = []
     for r in rows:
@@ -21,8 +23,8 @@ def unique_trials(rows: Iterable[dict[str, str]], key: str = "trial_id") -> list
         if tid in seen or None in r.values() or None in r:
             continue
         seen.add(tid)
-        out.append(r)
-    return out
+        out.append((tid, r))
+    return [r for _, r in sorted(out, key=lambda t: t[0])]
 
 
 def cell_float(row: dict[str, str], key: str | None) -> float:
