@@ -3,13 +3,17 @@
 Each sub-command lives in ``roversim/commands/<name>.py`` with ``add_parser(subparsers)`` and
 ``run(args) -> int``. Exit status: 0 done; 2 a user's mistake (:class:`ConfigError`, a bad
 flag: one line on stderr, never a traceback, nothing written); 3 a drive that ended stuck,
-tipped over or timed out (its outputs are written and say so); 130 interrupted.
+tipped over or timed out (its outputs are written and say so); 130 interrupted (Ctrl-C), 143
+terminated (SIGTERM, as a batch system or ``timeout`` sends it): both leave what an interrupt
+leaves, a resumable sweep and no half-written folder.
 """
 
 from __future__ import annotations
 
 import argparse
+import signal
 import sys
+import threading
 import warnings
 
 from roversim.commands import drive, nav, run, scenarios, sweep, terrain, train, trial
@@ -62,15 +66,29 @@ def _warning_line(message, category, filename, lineno, file=None, line=None) -> 
     sys.stderr.write(f"roversim: warning: {message}\n")
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where the program is so that it unwinds as an interrupt does: staging
+    folders removed, a sweep's finished trials kept, its workers stopped."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     warnings.showwarning = _warning_line
+    if threading.current_thread() is threading.main_thread():
+        signal.signal(signal.SIGTERM, _terminate)
     try:
         return int(args.func(args) or 0)
     except ConfigError as e:
         sys.stderr.write(f"roversim {args.command}: error: {_naming_the_scenario(e, args)}\n")
         return 2
+    except Terminated:
+        sys.stderr.write("roversim: terminated\n")
+        return 143
     except KeyboardInterrupt:
         sys.stderr.write("roversim: interrupted\n")
         return 130

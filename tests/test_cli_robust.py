@@ -147,6 +147,34 @@ def test_a_run_that_fails_midway_leaves_nothing(tmp_path, small):
     nothing_written(tmp_path, "o")
 
 
+@pytest.mark.parametrize("sig, code, word", [("SIGTERM", 143, "terminated"),
+                                             ("SIGINT", 130, "interrupted")])
+def test_a_run_stopped_by_a_signal_leaves_nothing(tmp_path, small, sig, code, word):
+    """SIGTERM (a batch system's or ``timeout``'s stop) unwinds as Ctrl-C does: once the job
+    has its staging folder, the signal ends it with its own status and one line, and neither
+    the output folder nor the staging folder is left (SIGTERM used to leave the staging one)."""
+    import signal
+    import time
+
+    p = subprocess.Popen([sys.executable, "-m", "roversim", "run", str(small(2.5)), "--out",
+                          str(tmp_path / "o")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                         text=True)
+    try:
+        deadline = time.monotonic() + 120
+        while not [q for q in tmp_path.iterdir() if q.name.startswith(".o.partial-")]:
+            assert p.poll() is None and time.monotonic() < deadline, p.communicate()
+            time.sleep(0.05)
+        time.sleep(1.0)  # into the job's work
+        p.send_signal(getattr(signal, sig))
+        _, err = p.communicate(timeout=60)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    assert p.returncode == code, err
+    assert err.strip().splitlines()[-1] == f"roversim: {word}" and "Traceback" not in err
+    nothing_written(tmp_path, "o")
+
+
 # --- values out of range, before any work -----------------------------------------------------
 
 def test_slip_of_one_is_refused_for_the_main_job(tmp_path):
