@@ -253,6 +253,17 @@ def test_work_of_more_than_a_day_is_refused_with_its_time(tmp_path, extra):
     nothing_written(tmp_path, "o")
 
 
+@pytest.mark.parametrize("seeds, words", [("1000000000", ("--seeds", "1 to 100,000")),
+                                          ("100000", ("100,000 seeds", "more than a day"))])
+def test_too_many_seeds_are_refused_before_anything_is_written(tmp_path, small, seeds, words):
+    """``run --seeds 10^9`` built a billion-entry task list (0.7 GB a second) before saying a
+    word; 100,000 seeds of a 7 s run are 8 days, which a single run of that length would be
+    refused for: both one line and exit 2 at once, no output folder."""
+    one_line_exit_2(cli("run", str(small(2.5)), "--seeds", seeds, "--workers", "1", "--out",
+                        str(tmp_path / "o")), *words)
+    nothing_written(tmp_path, "o")
+
+
 def test_the_map_cells_are_those_of_the_drive_and_the_cameras_reach():
     """The run's maps cover the drive and the camera's reach on every side: (30 + 2 x 6) m by
     2 x 6 m for the default 30 m drive and 6 m camera, at 10 cm (grid) and 15 cm (score)

@@ -56,14 +56,19 @@ def out_dir(args: argparse.Namespace) -> Path:
 
 
 def preflight(args: argparse.Namespace, scen: Scenario, command: str, *,
-              capture: bool = False, slip_flag: str | None = None, workers: int = 1) -> None:
+              capture: bool = False, slip_flag: str | None = None, workers: int = 1,
+              jobs: int = 1) -> None:
     """Refuse, before any work, a job that cannot plan its stations or would not fit (with
-    ``workers`` copies of it running at once)."""
+    ``workers`` copies of it running at once, ``jobs`` of them in all: the time is that of
+    ``ceil(jobs / workers)`` one after another)."""
     if capture or command == "run":
         check_plannable_slip(scen, slip_flag)
     est = estimate(scen, command, capture=capture)
     what = command if workers == 1 else f"{command} on {workers} workers"
-    check_fits(replace(est, memory_bytes=est.memory_bytes * workers), what,
+    if jobs > 1:
+        what = f"{command} of {jobs:,} seeds on {workers} worker(s)"
+    check_fits(replace(est, memory_bytes=est.memory_bytes * workers,
+                       seconds=est.seconds * -(-jobs // workers)), what,
                force=getattr(args, "force", False))
     if est.seconds > 120:
         say(args, f"roversim {command}: estimated {est.describe()}")

@@ -35,6 +35,8 @@ from roversim.report.provenance import versions_line
 from roversim.report.run_figs import plot_seed_metrics
 from roversim.versions import versions
 
+MAX_SEEDS = 100_000  # seeds of one ``run --seeds``: each is minutes of work; more is a sweep's job
+
 #: (summary.json key, label, unit, scale to the unit)
 METRICS = (
     ("final_position_error_corrected_m", "final position error, registered", "m", 1.0),
@@ -87,8 +89,9 @@ def run_seeds(args: argparse.Namespace, scen: Scenario, slip_flag: str | None) -
     """Run the seeds not yet done, then write the summary; exit 3 if a drive failed."""
 
     n = args.seeds
-    if n < 1:
-        raise ConfigError("must be at least 1", key="--seeds", value=n)
+    if not 1 <= n <= MAX_SEEDS:
+        raise ConfigError("out of range", key="--seeds", value=n,
+                          allowed=f"1 to {MAX_SEEDS:,} (a run takes minutes; more is a sweep)")
     if args.workers is not None and args.workers < 1:
         raise ConfigError("must be at least 1", key="--workers", value=args.workers)
     if scen.seed + n > SEED_LIMIT:
@@ -97,7 +100,7 @@ def run_seeds(args: argparse.Namespace, scen: Scenario, slip_flag: str | None) -
                           f"from seed {scen.seed} (seeds are below 2^63)")
     out = out_dir(args)
     workers = min(n, args.workers or os.cpu_count() or 1)
-    preflight(args, scen, "run", slip_flag=slip_flag, workers=workers)
+    preflight(args, scen, "run", slip_flag=slip_flag, workers=workers, jobs=n)
     data = scen.model_dump(mode="json")
     text = yaml.safe_dump({k: v for k, v in data.items() if k != "seed"}, sort_keys=False)
     out.mkdir(parents=True, exist_ok=True)
