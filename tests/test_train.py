@@ -46,12 +46,16 @@ def test_report_refuses_a_folder_that_is_not_a_run(tmp_path, capsys):
     assert rc == 2 and "not a `roversim train` folder" in err and err.count("\n") == 1
 
 
-def test_train_eval_refuses_a_folder_that_is_not_a_run(tmp_path, capsys):
-    (tmp_path / "x").mkdir()
-    rc = main(["train-eval", str(tmp_path / "x"), "--out", str(tmp_path / "r")])
-    err = capsys.readouterr().err
-    assert rc == 2 and "RUN_DIR: not a `roversim train` folder" in err and err.count("\n") == 1
-    assert not (tmp_path / "r").exists()
+@pytest.mark.parametrize("kind", ["folder", "file"])
+def test_train_eval_refuses_a_folder_that_is_not_a_run(tmp_path, capsys, kind):
+    """A folder of something else, or a file given as the run folder (a traceback before)."""
+    x = tmp_path / "x"
+    x.mkdir() if kind == "folder" else x.write_text("not a run\n")
+    for command in ("train-eval", "train-report"):
+        rc = main([command, str(x), "--out", str(tmp_path / "r")])
+        err = capsys.readouterr().err
+        assert rc == 2 and "not a `roversim train` folder" in err and err.count("\n") == 1, err
+        assert "Traceback" not in err and not (tmp_path / "r").exists()
 
 
 def test_init_refuses_a_run_of_another_observation_mode(tmp_path, capsys):

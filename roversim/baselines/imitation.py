@@ -124,7 +124,7 @@ def load(path: Path) -> Demonstrations:
     except FileNotFoundError:
         raise ConfigError("no such file", key="--demos", value=str(path)) from None
     except (OSError, ValueError, KeyError, TypeError):
-        raise ConfigError("not a demonstrations file of `roversim demos`", key="--demos",
+        raise ConfigError("not a demonstrations file of `roversim train-demos`", key="--demos",
                           value=str(path)) from None
 
 

@@ -283,6 +283,10 @@ def run(args: argparse.Namespace) -> int:
 
 def _load_run(folder: str, key: str = "runs") -> tuple[dict, list[dict]]:
     p = Path(folder)
+    if not p.is_dir():
+        raise ConfigError("not a `roversim train` folder (no such folder)" if not p.exists()
+                          else "not a `roversim train` folder (a file, not a folder)",
+                          key=key, value=folder)
     try:
         summary = json.loads((p / "train.json").read_text())
         with open(p / "curve.csv", newline="") as f:
