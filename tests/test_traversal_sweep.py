@@ -269,6 +269,10 @@ def test_kill_9_then_resume_runs_every_trial_exactly_once(reference, tmp_path):
     ("slip.ratio: [0.0, 0.3]", "slip.ratio: [0.0, 3.0]", "traversal_study.axes.slip.ratio"),
     ("methods: [none, default]", "methods: [none, magic]", "traversal_study.methods"),
     ("seeds: 1", "seeds: 0", "traversal_study.seeds"),
+    # a drive that cannot start (5 km of the default strip meets tall rocks): refused before
+    # the first trial (it was a row of errors per trial and exit 0)
+    ("distance_m: 1.8", "distance_m: 5000.0",
+     "traversal_study.distance_m: found no start with a clear corridor (slip.ratio=0.0, seed 0)"),
 ])
 def test_bad_sweep_gives_one_line_and_exit_2(tmp_path, old, new, needle):
     f = _scenario(tmp_path, SWEEP.replace(old, new))

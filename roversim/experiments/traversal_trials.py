@@ -53,6 +53,7 @@ from roversim.rover.drive import scenario_stations
 from roversim.rover.odometry import keys_read as odometry_keys_read
 from roversim.rover.slip import keys_read as slip_keys_read
 from roversim.rover.start import ROVER_HALF_LENGTH_M, START_MARGIN_M
+from roversim.sim.builder import plan_start
 
 AXIS_SECTIONS = ("slip", "odometry")   # any field, nested ones too (``slip.soil.preset``)
 AXIS_TERRAIN = ("terrain.site", "terrain.shape", "terrain.ground.incline_deg")
@@ -295,6 +296,19 @@ def validate(scen: Scenario) -> None:
                                   set().union(*(_keys_read(section, d) for d in drives)))))
     for m in scen.traversal_study.methods:
         method_config(scen, m)
+    # every combination's first drive can start (a corridor clear of tall rocks): a drive that
+    # cannot would fail in every trial, after the sweep had begun
+    seed0 = TraversalTask(scen.model_dump(mode="json"), 0, 0).trial_seed()
+    for c in range(combo_count(scen)):
+        values = combo_values(scen, c)
+        try:
+            plan_start(drive_scenario(scen, values, seed0))
+        except ConfigError as e:
+            where = ", ".join(f"{k}={v}" for k, v in values) or "the drive"
+            raise ConfigError(f"{e.message} ({where}, seed 0)", key=(
+                "traversal_study.distance_m" if scen.traversal_study.distance_m is not None
+                and e.key == "drive.distance_m" else e.key), value=e.value,
+                allowed=e.allowed) from None
 
 
 # ---------------------------------------------------------------------------------------------

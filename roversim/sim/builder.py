@@ -101,6 +101,19 @@ def place_rover(rover: Rover, field: RockField, x: float, y: float, yaw: float,
     return rover.true_pose()
 
 
+def plan_start(scen: Scenario, field: RockField | None = None,
+               distance_m: float | None = None) -> tuple[float, float, float]:
+    """(x, y, heading) of the drive's start on ``field`` (default: the scenario's, drawn from
+    its seed), as :func:`build_simulation` chooses it; without meshes or a world, so a sweep
+    can check that its drives can start before it runs any (a ConfigError if not)."""
+    dc = scen.drive
+    field = generate_field(scen.terrain, scen.seed) if field is None else field
+    d = dc.distance_m if distance_m is None else float(distance_m)
+    yaw = None if dc.start_yaw_deg is None else math.radians(dc.start_yaw_deg)
+    return choose_start(field, d, generator(scen.seed, "start_pose"), margin_m=START_MARGIN_M,
+                        max_rock_height_m=CORRIDOR_MAX_ROCK_HEIGHT_M, xy=dc.start_xy_m, yaw=yaw)
+
+
 def build_simulation(scen: Scenario, *, field: RockField | None = None, meshes: list | None = None,
                      distance_m: float | None = None,
                      track_penetration: bool = False) -> Simulation:
@@ -119,9 +132,7 @@ def build_simulation(scen: Scenario, *, field: RockField | None = None, meshes: 
     t0 = time.perf_counter()
     field, meshes = build_field(scen, field, meshes)
     t1 = time.perf_counter()
-    yaw = None if dc.start_yaw_deg is None else math.radians(dc.start_yaw_deg)
-    x, y, h = choose_start(field, d, generator(scen.seed, "start_pose"), margin_m=START_MARGIN_M,
-                           max_rock_height_m=CORRIDOR_MAX_ROCK_HEIGHT_M, xy=dc.start_xy_m, yaw=yaw)
+    x, y, h = plan_start(scen, field, d)
     world = build_world_for(field, scen.world, meshes=meshes)
     try:
         t2 = time.perf_counter()
