@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import json
 import re
+import types
+import typing
 from pathlib import Path
 from typing import Any, Literal, Optional
 
@@ -813,13 +815,29 @@ class Scenario(Strict):
 # loading
 
 
+def _unwrap(ann: Any, index: bool) -> Any:
+    """The model an annotation holds: through ``Optional``/unions, and into a list's item type
+    when the key path's next part is an index."""
+    for _ in range(4):
+        args = [a for a in typing.get_args(ann) if a is not type(None)]
+        origin = typing.get_origin(ann)
+        if origin in (list, tuple, typing.Union, types.UnionType) and args:
+            if origin in (list, tuple) and not index:
+                return ann
+            ann = args[0]
+        else:
+            break
+    return ann
+
+
 def _allowed_keys(model: type[BaseModel], loc: tuple[Any, ...]) -> str | None:
-    """The keys allowed at ``loc`` (for an unknown-key message)."""
+    """The keys allowed at ``loc`` (for an unknown-key message; a list item's by its index)."""
     cur: Any = model
-    for part in loc[:-1]:
+    for k, part in enumerate(loc[:-1]):
+        if isinstance(part, int):
+            continue  # a list's item: the annotation was unwrapped into it
         if isinstance(cur, type) and issubclass(cur, BaseModel) and part in cur.model_fields:
-            ann = cur.model_fields[part].annotation
-            cur = ann
+            cur = _unwrap(cur.model_fields[part].annotation, isinstance(loc[k + 1], int))
         else:
             return None
     if isinstance(cur, type) and issubclass(cur, BaseModel):

@@ -108,3 +108,19 @@ def test_an_exponent_without_a_point_is_a_number(tmp_path: Path) -> None:
     f.write_text('camera:\n  sigma_disparity_px: "2e-1"\n')
     with pytest.raises(ConfigError, match="camera.sigma_disparity_px: .*not text"):
         load_scenario(f)
+
+
+def test_an_unknown_key_in_a_list_item_names_the_item_s_keys(tmp_path: Path) -> None:
+    """A condition of a study is a list item: its unknown key lists the condition's keys (it
+    listed none; the sections inside a condition are checked with the study, by name)."""
+    from roversim.config import ConditionConfig
+
+    f = tmp_path / "s.yaml"
+    f.write_text(yaml.safe_dump({"study": {"kind": "registration",
+                                           "conditions": [{"name": "a", "bogus": 1}]}}),
+                 encoding="utf-8")
+    with pytest.raises(ConfigError) as e:
+        load_scenario(f)
+    msg = str(e.value)
+    assert msg.startswith(f"{f}: study.conditions.0.bogus: unknown key; allowed: "), msg
+    assert msg.split("allowed: ", 1)[1].split(", ") == list(ConditionConfig.model_fields)
