@@ -495,6 +495,8 @@ def test_nav_command_writes_its_files(tmp_path, capsys):
     (["--pose", "fake"], "--pose"),
     (["--goal-distance", "-10"], "--goal-distance"),
     (["--goal-distance", "nan"], "--goal-distance"),
+    (["--seed", "-1"], "--seed: out of range"),
+    (["--seed", str(2 ** 64)], "(seeds are below 2^63)"),
 ])
 def test_nav_command_bad_flags_are_one_line_errors(tmp_path, capsys, argv, needle):
     from roversim.cli import main

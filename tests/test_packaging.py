@@ -170,6 +170,9 @@ def test_scenarios_copy_writes_the_file_and_never_overwrites(tmp_path, capsys, m
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "exists, not overwritten" in err and "mine.yaml" in err
     assert mine.read_text() == "name: keep me\n"
+    assert main(["scenarios", "copy", "default", ""]) == 2  # not ./default.yaml
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "DEST: empty path" in err and not (tmp_path / "default.yaml").exists()
     assert main(["scenarios", "copy", "nope"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "not a shipped scenario" in err

@@ -17,6 +17,7 @@ import time
 import gymnasium as gym
 
 from roversim.commands.common import out_dir, progress_bar, say
+from roversim.config import SEED_LIMIT
 from roversim.envs.agents import AGENTS, make_agent, run_episode
 from roversim.errors import ConfigError
 from roversim.io import atomic_writer, write_json
@@ -75,8 +76,10 @@ def _check(args: argparse.Namespace) -> None:
     if args.env not in ENVS:
         raise ConfigError("unknown environment", key="--env", value=args.env,
                           allowed=", ".join(ENVS))
-    if args.seed < 0:
-        raise ConfigError("must be >= 0", key="--seed", value=args.seed)
+    if not 0 <= args.seed <= SEED_LIMIT - args.episodes:
+        raise ConfigError("out of range", key="--seed", value=args.seed,
+                          allowed=f"0 to {SEED_LIMIT - args.episodes} for {args.episodes} episodes "
+                          "(seeds are below 2^63)")
     d = args.goal_distance
     if d is not None and not (0.0 < d <= 1000.0):  # NaN compares False
         raise ConfigError("the goal's distance out of range", key="--goal-distance", value=d,

@@ -46,6 +46,9 @@ def run(args: argparse.Namespace) -> int:
         raise ConfigError("not a shipped scenario", key="NAME", value=args.name,
                           allowed=", ".join(shipped))
     src = scenario_path(args.name)
+    if args.dest is not None and not args.dest.strip():
+        raise ConfigError("empty path", key="DEST", value=args.dest,
+                          allowed="a file or folder name, or none for ./NAME.yaml")
     dest = Path(args.dest) if args.dest is not None else Path(f"{args.name}.yaml")
     if dest.is_dir():
         dest = dest / src.name
