@@ -10,7 +10,16 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from sweep_helpers import kill_mid_sweep, run_sweep, trial_rows
+from sweep_helpers import (
+    alive,
+    descendants,
+    kill_group,
+    kill_mid_sweep,
+    run_sweep,
+    start_sweep,
+    trial_rows,
+    wait_rows,
+)
 
 from roversim.config import load_scenario
 from roversim.experiments.study import build_tasks, trial_count, trial_spec
@@ -259,6 +268,36 @@ def test_kill_9_then_resume_runs_every_trial_exactly_once(reference, tmp_path):
     out = tmp_path / "killed"
     n_before = kill_mid_sweep(scen, out, workers=1, after_rows=1, cwd=ROOT)
     assert 0 < n_before < 4, n_before
+    r = run_sweep(scen, out, "--workers", "2")
+    assert r.returncode == 0, r.stderr
+    assert _rows(out) == ref
+
+
+def test_sigterm_stops_the_sweep_and_its_workers_and_it_resumes(reference, tmp_path):
+    """SIGTERM to the coordinator (what ``timeout`` or a batch system sends) unwinds as Ctrl-C
+    does: exit 143 with one line, the pool's workers ended rather than left to finish their
+    drives, and the same command then completes the sweep with the rows of an uninterrupted
+    one."""
+    import signal
+    import time
+
+    scen, ref, _ = reference
+    out = tmp_path / "term"
+    p = start_sweep(scen, out, workers=2, cwd=ROOT)
+    kids: dict[int, int] = {}
+    try:
+        wait_rows(out, 0, proc=p)
+        kids = descendants(p.pid)
+        p.send_signal(signal.SIGTERM)
+        _, err = p.communicate(timeout=60)
+        assert p.returncode == 143, err
+        assert err.strip().splitlines()[-1] == "roversim: terminated" and "Traceback" not in err
+        deadline = time.time() + 30
+        while any(alive(k, st) for k, st in kids.items()) and time.time() < deadline:
+            time.sleep(0.1)
+        assert not any(alive(k, st) for k, st in kids.items())
+    finally:
+        kill_group(p)
     r = run_sweep(scen, out, "--workers", "2")
     assert r.returncode == 0, r.stderr
     assert _rows(out) == ref

@@ -81,11 +81,20 @@ def run_local(fn: Callable[[Any], Any], tasks: Sequence[Any], on_result: Callabl
             with one_thread():
                 _beside_pool(pool, fn, tasks, done, limit=4 * (workers - 1))
         except BaseException:
-            pool.shutdown(wait=True, cancel_futures=True)  # queued tasks are not run
+            _stop_now(pool)
             raise
         pool.shutdown(wait=False)  # every result is in: the workers exit while the caller reports
     finally:
         bar.close()
+
+
+def _stop_now(pool: ProcessPoolExecutor) -> None:
+    """An interrupted run's pool, stopped at once: the queued tasks dropped and the running
+    ones ended (their results were never stored, so a resumed sweep runs them), instead of
+    waiting for a worker to finish a drive first (6-7 s after a SIGTERM)."""
+    for proc in list((getattr(pool, "_processes", None) or {}).values()):
+        proc.terminate()
+    pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _beside_pool(pool: ProcessPoolExecutor, fn: Callable[[Any], Any], tasks: Sequence[Any],
