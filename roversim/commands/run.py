@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import warnings
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +48,10 @@ def run(args: argparse.Namespace) -> int:
     ov = {**_overrides(args), "registration.method": args.method,
           "registration.initializer": args.initializer}
     scen = common.scenario_from_args(args, ov)
+    if "study" in scen.model_fields_set:  # a study scenario: its one drive is rarely what is meant
+        warnings.warn(f"{args.scenario}: run drives the scenario once and leaves its study "
+                      f"section ({scen.study.kind}) unused; `roversim sweep` runs the study",
+                      stacklevel=1)
     slip_flag = "--slip" if args.slip is not None else None
     if args.seeds is not None:
         return run_seeds(args, scen, slip_flag)
