@@ -175,6 +175,23 @@ def test_a_run_stopped_by_a_signal_leaves_nothing(tmp_path, small, sig, code, wo
     nothing_written(tmp_path, "o")
 
 
+def test_main_in_process_gives_back_the_caller_s_sigterm_handler(capsys):
+    """``main()`` turns SIGTERM into an interrupt while it runs, and only then."""
+    import signal
+
+    from roversim.cli import main
+
+    def mine(signum, frame):
+        raise AssertionError("not called")
+
+    before = signal.signal(signal.SIGTERM, mine)
+    try:
+        assert main(["scenarios", "list"]) == 0
+        assert signal.getsignal(signal.SIGTERM) is mine
+    finally:
+        signal.signal(signal.SIGTERM, before)
+
+
 # --- values out of range, before any work -----------------------------------------------------
 
 def test_slip_of_one_is_refused_for_the_main_job(tmp_path):
