@@ -288,8 +288,15 @@ def test_sigterm_stops_the_sweep_and_its_workers_and_it_resumes(reference, tmp_p
     try:
         wait_rows(out, 0, proc=p)
         kids = descendants(p.pid)
-        p.send_signal(signal.SIGTERM)
-        _, err = p.communicate(timeout=60)
+        for _ in range(3):  # again if Python dropped it in a finalizer (see test_cli_robust)
+            p.send_signal(signal.SIGTERM)
+            try:
+                _, err = p.communicate(timeout=10)
+                break
+            except subprocess.TimeoutExpired:
+                continue
+        else:
+            raise AssertionError("the sweep did not stop")
         assert p.returncode == 143, err
         assert err.strip().splitlines()[-1] == "roversim: terminated" and "Traceback" not in err
         deadline = time.time() + 30
