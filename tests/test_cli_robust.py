@@ -156,18 +156,19 @@ def test_a_run_stopped_by_a_signal_leaves_nothing(tmp_path, small, sig, code, wo
     import signal
     import time
 
+    # a shell starts a background job with SIGINT ignored, and the child would inherit that
+    # (Python then never raises KeyboardInterrupt): the run gets the terminal's default, as a
+    # user at a terminal has it
     p = subprocess.Popen([sys.executable, "-m", "roversim", "run", str(small(2.5)), "--out",
                           str(tmp_path / "o")], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                         text=True)
+                         text=True, preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     try:
         deadline = time.monotonic() + 120
         while not [q for q in tmp_path.iterdir() if q.name.startswith(".o.partial-")]:
             assert p.poll() is None and time.monotonic() < deadline, p.communicate()
             time.sleep(0.05)
         time.sleep(1.0)  # into the job's work
-        # Python turns a signal that lands inside a finalizer into "Exception ignored" and runs
-        # on, as it would after a user's first Ctrl-C: a second one, as a user would press it
-        for _ in range(3):
+        for _ in range(3):  # again if Python dropped it in a finalizer (as a user would)
             p.send_signal(getattr(signal, sig))
             try:
                 out, err = p.communicate(timeout=5)
