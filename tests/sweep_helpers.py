@@ -150,3 +150,15 @@ def task_with_pid(k: int) -> tuple[int, int, str]:
 
     time.sleep(0.01 * (k % 3))  # uneven tasks, as a sweep's
     return k, os.getpid(), os.environ.get("ROVERSIM_THREADS", "")
+
+
+def stop_with(p: subprocess.Popen, sig: int, wait_s: float) -> tuple[str, str]:
+    """Send ``sig`` until ``p`` ends (at most three times, ``wait_s`` apart: Python drops a
+    signal that lands inside a finalizer, and a user would press Ctrl-C again); its output."""
+    for _ in range(3):
+        p.send_signal(sig)
+        try:
+            return p.communicate(timeout=wait_s)
+        except subprocess.TimeoutExpired:
+            continue
+    raise AssertionError("the process did not stop")

@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 import pytest
+from sweep_helpers import stop_with
 
 from roversim.cli import main
 from roversim.outputs import MARKER
@@ -168,15 +169,7 @@ def test_a_run_stopped_by_a_signal_leaves_nothing(tmp_path, small, sig, code, wo
             assert p.poll() is None and time.monotonic() < deadline, p.communicate()
             time.sleep(0.05)
         time.sleep(1.0)  # into the job's work
-        for _ in range(3):  # again if Python dropped it in a finalizer (as a user would)
-            p.send_signal(getattr(signal, sig))
-            try:
-                out, err = p.communicate(timeout=5)
-                break
-            except subprocess.TimeoutExpired:
-                continue
-        else:
-            raise AssertionError("the run did not stop")
+        out, err = stop_with(p, getattr(signal, sig), 5.0)
     finally:
         if p.poll() is None:
             p.kill()

@@ -17,6 +17,7 @@ from sweep_helpers import (
     kill_mid_sweep,
     run_sweep,
     start_sweep,
+    stop_with,
     trial_rows,
     wait_rows,
 )
@@ -288,15 +289,7 @@ def test_sigterm_stops_the_sweep_and_its_workers_and_it_resumes(reference, tmp_p
     try:
         wait_rows(out, 0, proc=p)
         kids = descendants(p.pid)
-        for _ in range(3):  # again if Python dropped it in a finalizer (see test_cli_robust)
-            p.send_signal(signal.SIGTERM)
-            try:
-                _, err = p.communicate(timeout=10)
-                break
-            except subprocess.TimeoutExpired:
-                continue
-        else:
-            raise AssertionError("the sweep did not stop")
+        _, err = stop_with(p, signal.SIGTERM, 10.0)
         assert p.returncode == 143, err
         assert err.strip().splitlines()[-1] == "roversim: terminated" and "Traceback" not in err
         deadline = time.time() + 30
