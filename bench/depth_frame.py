@@ -7,19 +7,21 @@ sensor pipeline: left-camera rays, the right camera's line-of-sight test, stereo
 quantization, and conversion to base-frame points.
 
 Metrics: ``ms`` (median time of one frame with the Embree backend, the Open3D scene already
-built), ``ms_numpy`` (the same frames with the per-pixel passes in NumPy,
-``DepthCamera(compiled=False)``: the same frames bit for bit), ``speedup_vs_bullet``
-(median time of the same frames with the PyBullet ``rayTestBatch`` backend, in the same
-run, divided by ours), ``raw_cast_ms`` (median time of one bare Open3D ``cast_rays`` of the
-same frames' 307,200 left-camera rays, already built as one tensor: the floor of a frame is
-about two such casts, the left rays and the right camera's line-of-sight test),
-``ratio_vs_raw_cast`` = ``ms / raw_cast_ms`` (target: 2.2 or
-less), ``occlusion_ms`` (the frames' own line-of-sight tests alone, as timed inside the
-frames), ``noise_draw_ms`` (drawing the stereo noise's standard normal deviates for a frame's
-hits, which the noise model cannot do without), ``floor_ratio`` = ``(raw_cast_ms +
-occlusion_ms + noise_draw_ms) / raw_cast_ms`` (what the frame cannot go below, in casts, the
-same run), ``scene_build_s`` (building the Open3D scene once: Embree builds its BVH at the
-first query), and ``points`` (median number of points per frame).
+built; 20 frames), ``raw_cast_ms`` (median time of one bare Open3D ``cast_rays`` of the same
+frames' 307,200 left-camera rays, already built as one tensor; each cast just before its frame,
+so that both see the machine at the same speed, which drifts by tens of per cent within
+seconds on a shared virtual machine: the floor of a frame is about two such casts, the left
+rays and the right camera's line-of-sight test), ``ratio_vs_raw_cast`` = ``ms / raw_cast_ms``
+(target: 2.2 or less), ``ms_numpy`` (the same frames with the per-pixel passes in NumPy,
+``DepthCamera(compiled=False)``: the same frames bit for bit), ``speedup_vs_bullet`` (median
+time of the same frames with the PyBullet ``rayTestBatch`` backend, in the same run, divided by
+ours just before and after), ``occlusion_ms`` (the frames' own line-of-sight tests alone, the
+Embree calls on rays already built, as timed inside the frames), ``noise_draw_ms`` (drawing the
+stereo noise's standard normal deviates for a frame's hits, which the noise model cannot do
+without), ``floor_ratio`` = ``(raw_cast_ms + occlusion_ms + noise_draw_ms) / raw_cast_ms``
+(what the frame cannot go below, in casts, the same run), ``scene_build_s`` (building the
+Open3D scene once: Embree builds its BVH at the first query), and ``points`` (median number of
+points per frame).
 """
 
 from __future__ import annotations
@@ -52,20 +54,34 @@ def _frame_times(cam: DepthCamera, poses: list[np.ndarray], rng: np.random.Gener
     return times, counts
 
 
-def _raw_cast_times(cam: DepthCamera, poses: list[np.ndarray]) -> list[float]:
-    """One bare ``cast_rays`` per pose of the frame's left rays (built beforehand, untimed)."""
-    m, caster, times = cam.model, cam.caster, []
-    for T in poses:
-        T_wc = T @ m.mount(T[:3, :3])
-        rays = np.empty((m.width * m.height, 6), np.float32)
-        rays[:, :3] = T_wc[:3, 3] - caster.offset
-        rays[:, 3:] = m.dirs_in32(T_wc[:3, :3])
-        t = o3d.core.Tensor(rays)
-        caster.scene.cast_rays(t, nthreads=caster.nthreads)  # warm
-        t0 = time.perf_counter()
-        caster.scene.cast_rays(t, nthreads=caster.nthreads)
-        times.append(time.perf_counter() - t0)
-    return times
+def _raw_cast(cam: DepthCamera, T: np.ndarray) -> float:
+    """Time of one bare ``cast_rays`` of the frame's left rays at pose ``T`` (the rays built
+    beforehand and cast once to warm up, both untimed)."""
+    m, caster = cam.model, cam.caster
+    T_wc = T @ m.mount(T[:3, :3])
+    rays = np.empty((m.width * m.height, 6), np.float32)
+    rays[:, :3] = T_wc[:3, 3] - caster.offset
+    rays[:, 3:] = m.dirs_in32(T_wc[:3, :3])
+    t = o3d.core.Tensor(rays)
+    caster.scene.cast_rays(t, nthreads=caster.nthreads)  # warm
+    t0 = time.perf_counter()
+    caster.scene.cast_rays(t, nthreads=caster.nthreads)
+    return time.perf_counter() - t0
+
+
+def _side_by_side(cam: DepthCamera, poses: list[np.ndarray], rng: np.random.Generator,
+                  rounds: int) -> tuple[list[float], list[float], list[int]]:
+    """Frames and raw casts of the same rays alternating, pose by pose (so that the machine's
+    speed, which drifts by tens of per cent over seconds here, is the same for both): their
+    times and the frames' point counts."""
+    frames, raw, counts = [], [], []
+    for _ in range(rounds):
+        for T in poses:
+            raw.append(_raw_cast(cam, T))
+            t, n = _frame_times(cam, [T], rng)
+            frames += t
+            counts += n
+    return frames, raw, counts
 
 
 def _noise_draw_s(n: int) -> float:
@@ -79,11 +95,12 @@ def _noise_draw_s(n: int) -> float:
 
 
 class _TimedOcclusion:
-    """Wraps a caster's line-of-sight test to time it inside the frames."""
+    """Wraps a caster's line-of-sight test (its Embree call, the rays already built) to time
+    it inside the frames."""
 
     def __init__(self, caster: EmbreeCaster) -> None:
         self.caster, self.times = caster, []
-        self._inner = caster.occluded_dirs
+        self._inner = caster._occluded
 
     def __call__(self, *args: object, **kwargs: object) -> np.ndarray:
         t0 = time.perf_counter()
@@ -108,22 +125,23 @@ def run() -> dict[str, float]:
         ours.caster, ours.face_owner = caster, owner
         ref = DepthCamera.from_config(scen.camera, w, backend="bullet")
         ours.render(poses[0], generator(0, "bench", "warm"))  # warm-up (thread pool, caches)
-        t_ours, n_pts = _frame_times(ours, poses, generator(0, "bench", "embree"))
+        t_ours, t_raw, n_pts = _side_by_side(ours, poses, generator(0, "bench", "embree"), 4)
         t_ref, _ = _frame_times(ref, poses, generator(0, "bench", "bullet"))
         t_ours2, _ = _frame_times(ours, poses, generator(0, "bench", "embree"))
         ours.compiled = False
         t_numpy = _frame_times(ours, poses, generator(0, "bench", "embree"))[0] + \
             _frame_times(ours, poses, generator(0, "bench", "embree"))[0]
         ours.compiled = True
-        t_raw = _raw_cast_times(ours, poses) + _raw_cast_times(ours, poses)
         occl = _TimedOcclusion(caster)
-        caster.occluded_dirs = occl
+        caster._occluded = occl
         _frame_times(ours, poses, generator(0, "bench", "embree"))
-        del caster.occluded_dirs
-    ms, raw = statistics.median(t_ours + t_ours2), statistics.median(t_raw)
+        del caster._occluded
+    ms, raw = statistics.median(t_ours), statistics.median(t_raw)
     occlusion, noise = statistics.median(occl.times), _noise_draw_s(int(statistics.median(n_pts)))
+    # PyBullet's frames beside the frames taken just before and after them
+    near = statistics.median(t_ours[-len(poses):] + t_ours2)
     return {"ms": 1e3 * ms, "ms_numpy": 1e3 * statistics.median(t_numpy),
-            "speedup_vs_bullet": statistics.median(t_ref) / ms,
+            "speedup_vs_bullet": statistics.median(t_ref) / near,
             "raw_cast_ms": 1e3 * raw, "ratio_vs_raw_cast": ms / raw,
             "occlusion_ms": 1e3 * occlusion, "noise_draw_ms": 1e3 * noise,
             "floor_ratio": (raw + occlusion + noise) / raw,

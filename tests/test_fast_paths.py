@@ -22,7 +22,7 @@ from roversim.mapping.stations import (
 )
 from roversim.sensors.camera import CameraModel
 from roversim.sensors.embree import EmbreeCaster
-from roversim.sensors.frame_compiled import fill_rows, grid_rays
+from roversim.sensors.frame_compiled import fill_rows, grid_ray_rows, grid_rays
 
 RNG = np.random.default_rng(3)
 
@@ -57,6 +57,9 @@ def test_grid_rays_equal_the_per_pixel_sum(dtype):
     ref = np.empty((64 * 48, 3), dtype)
     ref[:] = o
     assert np.array_equal(buf[:, :3], ref) and np.array_equal(buf[:, 3:], per_pixel)
+    # both in one pass
+    both = grid_ray_rows(d[:64, 0], d[::64, 1], R, o.astype(dtype), np.zeros((64 * 48, 6), dtype))
+    assert np.array_equal(both, buf)
 
 
 def test_frame_points_equal_the_rays_scaled_and_moved():
@@ -97,6 +100,16 @@ def test_rays_from_the_buffer_and_from_a_copy_hit_the_same():
     view[:] = dirs
     t_buf, f_buf = caster.cast(origin, view, 100.0)
     assert np.array_equal(t_copy, t_buf, equal_nan=True) and np.array_equal(f_copy, f_buf)
+    # rays written with their origin into a buffer and cast in place: the same answer
+    rays = caster.ray_buffer(len(dirs), slot=3)
+    rays[:, :3], rays[:, 3:] = caster.local(origin), dirs
+    t_in, f_in = caster.cast_buffer(len(dirs), 100.0, slot=3)
+    assert np.array_equal(t_copy, t_in, equal_nan=True) and np.array_equal(f_copy, f_in)
+    seg = dirs * np.where(np.isfinite(t_copy), t_copy, 1.0)[:, None]
+    rays[:, 3:] = seg
+    blocked = caster.occluded_buffer(len(dirs), 0.999, slot=3)
+    assert np.array_equal(blocked, caster.occluded_dirs(origin, seg, 0.999))
+    assert not blocked.any() and caster.occluded_buffer(len(dirs), 1.001, slot=3)[np.isfinite(t_copy)].all()
     # the analytic answer: the plane z = 0 at t = -z0 / dz (where it lands on the square)
     t_exact = -origin[2] / dirs[:, 2].astype(float)
     hit = np.all(np.abs(origin[:2] + t_exact[:, None] * dirs[:, :2]) < 5.0, axis=1)

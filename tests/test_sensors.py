@@ -294,31 +294,38 @@ def test_stabilized_head_looks_pitch_below_the_horizon_along_the_heading(flat_wo
     assert np.allclose(level.T_base_cam, frame.model.T_base_cam)
 
 
-@pytest.mark.parametrize("noise", [True, False])
-def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise, monkeypatch):
+@pytest.mark.parametrize("noise,background", [(True, False), (True, True), (False, False)])
+def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise, background, monkeypatch):
     """The compiled per-pixel passes against the NumPy formulation of the same frame (a second
     backend of the same operations): depth, true depth, left-only mask and faces bit for bit,
     and the same draws from the generator, on poses with rocks in view, a tilted base and a
-    range window that cuts (points beyond it and nearer than its start)."""
+    range window that cuts (points beyond it and nearer than its start); the noise drawn on a
+    second thread (as large frames draw it) or in line."""
+    import roversim.sensors.depth as depth_module
     from roversim.rng import generator
+
+    monkeypatch.setattr(depth_module, "BACKGROUND_DRAW_MIN", 0 if background else 10**9)
+    started = []
+    monkeypatch.setattr(depth_module._Draw, "start",
+                        lambda self, inner=depth_module._Draw.start: (started.append(1), inner(self)))
 
     cfg = CameraConfig(noise=noise, width_px=160, height_px=120, min_range_m=0.9,
                        max_range_m=4.0)
     cam = DepthCamera.from_config(cfg, surveyor_world, backend="embree")
     passes, blocked = [0], [0]
-    measure, occluded = cam._measure_compiled, cam.caster.occluded_dirs
+    compiled_frame, occluded = cam._frame_in_buffers, cam.caster._occluded
 
     def counted(*args):
         passes[0] += 1
-        return measure(*args)
+        return compiled_frame(*args)
 
     def counted_blocks(*args):
         out = occluded(*args)
         blocked[0] += int(out.sum())
         return out
 
-    monkeypatch.setattr(cam, "_measure_compiled", counted)
-    monkeypatch.setattr(cam.caster, "occluded_dirs", counted_blocks)   # the world's caster
+    monkeypatch.setattr(cam, "_frame_in_buffers", counted)
+    monkeypatch.setattr(cam.caster, "_occluded", counted_blocks)   # the world's caster
     for T in (pose(12.0, 12.0, 0.3, 0.0, 0.0, 0.4), pose(9.0, 14.0, 0.35, 0.05, -0.08, -2.0)):
         frames = []
         for compiled in (False, True):
@@ -333,6 +340,10 @@ def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise, monkeypatc
         near_far = np.isfinite(a.true_depth) & ~np.isfinite(a.depth) & ~a.left_only
         assert near_far.any()                   # the window cut some pixels
     assert passes[0] == 2                       # the compiled passes made the second frames
+    if background and depth_module._cores(cam.caster.nthreads) > 1:
+        assert len(started) == 2                # ... drawing their noise on a second thread
+    elif not background:
+        assert not started
     assert blocked[0] > 0                       # rocks hid some points from the right camera
 
 
@@ -347,22 +358,30 @@ def test_compiled_frame_passes_on_edge_values():
 
     lo, hi, fb = 0.9, 4.0, 500.0 * 0.12
     rng = np.random.default_rng(4)
-    n = 64
+    W, H = 8, 8
+    n = W * H
     z = rng.uniform(0.5, 5.0, n).astype(np.float32)
     edges = [np.float32(lo), np.float32(hi), np.nan, np.nextafter(np.float32(hi), np.float32(9))]
     z[:4] = edges          # not seen by the right camera (u = 0)
     z[4:6] = edges[:2]     # seen
-    dirs = rng.normal(size=(n, 3)).astype(np.float32)
-    u = rng.uniform(0.0, 640.0, n).astype(np.float32)
-    u[:4], u[4:6] = 0.0, 640.0
+    col, row = rng.normal(size=W).astype(np.float32), rng.normal(size=H).astype(np.float32)
+    R = rng.normal(size=(3, 3)).astype(np.float32)
+    u_col = rng.uniform(0.0, 640.0, W).astype(np.float32)
+    u_col[:4], u_col[4:6] = 0.0, 640.0
     offset = np.array([0.12, 0.0, 0.01], np.float32)
-    seen, idx, los = np.empty(n, bool), np.empty(n, np.int64), np.empty((n, 3), np.float32)
-    k, hits = sight_lines(z, dirs, u, np.float32(fb), offset, seen, idx, los)
+    origin = np.array([3.5, -1.25, 0.75], np.float32)
+    seen, rays = np.empty(n, bool), np.empty((n, 6), np.float32)
+    k, hits = sight_lines(z, col, row, R, u_col, np.float32(fb), offset, origin, seen, rays)
+    dirs = col[np.arange(n) % W, None] * R[:, 0]       # the pixels' rays as grid_rays builds them
+    dirs += row[np.arange(n) // W, None] * R[:, 1]
+    dirs += R[:, 2]
+    u = u_col[np.arange(n) % W]
     want_seen = u * z >= np.float32(fb)
     want_idx = np.flatnonzero(want_seen)
     want_los = dirs[want_idx] * z[want_idx, None] - offset
-    assert np.array_equal(seen, want_seen) and np.array_equal(idx[:k], want_idx)
-    assert los[:k].tobytes() == want_los.tobytes() and hits == int(np.isfinite(z).sum())
+    assert np.array_equal(seen, want_seen) and k == len(want_idx)
+    assert rays[:k, 3:].tobytes() == want_los.tobytes() and hits == int(np.isfinite(z).sum())
+    assert (rays[:k, :3] == origin).all()
     blocked = np.zeros(k, bool)
     blocked[[2, 3, k - 1]] = True
     hit = np.isfinite(z)
@@ -371,9 +390,8 @@ def test_compiled_frame_passes_on_edge_values():
         deviates[7] = -1e3                   # disparities below zero and rounded to zero: NaN
         p8 = np.flatnonzero(hit)[8]
         deviates[8] = -(fb / float(z[p8])) / 1.5
-        got_seen = seen.copy()
         z_meas, left_only = np.empty(n), np.empty(n, bool)
-        measure(z, got_seen, idx, blocked, deviates, noise is not None, fb,
+        measure(z, seen, blocked, deviates, noise is not None, fb,
                 noise.sigma_px if noise else 0.0, noise.step_px if noise else 0.0,
                 np.float32(lo), np.float32(hi), lo, hi, z_meas, left_only)
         vis = want_seen.copy()
@@ -383,7 +401,6 @@ def test_compiled_frame_passes_on_edge_values():
         want[hit] = measure_depth(z[hit], fb, 1.0, noise, gen)
         want[~(vis & in_window(want, lo, hi))] = np.nan
         assert z_meas.tobytes() == want.tobytes()
-        assert np.array_equal(got_seen, vis)
         assert np.array_equal(left_only, hit & ~vis & in_window(z, lo, hi))
         assert left_only[0] and left_only[1] and not left_only[3]
         if noise is None:

@@ -18,8 +18,10 @@ the ground and the rocks; the PyBullet backend skips hits on ``ignore_bodies``.
 
 from __future__ import annotations
 
+import os
+import threading
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Callable, Iterable
+from typing import TYPE_CHECKING, Iterable
 
 import numpy as np
 
@@ -27,7 +29,7 @@ from roversim.arrays import scale_rows, subtract_from_rows
 from roversim.errors import ConfigError
 from roversim.geometry import rigid_pose
 from roversim.sensors.camera import CameraModel, View, depth_to_points
-from roversim.sensors.frame_compiled import measure, sight_lines
+from roversim.sensors.frame_compiled import count_finite, grid_ray_rows, measure, sight_lines
 from roversim.sensors.stereo import StereoNoise, in_window, measure_depth
 
 if TYPE_CHECKING:
@@ -38,6 +40,38 @@ if TYPE_CHECKING:
 
 CAST_MARGIN = 1.25  # rays reach 25 % past max_range so that noise can bring points into range
 OCCLUSION_REL_EPS = 5e-4  # the right camera's line of sight stops 0.05 % short of the point
+# frames of at least this many pixels draw their noise on a second thread (starting a thread
+# costs about 0.1 ms; a 640 x 480 frame's deviates take 3 ms to draw)
+BACKGROUND_DRAW_MIN = 100_000
+
+
+def _cores(nthreads: int) -> int:
+    """The cores a caster with ``nthreads`` (0: every core) may use in this process."""
+    return nthreads if nthreads > 0 else len(os.sched_getaffinity(0))
+
+
+class _Draw:
+    """``rng.standard_normal(n)``, on a thread of its own once started (NumPy draws without
+    the GIL), else when asked: the same numbers either way."""
+
+    def __init__(self, rng: np.random.Generator, n: int) -> None:
+        self.rng, self.n, self.out, self.thread = rng, n, None, None
+
+    def _run(self) -> None:
+        self.out = self.rng.standard_normal(self.n)
+
+    def start(self) -> None:
+        self.thread = threading.Thread(target=self._run, name="roversim-noise", daemon=True)
+        self.thread.start()
+
+    def result(self) -> np.ndarray:
+        if self.thread is None:
+            self._run()
+        else:
+            self.thread.join()
+        if self.out is None:
+            raise RuntimeError("drawing the stereo noise failed")
+        return self.out
 
 
 @dataclass
@@ -173,13 +207,13 @@ class DepthCamera:
                         rigid_pose(T_world_base_believed, "T_world_base_believed"))[:3, :3])
         T_wc = T_wb @ T_bc
         R, C = T_wc[:3, :3], T_wc[:3, 3]
-        n = m.width * m.height
-        buffer = getattr(self.caster, "direction_buffer", None)  # Embree: rays built in place
-        dirs = m.dirs_in32(R, None if buffer is None else buffer(n, 0))
-        z_true, face = self.caster.cast(C, dirs, CAST_MARGIN * m.max_range_m)
-        if self.compiled and z_true.dtype == np.float32:
-            z_meas, left_only = self._measure_compiled(z_true, dirs, R, C, buffer, rng)
+        if self.compiled and hasattr(self.caster, "ray_buffer"):
+            z_true, face, z_meas, left_only = self._frame_in_buffers(R, C, rng)
         else:
+            n = m.width * m.height
+            buffer = getattr(self.caster, "direction_buffer", None)  # Embree: rays built in place
+            dirs = m.dirs_in32(R, None if buffer is None else buffer(n, 0))
+            z_true, face = self.caster.cast(C, dirs, CAST_MARGIN * m.max_range_m)
             z_meas, left_only = self._measure_numpy(z_true, dirs, R, C, rng)
         shape = (m.height, m.width)
         return DepthFrame(z_meas.reshape(shape), z_true.reshape(shape),
@@ -210,26 +244,35 @@ class DepthCamera:
         left_only = hit & ~seen & in_window(z_true, m.min_range_m, m.max_range_m)
         return z_meas, left_only
 
-    def _measure_compiled(self, z_true: np.ndarray, dirs: np.ndarray, R: np.ndarray,
-                          C: np.ndarray, buffer: Callable | None,
-                          rng: np.random.Generator | None) -> tuple[np.ndarray, np.ndarray]:
-        """:meth:`_measure_numpy` by the compiled per-pixel passes
-        (:mod:`roversim.sensors.frame_compiled`; the same results)."""
-        m, noise = self.model, self.noise
-        n = len(z_true)
-        seen, idx = np.empty(n, bool), np.empty(n, np.int64)
-        # the lines of sight go straight into the caster's second ray buffer (no copy)
-        los = np.empty((n, 3), np.float32) if buffer is None else buffer(n, 1)
+    def _frame_in_buffers(self, R: np.ndarray, C: np.ndarray, rng: np.random.Generator | None
+                          ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """:meth:`render`'s cast and :meth:`_measure_numpy` by the compiled per-pixel passes
+        (:mod:`roversim.sensors.frame_compiled`; the same results), the rays of both casts
+        written with their origins straight into the Embree caster's ray buffers (one pass
+        each, no copy): true depth, faces, measured depth and the left-only mask, per pixel."""
+        m, noise, caster = self.model, self.noise, self.caster
+        n = m.width * m.height
+        d = m.pixel_dirs32()
+        col, row, R32 = d[:m.width, 0], d[::m.width, 1], np.asarray(R, np.float32)
+        grid_ray_rows(col, row, R32, caster.local(C), caster.ray_buffer(n, 0))
+        z_true, face = caster.cast_buffer(n, CAST_MARGIN * m.max_range_m, slot=0)
+        # the noise's deviates (one per hit, drawn as the NumPy formulation draws them) are
+        # drawn on a second thread while this one builds the right camera's lines of sight
+        draw = _Draw(rng, count_finite(z_true)) if noise is not None else None
+        if draw is not None and n >= BACKGROUND_DRAW_MIN and _cores(caster.nthreads) > 1:
+            draw.start()
+        seen = np.empty(n, bool)
         offset = (R[:, 0] * m.baseline_m).astype(np.float32)
-        k, hits = sight_lines(z_true, dirs, m.u_left32(), np.float32(m.f_px * m.baseline_m),
-                              offset, seen, idx, los)
-        blocked = self.caster.occluded_dirs(C + R[:, 0] * m.baseline_m, los[:k],
-                                            1.0 - OCCLUSION_REL_EPS)
-        deviates = rng.standard_normal(hits) if noise is not None else np.zeros(0)
+        k, _ = sight_lines(z_true, col, row, R32, m.u_left32()[:m.width],
+                           np.float32(m.f_px * m.baseline_m), offset,
+                           caster.local(C + R[:, 0] * m.baseline_m), seen,
+                           caster.ray_buffer(n, 1))
+        deviates = draw.result() if draw is not None else np.zeros(0)
+        blocked = caster.occluded_buffer(k, 1.0 - OCCLUSION_REL_EPS, slot=1)
         z_meas, left_only = np.empty(n), np.empty(n, bool)
         lo, hi = m.min_range_m, m.max_range_m
-        measure(z_true, seen, idx, np.ascontiguousarray(blocked, bool), deviates, noise is not None,
+        measure(z_true, seen, np.ascontiguousarray(blocked, bool), deviates, noise is not None,
                 m.f_px * m.baseline_m, 0.0 if noise is None else noise.sigma_px,
                 0.0 if noise is None else noise.step_px, np.float32(lo), np.float32(hi), lo, hi,
                 z_meas, left_only)
-        return z_meas, left_only
+        return z_true, face, z_meas, left_only

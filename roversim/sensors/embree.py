@@ -68,19 +68,29 @@ class EmbreeCaster:
             self.scene.add_triangles(o3d.core.Tensor(np.ascontiguousarray(V - self.offset, np.float32)),
                                      o3d.core.Tensor(np.ascontiguousarray(F, np.uint32)))
 
-    def direction_buffer(self, n: int, slot: int = 0) -> np.ndarray:
-        """An (n, 3) float32 view of this caster's ray buffer ``slot``: directions written here
-        and passed to :meth:`cast` / :meth:`occluded_dirs` are not copied again. The buffer
-        is reused: its content lasts until the next call that uses the same slot."""
+    def ray_buffer(self, n: int, slot: int = 0) -> np.ndarray:
+        """An (n, 6) float32 view of this caster's ray buffer ``slot``: rows (origin, direction)
+        in the caster's frame (origins through :meth:`local`), cast in place by
+        :meth:`cast_buffer` / :meth:`occluded_buffer`. The buffer is reused: its content lasts
+        until the next call that uses the same slot."""
         buf = self._buffers.get(slot)
         if buf is None or len(buf) < n:
             buf = self._buffers[slot] = np.empty((n, 6), np.float32)
-        return buf[:n, 3:]
+        return buf[:n]
 
-    def _rays(self, origins: np.ndarray, dirs: np.ndarray) -> "o3d.core.Tensor":
+    def direction_buffer(self, n: int, slot: int = 0) -> np.ndarray:
+        """The (n, 3) direction columns of :meth:`ray_buffer`: directions written here and
+        passed to :meth:`cast` / :meth:`occluded_dirs` are not copied again."""
+        return self.ray_buffer(n, slot)[:, 3:]
+
+    def local(self, origin: np.ndarray) -> np.ndarray:
+        """A world point (3,) as a float32 ray origin in the caster's shifted frame."""
+        return (np.asarray(origin, float) - self.offset).astype(np.float32)
+
+    def _rays(self, origins: np.ndarray, dirs: np.ndarray) -> np.ndarray:
         """(N, 6) float32 rays in the shifted frame; ``origins`` is (3,) or (N, 3). Built in a
-        reused buffer (fresh 7 MB arrays per frame cost page faults) and handed to Embree
-        without a copy; directions already in a :meth:`direction_buffer` stay where they are."""
+        reused buffer (fresh 7 MB arrays per frame cost page faults); directions already in a
+        :meth:`direction_buffer` stay where they are."""
         n = len(dirs)
         buf = next((b for b in self._buffers.values()
                     if len(b) >= n and dirs.base is b and dirs.strides == (24, 4)
@@ -89,12 +99,11 @@ class EmbreeCaster:
             buf = self.direction_buffer(n, slot=-1).base
             buf[:n, 3:] = dirs
         rays = buf[:n]
-        shifted = np.asarray(origins, float) - self.offset
-        if shifted.ndim == 1:
-            fill_rows(rays[:, :3], shifted.astype(np.float32))  # one origin: a compiled fill
+        if np.ndim(origins) == 1:
+            fill_rows(rays[:, :3], self.local(origins))  # one origin: a compiled fill
         else:
-            rays[:, :3] = shifted
-        return o3d.core.Tensor.from_numpy(rays)
+            rays[:, :3] = np.asarray(origins, float) - self.offset
+        return rays
 
     def cast(self, origin: np.ndarray, dirs: np.ndarray, t_max: float
              ) -> tuple[np.ndarray, np.ndarray]:
@@ -104,12 +113,21 @@ class EmbreeCaster:
         float32, Embree's precision. Returns ``(t (N,) float32, face (N,) int64)``: NaN and -1
         for no hit; ``face`` indexes the constructor's faces.
         """
-        n = len(dirs)
+        if self.n_faces == 0:
+            return np.full(len(dirs), np.nan, np.float32), np.full(len(dirs), -1, np.int64)
+        return self._first_hits(self._rays(origin, dirs), t_max)
+
+    def cast_buffer(self, n: int, t_max: float, slot: int = 0) -> tuple[np.ndarray, np.ndarray]:
+        """:meth:`cast` of the first ``n`` rays already in :meth:`ray_buffer` ``slot``."""
         if self.n_faces == 0:
             return np.full(n, np.nan, np.float32), np.full(n, -1, np.int64)
-        ans = self.scene.cast_rays(self._rays(origin, dirs), nthreads=self.nthreads)
+        return self._first_hits(self.ray_buffer(n, slot), t_max)
+
+    def _first_hits(self, rays: np.ndarray, t_max: float) -> tuple[np.ndarray, np.ndarray]:
+        # the buffer goes to Embree without a copy
+        ans = self.scene.cast_rays(o3d.core.Tensor.from_numpy(rays), nthreads=self.nthreads)
         t = ans["t_hit"].numpy()
-        face = np.empty(n, np.int64)
+        face = np.empty(len(rays), np.int64)
         index = self.face_index if self.face_index is not None else np.zeros(0, np.int64)
         first_hits(t, ans["primitive_ids"].numpy(), np.float32(t_max), index, face)
         return t, face
@@ -124,8 +142,18 @@ class EmbreeCaster:
         """True where ``origin + s * segment`` crosses a triangle for some 0 < s < s_max."""
         if self.n_faces == 0 or len(segments) == 0:
             return np.zeros(len(segments), bool)
-        res = self.scene.test_occlusions(self._rays(origin, segments), tnear=0.0, tfar=float(s_max),
-                                         nthreads=self.nthreads)
+        return self._occluded(self._rays(origin, segments), s_max)
+
+    def occluded_buffer(self, n: int, s_max: float = 1.0, slot: int = 1) -> np.ndarray:
+        """:meth:`occluded_dirs` of the first ``n`` segments already in :meth:`ray_buffer`
+        ``slot`` (rows: origin, segment)."""
+        if self.n_faces == 0 or n == 0:
+            return np.zeros(n, bool)
+        return self._occluded(self.ray_buffer(n, slot), s_max)
+
+    def _occluded(self, rays: np.ndarray, s_max: float) -> np.ndarray:
+        res = self.scene.test_occlusions(o3d.core.Tensor.from_numpy(rays), tnear=0.0,
+                                         tfar=float(s_max), nthreads=self.nthreads)
         return res.numpy().astype(bool)
 
 

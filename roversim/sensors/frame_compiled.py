@@ -9,10 +9,14 @@ Python float, in float32 on the true depth and float64 on the measured one). The
 bit-identical (``tests/test_sensors.py``). NumPy's error model: a division by zero gives inf,
 as it does in NumPy, not an exception.
 
-The rays themselves are built here too (:func:`grid_rays`, :func:`fill_rows`), a cast's answer
-read (:func:`first_hits`), and a frame's
-points in the base frame (:func:`points_from_depth`), in the operations and order of the NumPy
-formulation they replace (``tests/test_fast_paths.py``).
+The rays themselves are built here too, with their origins, straight into a caster's ray
+buffer (:func:`grid_ray_rows`, :func:`grid_rays`, :func:`fill_rows`), a cast's answer read
+(:func:`first_hits`), and a frame's points in the base frame (:func:`points_from_depth`), in
+the operations and order of the NumPy formulation they replace (``tests/test_fast_paths.py``).
+Between the casts the caches hold the casts' data, not the frame's, so the passes read as
+little as they can: the lines of sight recompute each pixel's ray (two multiplies and two adds
+per axis) instead of reading the left rays back, and the occluded ones are taken out in pixel
+order without an index array.
 
 Why: a frame makes about forty NumPy passes over its pixels around the two casts; on the
 environments' 160 x 120 frames each pass costs more in calls than in arithmetic, and on 640 x
@@ -25,42 +29,66 @@ import numpy as np
 from numba import njit
 
 
-@njit(cache=True, error_model="numpy")
-def sight_lines(z_true: np.ndarray, dirs: np.ndarray, u_left: np.ndarray, fb: np.float32,
-                offset: np.ndarray, seen: np.ndarray, idx: np.ndarray, los: np.ndarray
-                ) -> tuple[int, int]:
-    """Per pixel: ``seen`` = inside the right image (``u z >= f B``, NaN false); for the seen
-    pixels in order, their index into ``idx`` and the right camera's line of sight
-    ``z d - offset`` into ``los`` (float32). Returns (seen pixels, finite depths)."""
+@njit(cache=True, error_model="numpy", nogil=True)
+def sight_lines(z_true: np.ndarray, col: np.ndarray, row: np.ndarray, R: np.ndarray,
+                u_col: np.ndarray, fb: np.float32, offset: np.ndarray, origin: np.ndarray,
+                seen: np.ndarray, rays: np.ndarray) -> tuple[int, int]:
+    """Per pixel of a row-major image: ``seen`` = inside the right image (``u z >= f B``, NaN
+    false; ``u`` per column ``u_col``); for the seen pixels in order a ray into ``rays``
+    ((N, 6) float32, a caster's ray buffer): ``origin`` (the right camera) and the line of
+    sight ``z d - offset``, with ``d`` the pixel's ray of :func:`grid_rays` recomputed from
+    ``col``, ``row`` and ``R`` (the same float32 operations, so the same values: cheaper than
+    reading the left rays back after the cast has pushed them out of the caches). All float32.
+    Returns (seen pixels, finite depths)."""
+    W = len(col)
     k = 0
     hits = 0
-    for i in range(len(z_true)):
-        z = z_true[i]
-        if np.isfinite(z):
-            hits += 1
-        s = u_left[i] * z >= fb
-        seen[i] = s
-        if s:
-            idx[k] = i
-            for j in range(3):
-                los[k, j] = dirs[i, j] * z - offset[j]
-            k += 1
+    for r in range(len(row)):
+        y = row[r]
+        for c in range(W):
+            i = r * W + c
+            z = z_true[i]
+            if np.isfinite(z):
+                hits += 1
+            s = u_col[c] * z >= fb
+            seen[i] = s
+            if s:
+                x = col[c]
+                for j in range(3):
+                    rays[k, j] = origin[j]
+                for j in range(3):
+                    g = x * R[j, 0] + y * R[j, 1]
+                    g = g + R[j, 2]
+                    rays[k, 3 + j] = g * z - offset[j]
+                k += 1
     return k, hits
 
 
+@njit(cache=True)
+def count_finite(a: np.ndarray) -> int:
+    """How many entries of ``a`` are finite."""
+    n = 0
+    for i in range(len(a)):
+        n += np.isfinite(a[i])
+    return n
+
+
 @njit(cache=True, error_model="numpy")
-def measure(z_true: np.ndarray, seen: np.ndarray, idx: np.ndarray, blocked: np.ndarray,
+def measure(z_true: np.ndarray, seen: np.ndarray, blocked: np.ndarray,
             deviates: np.ndarray, noisy: bool, fb: float, sigma_px: float, step_px: float,
             lo32: np.float32, hi32: np.float32, lo: float, hi: float,
             z_meas: np.ndarray, left_only: np.ndarray) -> None:
-    """The occluded lines of sight taken out of ``seen``; the measured depth of each seen
-    pixel inside the window into ``z_meas`` (NaN elsewhere) and ``left_only``: a finite true
-    depth inside the window that the right camera does not see."""
-    for k in range(len(blocked)):
-        if blocked[k]:
-            seen[idx[k]] = False
+    """The seen pixels (``seen``) less those whose line of sight is ``blocked`` (one entry per
+    seen pixel, in order); the measured depth of each seen pixel inside the window into
+    ``z_meas`` (NaN elsewhere) and ``left_only``: a finite true depth inside the window that
+    the right camera does not see. ``deviates``: one standard normal per finite true depth."""
     h = 0
+    k = 0
     for i in range(len(z_true)):
+        s = seen[i]
+        if s:
+            s = not blocked[k]
+            k += 1
         z32 = z_true[i]
         zm = np.nan
         if np.isfinite(z32):
@@ -76,10 +104,10 @@ def measure(z_true: np.ndarray, seen: np.ndarray, idx: np.ndarray, blocked: np.n
             else:
                 zm = z
             h += 1
-        if not (seen[i] and zm >= lo and zm <= hi):
+        if not (s and zm >= lo and zm <= hi):
             zm = np.nan
         z_meas[i] = zm
-        left_only[i] = np.isfinite(z32) and not seen[i] and z32 >= lo32 and z32 <= hi32
+        left_only[i] = np.isfinite(z32) and not s and z32 >= lo32 and z32 <= hi32
 
 
 @njit(cache=True)
@@ -96,6 +124,25 @@ def grid_rays(col: np.ndarray, row: np.ndarray, R: np.ndarray, out: np.ndarray) 
             for j in range(3):
                 g = x * R[j, 0] + y * R[j, 1]
                 out[i, j] = g + R[j, 2]
+    return out
+
+
+@njit(cache=True)
+def grid_ray_rows(col: np.ndarray, row: np.ndarray, R: np.ndarray, origin: np.ndarray,
+                  out: np.ndarray) -> np.ndarray:
+    """:func:`grid_rays` with their origin, in one pass: ``out`` ((H*W, 6), a caster's ray
+    buffer) gets ``origin`` (3,) in columns 0-2 and the rotated pixel ray in columns 3-5."""
+    W = len(col)
+    for r in range(len(row)):
+        y = row[r]
+        for c in range(W):
+            x = col[c]
+            i = r * W + c
+            for j in range(3):
+                out[i, j] = origin[j]
+            for j in range(3):
+                g = x * R[j, 0] + y * R[j, 1]
+                out[i, 3 + j] = g + R[j, 2]
     return out
 
 
@@ -149,4 +196,5 @@ def points_from_depth(depth: np.ndarray, col: np.ndarray, row: np.ndarray, R: np
     return out
 
 
-__all__ = ["sight_lines", "measure", "grid_rays", "fill_rows", "first_hits", "points_from_depth"]
+__all__ = ["sight_lines", "count_finite", "measure", "grid_rays", "grid_ray_rows", "fill_rows",
+           "first_hits", "points_from_depth"]
