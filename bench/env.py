@@ -97,9 +97,10 @@ def _floor_fraction(env_id: str) -> float:
     """Share of ``_stepping``'s wall time in PyBullet's step and Embree's ray calls."""
     spent = [0.0]
     with mock.patch.object(World, "step", _timed(spent, World.step)), \
-            mock.patch.object(EmbreeCaster, "cast", _with_timed_scene(spent, EmbreeCaster.cast)), \
-            mock.patch.object(EmbreeCaster, "occluded_dirs",
-                              _with_timed_scene(spent, EmbreeCaster.occluded_dirs)):
+            mock.patch.object(EmbreeCaster, "_first_hits",     # every cast goes through these
+                              _with_timed_scene(spent, EmbreeCaster._first_hits)), \
+            mock.patch.object(EmbreeCaster, "_occluded",
+                              _with_timed_scene(spent, EmbreeCaster._occluded)):
         sps, _, _ = _stepping(env_id, spent=spent)
     return spent[0] * sps / STEPS
 
