@@ -8,10 +8,16 @@ ray casts nor the compiled registration depend on the thread count for their res
 from __future__ import annotations
 
 import os
-from collections.abc import Iterator
+import queue
+import threading
+from collections.abc import Callable, Iterator
 from contextlib import contextmanager
+from typing import Any
 
 THREADS_ENV = "ROVERSIM_THREADS"
+# images of at least this many pixels split their per-pixel passes with the helper thread
+# (:func:`beside`; handing work over costs about 0.1 ms, a 640 x 480 frame's passes 1-3 ms each)
+TWO_THREADS_MIN = 100_000
 
 
 def default_threads() -> int:
@@ -25,6 +31,12 @@ def compiled_threads() -> int:
     import numba
 
     return default_threads() or numba.get_num_threads()
+
+
+def compiled_threads_available() -> int:
+    """The cores this process's own loops may use: ``$ROVERSIM_THREADS``, else every core it
+    may run on."""
+    return default_threads() or len(os.sched_getaffinity(0))
 
 
 @contextmanager
@@ -43,3 +55,58 @@ def one_thread() -> Iterator[None]:
             os.environ.pop(THREADS_ENV, None)
         else:
             os.environ[THREADS_ENV] = before
+
+
+class Pending:
+    """The result of a call :func:`beside` runs on the helper thread."""
+
+    def __init__(self) -> None:
+        self._done = threading.Event()
+        self._value: Any = None
+        self._error: BaseException | None = None
+
+    def result(self) -> Any:
+        """Wait for the call; its value, or its exception raised here."""
+        self._done.wait()
+        if self._error is not None:
+            raise self._error
+        return self._value
+
+
+class _Helper:
+    """One daemon thread per process that runs calls in order (a forked child starts its own:
+    threads do not survive a fork)."""
+
+    def __init__(self) -> None:
+        self.pid = os.getpid()
+        self.tasks: queue.SimpleQueue = queue.SimpleQueue()
+        threading.Thread(target=self._loop, name="roversim-helper", daemon=True).start()
+
+    def _loop(self) -> None:
+        while True:
+            fn, args, pending = self.tasks.get()
+            try:
+                pending._value = fn(*args)
+            except BaseException as e:  # noqa: BLE001 - handed to the caller, who raises it
+                pending._error = e
+            pending._done.set()
+            del fn, args, pending  # hold nothing of a finished call (arrays, other libraries' memory)
+
+
+_HELPER: _Helper | None = None
+_HELPER_LOCK = threading.Lock()
+
+
+def beside(fn: Callable[..., Any], *args: Any) -> Pending:
+    """Run ``fn(*args)`` on this process's helper thread, beside the caller (which goes on):
+    for work that releases the GIL (NumPy's random draws, ``nogil`` compiled loops) while the
+    caller does other such work. Starting a thread costs about 0.15 ms; waking this one, a few
+    microseconds."""
+    global _HELPER
+    with _HELPER_LOCK:
+        if _HELPER is None or _HELPER.pid != os.getpid():
+            _HELPER = _Helper()
+        helper = _HELPER
+    pending = Pending()
+    helper.tasks.put((fn, args, pending))
+    return pending

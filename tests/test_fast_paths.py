@@ -58,11 +58,18 @@ def test_grid_rays_equal_the_per_pixel_sum(dtype):
     ref[:] = o
     assert np.array_equal(buf[:, :3], ref) and np.array_equal(buf[:, 3:], per_pixel)
     # both in one pass
-    both = grid_ray_rows(d[:64, 0], d[::64, 1], R, o.astype(dtype), np.zeros((64 * 48, 6), dtype))
+    both = grid_ray_rows(d[:64, 0], d[::64, 1], R, o.astype(dtype), np.zeros((64 * 48, 6), dtype),
+                         0, 48)
     assert np.array_equal(both, buf)
+    # in two row ranges, as two threads write them
+    halves = np.zeros((64 * 48, 6), dtype)
+    for r0, r1 in ((30, 48), (0, 30)):
+        grid_ray_rows(d[:64, 0], d[::64, 1], R, o.astype(dtype), halves, r0, r1)
+    assert np.array_equal(halves, buf)
 
 
-def test_frame_points_equal_the_rays_scaled_and_moved():
+@pytest.mark.parametrize("split", [False, True])
+def test_frame_points_equal_the_rays_scaled_and_moved(split, monkeypatch):
     """A frame's base-frame points: NumPy's three passes (gather the rotated rays of the valid
     pixels, scale by depth, add the mount's position) bit for bit, and the matrix product."""
     model = CameraModel.from_config(CameraConfig(width_px=64, height_px=48))
@@ -85,6 +92,17 @@ def test_frame_points_equal_the_rays_scaled_and_moved():
     np.testing.assert_allclose(pts, (d[idx] * depth.ravel()[idx, None]) @ T[:3, :3].T + T[:3, 3],
                                rtol=0, atol=1e-12)
     assert model.points_in(np.full((48, 64), np.nan), T).shape == (0, 3)
+    if split:  # the lower rows filled on the helper thread, as large images do it
+        import roversim.sensors.camera as camera_module
+        import roversim.threads as threads_module
+
+        monkeypatch.setattr(camera_module, "TWO_THREADS_MIN", 0)
+        monkeypatch.setattr(camera_module, "compiled_threads_available", lambda: 2)
+        calls = []
+        monkeypatch.setattr(camera_module, "beside",
+                            lambda *a: (calls.append(a[0]), threads_module.beside(*a))[1])
+        assert np.array_equal(model.points_in(depth, T), ref) and len(calls) == 1
+        assert model.points_in(np.full((48, 64), np.nan), T).shape == (0, 3)
 
 
 def test_rays_from_the_buffer_and_from_a_copy_hit_the_same():

@@ -294,20 +294,21 @@ def test_stabilized_head_looks_pitch_below_the_horizon_along_the_heading(flat_wo
     assert np.allclose(level.T_base_cam, frame.model.T_base_cam)
 
 
-@pytest.mark.parametrize("noise,background", [(True, False), (True, True), (False, False)])
+@pytest.mark.parametrize("noise,background", [(True, False), (True, True), (False, False),
+                                              (False, True)])
 def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise, background, monkeypatch):
     """The compiled per-pixel passes against the NumPy formulation of the same frame (a second
     backend of the same operations): depth, true depth, left-only mask and faces bit for bit,
     and the same draws from the generator, on poses with rocks in view, a tilted base and a
-    range window that cuts (points beyond it and nearer than its start); the noise drawn on a
-    second thread (as large frames draw it) or in line."""
+    range window that cuts (points beyond it and nearer than its start); the passes split with
+    the helper thread and the noise drawn there (as large frames do it) or all in line."""
     import roversim.sensors.depth as depth_module
     from roversim.rng import generator
 
-    monkeypatch.setattr(depth_module, "BACKGROUND_DRAW_MIN", 0 if background else 10**9)
+    monkeypatch.setattr(depth_module, "TWO_THREADS_MIN", 0 if background else 10**9)
     started = []
-    monkeypatch.setattr(depth_module._Draw, "start",
-                        lambda self, inner=depth_module._Draw.start: (started.append(1), inner(self)))
+    monkeypatch.setattr(depth_module, "beside",
+                        lambda *a, inner=depth_module.beside: (started.append(a[0]), inner(*a))[1])
 
     cfg = CameraConfig(noise=noise, width_px=160, height_px=120, min_range_m=0.9,
                        max_range_m=4.0)
@@ -341,7 +342,7 @@ def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise, background
         assert near_far.any()                   # the window cut some pixels
     assert passes[0] == 2                       # the compiled passes made the second frames
     if background and depth_module._cores(cam.caster.nthreads) > 1:
-        assert len(started) == 2                # ... drawing their noise on a second thread
+        assert len(started) == 2 * 3 if noise else 2 * 2   # ... half on the helper thread
     elif not background:
         assert not started
     assert blocked[0] > 0                       # rocks hid some points from the right camera
@@ -371,7 +372,8 @@ def test_compiled_frame_passes_on_edge_values():
     offset = np.array([0.12, 0.0, 0.01], np.float32)
     origin = np.array([3.5, -1.25, 0.75], np.float32)
     seen, rays = np.empty(n, bool), np.empty((n, 6), np.float32)
-    k, hits = sight_lines(z, col, row, R, u_col, np.float32(fb), offset, origin, seen, rays)
+    k, hits, k_split, h_split = sight_lines(z, col, row, R, u_col, np.float32(fb), offset, origin,
+                                            seen, rays, 27)
     dirs = col[np.arange(n) % W, None] * R[:, 0]       # the pixels' rays as grid_rays builds them
     dirs += row[np.arange(n) // W, None] * R[:, 1]
     dirs += R[:, 2]
@@ -382,6 +384,9 @@ def test_compiled_frame_passes_on_edge_values():
     assert np.array_equal(seen, want_seen) and k == len(want_idx)
     assert rays[:k, 3:].tobytes() == want_los.tobytes() and hits == int(np.isfinite(z).sum())
     assert (rays[:k, :3] == origin).all()
+    assert k_split == want_seen[:27].sum() and h_split == np.isfinite(z[:27]).sum()
+    assert sight_lines(z, col, row, R, u_col, np.float32(fb), offset, origin, seen, rays, n) \
+        == (k, hits, k, hits)
     blocked = np.zeros(k, bool)
     blocked[[2, 3, k - 1]] = True
     hit = np.isfinite(z)
@@ -391,9 +396,14 @@ def test_compiled_frame_passes_on_edge_values():
         p8 = np.flatnonzero(hit)[8]
         deviates[8] = -(fb / float(z[p8])) / 1.5
         z_meas, left_only = np.empty(n), np.empty(n, bool)
-        measure(z, seen, blocked, deviates, noise is not None, fb,
-                noise.sigma_px if noise else 0.0, noise.step_px if noise else 0.0,
-                np.float32(lo), np.float32(hi), lo, hi, z_meas, left_only)
+        args = (z, seen, blocked, deviates, noise is not None, fb, noise.sigma_px if noise else 0.0,
+                noise.step_px if noise else 0.0, np.float32(lo), np.float32(hi), lo, hi)
+        measure(*args, z_meas, left_only, 0, n, 0, 0)
+        # the same in two ranges, each started where sight_lines counted
+        parts, part_only = np.full(n, -1.0), np.zeros(n, bool)
+        measure(*args, parts, part_only, 27, n, k_split, h_split)
+        measure(*args, parts, part_only, 0, 27, 0, 0)
+        assert parts.tobytes() == z_meas.tobytes() and np.array_equal(part_only, left_only)
         vis = want_seen.copy()
         vis[want_idx[blocked]] = False
         want = np.full(n, np.nan)

@@ -31,7 +31,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from roversim.geometry import rot_rpy
-from roversim.sensors.frame_compiled import grid_rays, points_from_depth
+from roversim.sensors.frame_compiled import count_finite, fill_points, grid_rays, points_from_depth
+from roversim.threads import TWO_THREADS_MIN, beside, compiled_threads_available
 
 if TYPE_CHECKING:
     from roversim.config import CameraConfig
@@ -177,9 +178,20 @@ class CameraModel:
         rotated rays ``(x_n R[:, 0] + y_n R[:, 1]) + R[:, 2]`` scaled by z, then moved."""
         d = self.pixel_dirs()
         T = np.asarray(T, float)
-        return points_from_depth(np.ascontiguousarray(depth, float).ravel(), d[:self.width, 0],
-                                 d[::self.width, 1], np.ascontiguousarray(T[:3, :3]),
-                                 np.ascontiguousarray(T[:3, 3]))
+        z = np.ascontiguousarray(depth, float).ravel()
+        grid = (d[:self.width, 0], d[::self.width, 1], np.ascontiguousarray(T[:3, :3]),
+                np.ascontiguousarray(T[:3, 3]))
+        H, W = self.height, self.width
+        if H * W < TWO_THREADS_MIN or len(z) != H * W or compiled_threads_available() < 2:
+            return points_from_depth(z, *grid)
+        # large images: the lower rows filled on the helper thread beside the upper ones
+        half = H // 2
+        upper = count_finite(z[:half * W])
+        out = np.empty((upper + count_finite(z[half * W:]), 3))
+        lower = beside(fill_points, z, *grid, out, half, H, upper)
+        fill_points(z, *grid, out, 0, half, 0)
+        lower.result()
+        return out
 
     def project(self, points_cam: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Pixel coordinates (u, v) and depth z of optical-frame points (u, v NaN behind)."""

@@ -19,7 +19,6 @@ the ground and the rocks; the PyBullet backend skips hits on ``ignore_bodies``.
 from __future__ import annotations
 
 import os
-import threading
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Iterable
 
@@ -31,6 +30,7 @@ from roversim.geometry import rigid_pose
 from roversim.sensors.camera import CameraModel, View, depth_to_points
 from roversim.sensors.frame_compiled import count_finite, grid_ray_rows, measure, sight_lines
 from roversim.sensors.stereo import StereoNoise, in_window, measure_depth
+from roversim.threads import TWO_THREADS_MIN, beside
 
 if TYPE_CHECKING:
     from roversim.config import CameraConfig
@@ -40,38 +40,9 @@ if TYPE_CHECKING:
 
 CAST_MARGIN = 1.25  # rays reach 25 % past max_range so that noise can bring points into range
 OCCLUSION_REL_EPS = 5e-4  # the right camera's line of sight stops 0.05 % short of the point
-# frames of at least this many pixels draw their noise on a second thread (starting a thread
-# costs about 0.1 ms; a 640 x 480 frame's deviates take 3 ms to draw)
-BACKGROUND_DRAW_MIN = 100_000
-
-
 def _cores(nthreads: int) -> int:
     """The cores a caster with ``nthreads`` (0: every core) may use in this process."""
     return nthreads if nthreads > 0 else len(os.sched_getaffinity(0))
-
-
-class _Draw:
-    """``rng.standard_normal(n)``, on a thread of its own once started (NumPy draws without
-    the GIL), else when asked: the same numbers either way."""
-
-    def __init__(self, rng: np.random.Generator, n: int) -> None:
-        self.rng, self.n, self.out, self.thread = rng, n, None, None
-
-    def _run(self) -> None:
-        self.out = self.rng.standard_normal(self.n)
-
-    def start(self) -> None:
-        self.thread = threading.Thread(target=self._run, name="roversim-noise", daemon=True)
-        self.thread.start()
-
-    def result(self) -> np.ndarray:
-        if self.thread is None:
-            self._run()
-        else:
-            self.thread.join()
-        if self.out is None:
-            raise RuntimeError("drawing the stereo noise failed")
-        return self.out
 
 
 @dataclass
@@ -251,28 +222,40 @@ class DepthCamera:
         written with their origins straight into the Embree caster's ray buffers (one pass
         each, no copy): true depth, faces, measured depth and the left-only mask, per pixel."""
         m, noise, caster = self.model, self.noise, self.caster
-        n = m.width * m.height
+        n, H, W = m.width * m.height, m.height, m.width
+        two = n >= TWO_THREADS_MIN and _cores(caster.nthreads) > 1
+        half = H // 2 if two else H  # the first rows on this thread, the rest beside it
         d = m.pixel_dirs32()
-        col, row, R32 = d[:m.width, 0], d[::m.width, 1], np.asarray(R, np.float32)
-        grid_ray_rows(col, row, R32, caster.local(C), caster.ray_buffer(n, 0))
+        col, row, R32 = d[:W, 0], d[::W, 1], np.asarray(R, np.float32)
+        rays = (col, row, R32, caster.local(C), caster.ray_buffer(n, 0))
+        rest = beside(grid_ray_rows, *rays, half, H) if two else None
+        grid_ray_rows(*rays, 0, half)
+        if rest is not None:
+            rest.result()
         z_true, face = caster.cast_buffer(n, CAST_MARGIN * m.max_range_m, slot=0)
-        # the noise's deviates (one per hit, drawn as the NumPy formulation draws them) are
-        # drawn on a second thread while this one builds the right camera's lines of sight
-        draw = _Draw(rng, count_finite(z_true)) if noise is not None else None
-        if draw is not None and n >= BACKGROUND_DRAW_MIN and _cores(caster.nthreads) > 1:
-            draw.start()
+        # the noise's deviates (one per hit, drawn as the NumPy formulation draws them), drawn
+        # beside the right camera's lines of sight when there are two threads
+        hits = count_finite(z_true)
+        draw = beside(rng.standard_normal, hits) if two and noise is not None else None
         seen = np.empty(n, bool)
         offset = (R[:, 0] * m.baseline_m).astype(np.float32)
-        k, _ = sight_lines(z_true, col, row, R32, m.u_left32()[:m.width],
-                           np.float32(m.f_px * m.baseline_m), offset,
-                           caster.local(C + R[:, 0] * m.baseline_m), seen,
-                           caster.ray_buffer(n, 1))
-        deviates = draw.result() if draw is not None else np.zeros(0)
-        blocked = caster.occluded_buffer(k, 1.0 - OCCLUSION_REL_EPS, slot=1)
+        k, _, k_half, h_half = sight_lines(z_true, col, row, R32, m.u_left32()[:W],
+                                           np.float32(m.f_px * m.baseline_m), offset,
+                                           caster.local(C + R[:, 0] * m.baseline_m), seen,
+                                           caster.ray_buffer(n, 1), half * W)
+        if noise is None:
+            deviates = np.zeros(0)
+        else:
+            deviates = draw.result() if draw is not None else rng.standard_normal(hits)
+        blocked = np.ascontiguousarray(caster.occluded_buffer(k, 1.0 - OCCLUSION_REL_EPS, slot=1),
+                                       bool)
         z_meas, left_only = np.empty(n), np.empty(n, bool)
         lo, hi = m.min_range_m, m.max_range_m
-        measure(z_true, seen, np.ascontiguousarray(blocked, bool), deviates, noise is not None,
-                m.f_px * m.baseline_m, 0.0 if noise is None else noise.sigma_px,
-                0.0 if noise is None else noise.step_px, np.float32(lo), np.float32(hi), lo, hi,
-                z_meas, left_only)
+        model = (z_true, seen, blocked, deviates, noise is not None, m.f_px * m.baseline_m,
+                 0.0 if noise is None else noise.sigma_px, 0.0 if noise is None else noise.step_px,
+                 np.float32(lo), np.float32(hi), lo, hi, z_meas, left_only)
+        rest = beside(measure, *model, half * W, n, k_half, h_half) if two else None
+        measure(*model, 0, half * W, 0, 0)
+        if rest is not None:
+            rest.result()
         return z_true, face, z_meas, left_only

@@ -32,21 +32,25 @@ from numba import njit
 @njit(cache=True, error_model="numpy", nogil=True)
 def sight_lines(z_true: np.ndarray, col: np.ndarray, row: np.ndarray, R: np.ndarray,
                 u_col: np.ndarray, fb: np.float32, offset: np.ndarray, origin: np.ndarray,
-                seen: np.ndarray, rays: np.ndarray) -> tuple[int, int]:
+                seen: np.ndarray, rays: np.ndarray, split: int) -> tuple[int, int, int, int]:
     """Per pixel of a row-major image: ``seen`` = inside the right image (``u z >= f B``, NaN
     false; ``u`` per column ``u_col``); for the seen pixels in order a ray into ``rays``
     ((N, 6) float32, a caster's ray buffer): ``origin`` (the right camera) and the line of
     sight ``z d - offset``, with ``d`` the pixel's ray of :func:`grid_rays` recomputed from
     ``col``, ``row`` and ``R`` (the same float32 operations, so the same values: cheaper than
     reading the left rays back after the cast has pushed them out of the caches). All float32.
-    Returns (seen pixels, finite depths)."""
+    Returns (seen pixels, finite depths, and both counted over the pixels before ``split``:
+    where :func:`measure` of the pixels from ``split`` on starts)."""
     W = len(col)
     k = 0
     hits = 0
+    k_split = hits_split = 0
     for r in range(len(row)):
         y = row[r]
         for c in range(W):
             i = r * W + c
+            if i == split:
+                k_split, hits_split = k, hits
             z = z_true[i]
             if np.isfinite(z):
                 hits += 1
@@ -61,7 +65,9 @@ def sight_lines(z_true: np.ndarray, col: np.ndarray, row: np.ndarray, R: np.ndar
                     g = g + R[j, 2]
                     rays[k, 3 + j] = g * z - offset[j]
                 k += 1
-    return k, hits
+    if split >= len(z_true):
+        k_split, hits_split = k, hits
+    return k, hits, k_split, hits_split
 
 
 @njit(cache=True)
@@ -73,18 +79,19 @@ def count_finite(a: np.ndarray) -> int:
     return n
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, error_model="numpy", nogil=True)
 def measure(z_true: np.ndarray, seen: np.ndarray, blocked: np.ndarray,
             deviates: np.ndarray, noisy: bool, fb: float, sigma_px: float, step_px: float,
             lo32: np.float32, hi32: np.float32, lo: float, hi: float,
-            z_meas: np.ndarray, left_only: np.ndarray) -> None:
+            z_meas: np.ndarray, left_only: np.ndarray, start: int, stop: int,
+            k: int, h: int) -> None:
     """The seen pixels (``seen``) less those whose line of sight is ``blocked`` (one entry per
     seen pixel, in order); the measured depth of each seen pixel inside the window into
     ``z_meas`` (NaN elsewhere) and ``left_only``: a finite true depth inside the window that
-    the right camera does not see. ``deviates``: one standard normal per finite true depth."""
-    h = 0
-    k = 0
-    for i in range(len(z_true)):
+    the right camera does not see. ``deviates``: one standard normal per finite true depth.
+    Pixels ``start`` to ``stop``, before which ``k`` pixels were seen and ``h`` had a finite
+    true depth (:func:`sight_lines`): two ranges can run at once."""
+    for i in range(start, stop):
         s = seen[i]
         if s:
             s = not blocked[k]
@@ -127,13 +134,14 @@ def grid_rays(col: np.ndarray, row: np.ndarray, R: np.ndarray, out: np.ndarray) 
     return out
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def grid_ray_rows(col: np.ndarray, row: np.ndarray, R: np.ndarray, origin: np.ndarray,
-                  out: np.ndarray) -> np.ndarray:
-    """:func:`grid_rays` with their origin, in one pass: ``out`` ((H*W, 6), a caster's ray
-    buffer) gets ``origin`` (3,) in columns 0-2 and the rotated pixel ray in columns 3-5."""
+                  out: np.ndarray, r0: int, r1: int) -> np.ndarray:
+    """:func:`grid_rays` with their origin, in one pass, for image rows ``r0`` to ``r1``:
+    ``out`` ((H*W, 6), a caster's ray buffer) gets ``origin`` (3,) in columns 0-2 and the
+    rotated pixel ray in columns 3-5 (two row ranges can be written at once)."""
     W = len(col)
-    for r in range(len(row)):
+    for r in range(r0, r1):
         y = row[r]
         for c in range(W):
             x = col[c]
@@ -169,20 +177,14 @@ def first_hits(t: np.ndarray, prim: np.ndarray, t_max: np.float32, face_index: n
             face[i] = -1
 
 
-@njit(cache=True)
-def points_from_depth(depth: np.ndarray, col: np.ndarray, row: np.ndarray, R: np.ndarray,
-                      t: np.ndarray) -> np.ndarray:
-    """(N, 3) float64 points ``((x_n R[:, 0] + y_n R[:, 1]) + R[:, 2]) z + t`` of the finite
-    depths z of a row-major image (``depth`` (H*W,)), in pixel order: the rays of
-    :func:`grid_rays` scaled by the depth and moved by ``t``, as the NumPy formulation does
-    it in three passes."""
+@njit(cache=True, nogil=True)
+def fill_points(depth: np.ndarray, col: np.ndarray, row: np.ndarray, R: np.ndarray,
+                t: np.ndarray, out: np.ndarray, r0: int, r1: int, k: int) -> int:
+    """:func:`points_from_depth`'s points of image rows ``r0`` to ``r1`` into ``out`` from row
+    ``k`` on (the finite depths before row ``r0``: two row ranges can be filled at once);
+    returns the next free row."""
     W = len(col)
-    n = 0
-    for i in range(len(depth)):
-        n += np.isfinite(depth[i])
-    out = np.empty((n, 3))
-    k = 0
-    for r in range(len(row)):
+    for r in range(r0, r1):
         y = row[r]
         for c in range(W):
             z = depth[r * W + c]
@@ -193,8 +195,20 @@ def points_from_depth(depth: np.ndarray, col: np.ndarray, row: np.ndarray, R: np
                     g = g + R[j, 2]
                     out[k, j] = g * z + t[j]
                 k += 1
+    return k
+
+
+@njit(cache=True)
+def points_from_depth(depth: np.ndarray, col: np.ndarray, row: np.ndarray, R: np.ndarray,
+                      t: np.ndarray) -> np.ndarray:
+    """(N, 3) float64 points ``((x_n R[:, 0] + y_n R[:, 1]) + R[:, 2]) z + t`` of the finite
+    depths z of a row-major image (``depth`` (H*W,)), in pixel order: the rays of
+    :func:`grid_rays` scaled by the depth and moved by ``t``, as the NumPy formulation does
+    it in three passes."""
+    out = np.empty((count_finite(depth), 3))
+    fill_points(depth, col, row, R, t, out, 0, len(row), 0)
     return out
 
 
 __all__ = ["sight_lines", "count_finite", "measure", "grid_rays", "grid_ray_rows", "fill_rows",
-           "first_hits", "points_from_depth"]
+           "first_hits", "fill_points", "points_from_depth"]
