@@ -1,8 +1,10 @@
-"""How many threads roversim's own parallel work uses: ray casts and the compiled registration.
+"""How many threads roversim's own parallel work uses: ray casts, the compiled registration and
+a depth frame's per-pixel passes.
 
 ``$ROVERSIM_THREADS`` when set (0 or unset: every core). Sweep workers set it to 1: the pool
-provides the parallelism, and two workers each running on every core only contend. Neither the
-ray casts nor the compiled registration depend on the thread count for their results.
+provides the parallelism, and two workers each running on every core only contend. None of
+this work depends on the thread count for its results. :func:`beside` runs a call on a helper
+thread (one per process) while the caller goes on: a large frame splits its passes with it.
 """
 
 from __future__ import annotations
@@ -33,10 +35,11 @@ def compiled_threads() -> int:
     return default_threads() or numba.get_num_threads()
 
 
-def compiled_threads_available() -> int:
-    """The cores this process's own loops may use: ``$ROVERSIM_THREADS``, else every core it
-    may run on."""
-    return default_threads() or len(os.sched_getaffinity(0))
+def usable_cores(nthreads: int | None = None) -> int:
+    """The cores work set to ``nthreads`` threads may use (0: every core this process may run
+    on; None: ``$ROVERSIM_THREADS``, as :func:`default_threads` reads it)."""
+    n = default_threads() if nthreads is None else int(nthreads)
+    return n if n > 0 else len(os.sched_getaffinity(0))
 
 
 @contextmanager

@@ -97,7 +97,7 @@ def test_frame_points_equal_the_rays_scaled_and_moved(split, monkeypatch):
         import roversim.threads as threads_module
 
         monkeypatch.setattr(camera_module, "TWO_THREADS_MIN", 0)
-        monkeypatch.setattr(camera_module, "compiled_threads_available", lambda: 2)
+        monkeypatch.setattr(camera_module, "usable_cores", lambda: 2)
         calls = []
         monkeypatch.setattr(camera_module, "beside",
                             lambda *a: (calls.append(a[0]), threads_module.beside(*a))[1])

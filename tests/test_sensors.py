@@ -341,7 +341,7 @@ def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise, background
         near_far = np.isfinite(a.true_depth) & ~np.isfinite(a.depth) & ~a.left_only
         assert near_far.any()                   # the window cut some pixels
     assert passes[0] == 2                       # the compiled passes made the second frames
-    if background and depth_module._cores(cam.caster.nthreads) > 1:
+    if background and depth_module.usable_cores(cam.caster.nthreads) > 1:
         assert len(started) == 2 * 3 if noise else 2 * 2   # ... half on the helper thread
     elif not background:
         assert not started

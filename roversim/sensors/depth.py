@@ -18,7 +18,6 @@ the ground and the rocks; the PyBullet backend skips hits on ``ignore_bodies``.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Iterable
 
@@ -30,7 +29,7 @@ from roversim.geometry import rigid_pose
 from roversim.sensors.camera import CameraModel, View, depth_to_points
 from roversim.sensors.frame_compiled import count_finite, grid_ray_rows, measure, sight_lines
 from roversim.sensors.stereo import StereoNoise, in_window, measure_depth
-from roversim.threads import TWO_THREADS_MIN, beside
+from roversim.threads import TWO_THREADS_MIN, beside, usable_cores
 
 if TYPE_CHECKING:
     from roversim.config import CameraConfig
@@ -40,11 +39,6 @@ if TYPE_CHECKING:
 
 CAST_MARGIN = 1.25  # rays reach 25 % past max_range so that noise can bring points into range
 OCCLUSION_REL_EPS = 5e-4  # the right camera's line of sight stops 0.05 % short of the point
-def _cores(nthreads: int) -> int:
-    """The cores a caster with ``nthreads`` (0: every core) may use in this process."""
-    return nthreads if nthreads > 0 else len(os.sched_getaffinity(0))
-
-
 @dataclass
 class DepthFrame:
     """One depth image of the left camera.
@@ -223,7 +217,7 @@ class DepthCamera:
         each, no copy): true depth, faces, measured depth and the left-only mask, per pixel."""
         m, noise, caster = self.model, self.noise, self.caster
         n, H, W = m.width * m.height, m.height, m.width
-        two = n >= TWO_THREADS_MIN and _cores(caster.nthreads) > 1
+        two = n >= TWO_THREADS_MIN and usable_cores(caster.nthreads) > 1
         half = H // 2 if two else H  # the first rows on this thread, the rest beside it
         d = m.pixel_dirs32()
         col, row, R32 = d[:W, 0], d[::W, 1], np.asarray(R, np.float32)
