@@ -42,6 +42,12 @@ def usable_cores(nthreads: int | None = None) -> int:
     return n if n > 0 else len(os.sched_getaffinity(0))
 
 
+def two_threads(pixels: int, nthreads: int | None = None) -> bool:
+    """Whether an image's per-pixel passes split with the helper thread (:func:`beside`): at
+    least ``TWO_THREADS_MIN`` pixels and two usable cores (:func:`usable_cores`)."""
+    return pixels >= TWO_THREADS_MIN and usable_cores(nthreads) > 1
+
+
 @contextmanager
 def one_thread() -> Iterator[None]:
     """This process's casts, compiled loops and BLAS on one thread (``$ROVERSIM_THREADS`` set

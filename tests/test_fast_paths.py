@@ -96,8 +96,7 @@ def test_frame_points_equal_the_rays_scaled_and_moved(split, monkeypatch):
         import roversim.sensors.camera as camera_module
         import roversim.threads as threads_module
 
-        monkeypatch.setattr(camera_module, "TWO_THREADS_MIN", 0)
-        monkeypatch.setattr(camera_module, "usable_cores", lambda: 2)
+        monkeypatch.setattr(camera_module, "two_threads", lambda pixels: True)
         calls = []
         monkeypatch.setattr(camera_module, "beside",
                             lambda *a: (calls.append(a[0]), threads_module.beside(*a))[1])

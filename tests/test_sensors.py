@@ -303,9 +303,11 @@ def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise, background
     range window that cuts (points beyond it and nearer than its start); the passes split with
     the helper thread and the noise drawn there (as large frames do it) or all in line."""
     import roversim.sensors.depth as depth_module
+    import roversim.threads as threads_module
     from roversim.rng import generator
 
-    monkeypatch.setattr(depth_module, "TWO_THREADS_MIN", 0 if background else 10**9)
+    monkeypatch.setattr(depth_module, "two_threads", lambda pixels, nthreads=None:
+                        background and threads_module.usable_cores(nthreads) > 1)
     started = []
     monkeypatch.setattr(depth_module, "beside",
                         lambda *a, inner=depth_module.beside: (started.append(a[0]), inner(*a))[1])
@@ -341,7 +343,7 @@ def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise, background
         near_far = np.isfinite(a.true_depth) & ~np.isfinite(a.depth) & ~a.left_only
         assert near_far.any()                   # the window cut some pixels
     assert passes[0] == 2                       # the compiled passes made the second frames
-    if background and depth_module.usable_cores(cam.caster.nthreads) > 1:
+    if background and threads_module.usable_cores(cam.caster.nthreads) > 1:
         assert len(started) == 2 * 3 if noise else 2 * 2   # ... half on the helper thread
     elif not background:
         assert not started

@@ -8,7 +8,7 @@ import threading
 import numpy as np
 import pytest
 
-from roversim.threads import THREADS_ENV, beside, usable_cores
+from roversim.threads import THREADS_ENV, TWO_THREADS_MIN, beside, two_threads, usable_cores
 
 
 def test_beside_runs_on_another_thread_in_order_and_returns_or_raises():
@@ -41,10 +41,13 @@ def test_a_forked_child_gets_a_helper_of_its_own():
     assert got == b"1"
 
 
-def test_usable_cores(monkeypatch):
+def test_usable_cores_and_when_images_split(monkeypatch):
     every = len(os.sched_getaffinity(0))
     assert usable_cores(0) == every and usable_cores(3) == 3
     monkeypatch.setenv(THREADS_ENV, "1")
     assert usable_cores() == 1
+    assert not two_threads(10**7)                           # a sweep worker's one thread
     monkeypatch.delenv(THREADS_ENV)
     assert usable_cores() == every
+    assert two_threads(TWO_THREADS_MIN) == (every > 1) and not two_threads(TWO_THREADS_MIN - 1)
+    assert not two_threads(10**7, nthreads=1)

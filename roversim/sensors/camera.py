@@ -32,7 +32,7 @@ import numpy as np
 
 from roversim.geometry import rot_rpy
 from roversim.sensors.frame_compiled import count_finite, fill_points, grid_rays, points_from_depth
-from roversim.threads import TWO_THREADS_MIN, beside, usable_cores
+from roversim.threads import beside, two_threads
 
 if TYPE_CHECKING:
     from roversim.config import CameraConfig
@@ -182,7 +182,7 @@ class CameraModel:
         grid = (d[:self.width, 0], d[::self.width, 1], np.ascontiguousarray(T[:3, :3]),
                 np.ascontiguousarray(T[:3, 3]))
         H, W = self.height, self.width
-        if H * W < TWO_THREADS_MIN or len(z) != H * W or usable_cores() < 2:
+        if len(z) != H * W or not two_threads(H * W):
             return points_from_depth(z, *grid)
         # large images: the lower rows filled on the helper thread beside the upper ones
         half = H // 2

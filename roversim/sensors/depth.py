@@ -29,7 +29,7 @@ from roversim.geometry import rigid_pose
 from roversim.sensors.camera import CameraModel, View, depth_to_points
 from roversim.sensors.frame_compiled import count_finite, grid_ray_rows, measure, sight_lines
 from roversim.sensors.stereo import StereoNoise, in_window, measure_depth
-from roversim.threads import TWO_THREADS_MIN, beside, usable_cores
+from roversim.threads import beside, two_threads
 
 if TYPE_CHECKING:
     from roversim.config import CameraConfig
@@ -39,6 +39,8 @@ if TYPE_CHECKING:
 
 CAST_MARGIN = 1.25  # rays reach 25 % past max_range so that noise can bring points into range
 OCCLUSION_REL_EPS = 5e-4  # the right camera's line of sight stops 0.05 % short of the point
+
+
 @dataclass
 class DepthFrame:
     """One depth image of the left camera.
@@ -217,7 +219,7 @@ class DepthCamera:
         each, no copy): true depth, faces, measured depth and the left-only mask, per pixel."""
         m, noise, caster = self.model, self.noise, self.caster
         n, H, W = m.width * m.height, m.height, m.width
-        two = n >= TWO_THREADS_MIN and usable_cores(caster.nthreads) > 1
+        two = two_threads(n, caster.nthreads)
         half = H // 2 if two else H  # the first rows on this thread, the rest beside it
         d = m.pixel_dirs32()
         col, row, R32 = d[:W, 0], d[::W, 1], np.asarray(R, np.float32)
@@ -229,14 +231,13 @@ class DepthCamera:
         z_true, face = caster.cast_buffer(n, CAST_MARGIN * m.max_range_m, slot=0)
         # the noise's deviates (one per hit, drawn as the NumPy formulation draws them), drawn
         # beside the right camera's lines of sight when there are two threads
-        hits = count_finite(z_true)
-        draw = beside(rng.standard_normal, hits) if two and noise is not None else None
+        draw = beside(rng.standard_normal, count_finite(z_true)) if two and noise is not None else None
         seen = np.empty(n, bool)
         offset = (R[:, 0] * m.baseline_m).astype(np.float32)
-        k, _, k_half, h_half = sight_lines(z_true, col, row, R32, m.u_left32()[:W],
-                                           np.float32(m.f_px * m.baseline_m), offset,
-                                           caster.local(C + R[:, 0] * m.baseline_m), seen,
-                                           caster.ray_buffer(n, 1), half * W)
+        k, hits, k_half, h_half = sight_lines(z_true, col, row, R32, m.u_left32()[:W],
+                                              np.float32(m.f_px * m.baseline_m), offset,
+                                              caster.local(C + R[:, 0] * m.baseline_m), seen,
+                                              caster.ray_buffer(n, 1), half * W)
         if noise is None:
             deviates = np.zeros(0)
         else:
