@@ -301,7 +301,8 @@ def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise, background
     backend of the same operations): depth, true depth, left-only mask and faces bit for bit,
     and the same draws from the generator, on poses with rocks in view, a tilted base and a
     range window that cuts (points beyond it and nearer than its start); the passes split with
-    the helper thread and the noise drawn there (as large frames do it) or all in line."""
+    the helper thread and the noise drawn there (as large frames do it) or all in line; the
+    compiled frames cast only the lines of sight not proven clear, the NumPy ones all."""
     import roversim.sensors.depth as depth_module
     import roversim.threads as threads_module
     from roversim.rng import generator
@@ -315,7 +316,7 @@ def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise, background
     cfg = CameraConfig(noise=noise, width_px=160, height_px=120, min_range_m=0.9,
                        max_range_m=4.0)
     cam = DepthCamera.from_config(cfg, surveyor_world, backend="embree")
-    passes, blocked = [0], [0]
+    passes, blocked, cast = [0], [0], {False: 0, True: 0}
     compiled_frame, occluded = cam._frame_in_buffers, cam.caster._occluded
 
     def counted(*args):
@@ -325,6 +326,7 @@ def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise, background
     def counted_blocks(*args):
         out = occluded(*args)
         blocked[0] += int(out.sum())
+        cast[cam.compiled] += len(out)
         return out
 
     monkeypatch.setattr(cam, "_frame_in_buffers", counted)
@@ -348,6 +350,7 @@ def test_compiled_frame_equals_the_numpy_frame(surveyor_world, noise, background
     elif not background:
         assert not started
     assert blocked[0] > 0                       # rocks hid some points from the right camera
+    assert 0 < cast[True] < 0.5 * cast[False]   # most lines of sight proven clear uncast
 
 
 def test_compiled_frame_passes_on_edge_values():
@@ -373,9 +376,10 @@ def test_compiled_frame_passes_on_edge_values():
     u_col[:4], u_col[4:6] = 0.0, 640.0
     offset = np.array([0.12, 0.0, 0.01], np.float32)
     origin = np.array([3.5, -1.25, 0.75], np.float32)
-    seen, rays = np.empty(n, bool), np.empty((n, 6), np.float32)
+    seen, rays = np.empty(n, np.uint8), np.empty((n, 6), np.float32)
+    nothing = (np.zeros((1, 1), np.float32), W + H, np.inf, 1.0)   # no line of sight proven clear
     k, hits, k_split, h_split = sight_lines(z, col, row, R, u_col, np.float32(fb), offset, origin,
-                                            seen, rays, 27)
+                                            seen, rays, 27, *nothing)
     dirs = col[np.arange(n) % W, None] * R[:, 0]       # the pixels' rays as grid_rays builds them
     dirs += row[np.arange(n) // W, None] * R[:, 1]
     dirs += R[:, 2]
@@ -383,12 +387,12 @@ def test_compiled_frame_passes_on_edge_values():
     want_seen = u * z >= np.float32(fb)
     want_idx = np.flatnonzero(want_seen)
     want_los = dirs[want_idx] * z[want_idx, None] - offset
-    assert np.array_equal(seen, want_seen) and k == len(want_idx)
+    assert np.array_equal(seen, want_seen.astype(np.uint8)) and k == len(want_idx)
     assert rays[:k, 3:].tobytes() == want_los.tobytes() and hits == int(np.isfinite(z).sum())
     assert (rays[:k, :3] == origin).all()
     assert k_split == want_seen[:27].sum() and h_split == np.isfinite(z[:27]).sum()
-    assert sight_lines(z, col, row, R, u_col, np.float32(fb), offset, origin, seen, rays, n) \
-        == (k, hits, k, hits)
+    assert sight_lines(z, col, row, R, u_col, np.float32(fb), offset, origin, seen, rays, n,
+                       *nothing) == (k, hits, k, hits)
     blocked = np.zeros(k, bool)
     blocked[[2, 3, k - 1]] = True
     hit = np.isfinite(z)

@@ -18,6 +18,7 @@ the ground and the rocks; the PyBullet backend skips hits on ``ignore_bodies``.
 
 from __future__ import annotations
 
+import weakref
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Iterable
 
@@ -27,6 +28,7 @@ from roversim.arrays import scale_rows, subtract_from_rows
 from roversim.errors import ConfigError
 from roversim.geometry import rigid_pose
 from roversim.sensors.camera import CameraModel, View, depth_to_points
+from roversim.sensors.clear_sight import PLANE_MARGIN_M, RockBoxes, corner_norm, grid_cell_px, nearest_boxes
 from roversim.sensors.frame_compiled import count_finite, grid_ray_rows, measure, sight_lines
 from roversim.sensors.stereo import StereoNoise, in_window, measure_depth
 from roversim.threads import beside, two_threads
@@ -37,6 +39,8 @@ if TYPE_CHECKING:
     from roversim.sensors.embree import EmbreeCaster
     from roversim.world import World
 
+# per world caster (one per world): the rock boxes of its scene, built once
+_WORLD_BOXES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
 CAST_MARGIN = 1.25  # rays reach 25 % past max_range so that noise can bring points into range
 OCCLUSION_REL_EPS = 5e-4  # the right camera's line of sight stops 0.05 % short of the point
 
@@ -105,7 +109,7 @@ class DepthCamera:
 
     def __init__(self, model: CameraModel, caster: EmbreeCaster | BulletCaster,
                  noise: StereoNoise | None = None, face_owner: np.ndarray | None = None,
-                 *, compiled: bool = True) -> None:
+                 *, compiled: bool = True, rock_boxes: RockBoxes | None = None) -> None:
         self.model = model
         self.caster = caster
         self.noise = noise
@@ -113,6 +117,11 @@ class DepthCamera:
         # float32 casts (Embree) by the compiled per-pixel passes; False: the NumPy
         # formulation throughout, the reference the tests compare them with
         self.compiled = bool(compiled)
+        # the scene's rock boxes over a level ground: the compiled passes cast only the lines
+        # of sight these cannot prove clear (roversim.sensors.clear_sight); None: all
+        self.rock_boxes = rock_boxes
+        cell = grid_cell_px(model.width)
+        self._near = np.empty((-(-model.height // cell), -(-model.width // cell)), np.float32)
 
     @classmethod
     def from_config(cls, cfg: CameraConfig, world: World | None = None, *, scene: tuple | None = None,
@@ -139,13 +148,17 @@ class DepthCamera:
                 if owner is not None and len(owner) != len(scene[1]):
                     raise ValueError(f"the scene's owner must give one entry per face "
                                      f"({len(scene[1])}), got {len(owner)}")
+                boxes = RockBoxes.of_scene(*scene)
             elif world is not None:
                 caster, owner = caster_for_world(world), world.scene[2]
+                if caster not in _WORLD_BOXES:
+                    _WORLD_BOXES[caster] = RockBoxes.of_scene(*world.scene)
+                boxes = _WORLD_BOXES[caster]
             else:
                 raise ValueError("the embree backend needs a world or a scene")
             if threads > 0:
                 caster.nthreads = int(threads)
-            return cls(model, caster, nz, owner)
+            return cls(model, caster, nz, owner, rock_boxes=boxes)
         if backend == "bullet":
             from roversim.sensors.bullet import BulletCaster
 
@@ -232,12 +245,15 @@ class DepthCamera:
         # the noise's deviates (one per hit, drawn as the NumPy formulation draws them), drawn
         # beside the right camera's lines of sight when there are two threads
         draw = beside(rng.standard_normal, count_finite(z_true)) if two and noise is not None else None
-        seen = np.empty(n, bool)
         offset = (R[:, 0] * m.baseline_m).astype(np.float32)
+        C_right = C + R[:, 0] * m.baseline_m
+        origin = caster.local(C_right)
+        near, cell, plane = self._clear_sight(R, C_right, float(origin[2]))
+        seen = np.empty(n, np.uint8)
         k, hits, k_half, h_half = sight_lines(z_true, col, row, R32, m.u_left32()[:W],
                                               np.float32(m.f_px * m.baseline_m), offset,
-                                              caster.local(C + R[:, 0] * m.baseline_m), seen,
-                                              caster.ray_buffer(n, 1), half * W)
+                                              origin, seen, caster.ray_buffer(n, 1), half * W,
+                                              near, cell, plane, 1.0 - OCCLUSION_REL_EPS)
         if noise is None:
             deviates = np.zeros(0)
         else:
@@ -254,3 +270,22 @@ class DepthCamera:
         if rest is not None:
             rest.result()
         return z_true, face, z_meas, left_only
+
+    def _clear_sight(self, R: np.ndarray, C_right: np.ndarray, origin_z: float
+                     ) -> tuple[np.ndarray, int, float]:
+        """What :func:`sight_lines` needs to prove lines of sight clear from the right camera
+        at ``C_right`` (world; ``origin_z`` its height in the caster's frame): the grid of
+        nearest rock boxes, its cell in pixels and the ground plane's height a segment's end
+        must stay above (caster's frame); a grid of zeros and an infinite plane prove
+        nothing."""
+        m, boxes = self.model, self.rock_boxes
+        plane = (np.inf if boxes is None else
+                 boxes.plane_z - float(self.caster.offset[2]) + PLANE_MARGIN_M)
+        if origin_z <= plane + PLANE_MARGIN_M:   # no boxes, or the camera at the ground
+            return np.zeros((1, 1), np.float32), m.width + m.height, np.inf
+        kappa = corner_norm(m.f_px, m.cx, m.cy, m.width, m.height)
+        reach = CAST_MARGIN * m.max_range_m * kappa + m.baseline_m + 1.0
+        cell = grid_cell_px(m.width)
+        nearest_boxes(boxes.lo, boxes.hi, np.asarray(C_right, float), np.ascontiguousarray(R.T),
+                      m.f_px, m.cx, m.cy, m.width, m.height, kappa, reach, cell, self._near)
+        return self._near, cell, plane

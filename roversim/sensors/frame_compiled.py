@@ -32,21 +32,29 @@ from numba import njit
 @njit(cache=True, error_model="numpy", nogil=True)
 def sight_lines(z_true: np.ndarray, col: np.ndarray, row: np.ndarray, R: np.ndarray,
                 u_col: np.ndarray, fb: np.float32, offset: np.ndarray, origin: np.ndarray,
-                seen: np.ndarray, rays: np.ndarray, split: int) -> tuple[int, int, int, int]:
+                seen: np.ndarray, rays: np.ndarray, split: int, near: np.ndarray, cell: int,
+                plane: float, s_max: float) -> tuple[int, int, int, int]:
     """Per pixel of a row-major image: ``seen`` = inside the right image (``u z >= f B``, NaN
-    false; ``u`` per column ``u_col``); for the seen pixels in order a ray into ``rays``
-    ((N, 6) float32, a caster's ray buffer): ``origin`` (the right camera) and the line of
-    sight ``z d - offset``, with ``d`` the pixel's ray of :func:`grid_rays` recomputed from
-    ``col``, ``row`` and ``R`` (the same float32 operations, so the same values: cheaper than
-    reading the left rays back after the cast has pushed them out of the caches). All float32.
-    Returns (seen pixels, finite depths, and both counted over the pixels before ``split``:
-    where :func:`measure` of the pixels from ``split`` on starts)."""
+    false; ``u`` per column ``u_col``) and, for those, the right camera's line of sight
+    ``z d - offset`` from ``origin``, with ``d`` the pixel's ray of :func:`grid_rays`
+    recomputed from ``col``, ``row`` and ``R`` (the same float32 operations, so the same
+    values: cheaper than reading the left rays back after the cast has pushed them out of the
+    caches). A line of sight proven clear (:mod:`roversim.sensors.clear_sight`: its end
+    ``origin + s_max * segment`` above ``plane`` and the segment, ``s_max`` of it, shorter
+    than ``near`` of its right-image pixel's ``cell`` x ``cell`` cell) marks ``seen`` 2;
+    the others mark 1 and go in order into ``rays`` ((N, 6) float32, a caster's ray buffer:
+    origin, segment), to be cast. All float32 but the proof's comparisons (float64).
+    Returns (lines of sight to cast, finite depths, and both counted over the pixels before
+    ``split``: where :func:`measure` of the pixels from ``split`` on starts)."""
     W = len(col)
+    gw = near.shape[1]
     k = 0
     hits = 0
     k_split = hits_split = 0
+    seg = np.empty(3, np.float32)
     for r in range(len(row)):
         y = row[r]
+        cr = r // cell
         for c in range(W):
             i = r * W + c
             if i == split:
@@ -54,17 +62,27 @@ def sight_lines(z_true: np.ndarray, col: np.ndarray, row: np.ndarray, R: np.ndar
             z = z_true[i]
             if np.isfinite(z):
                 hits += 1
-            s = u_col[c] * z >= fb
-            seen[i] = s
-            if s:
-                x = col[c]
-                for j in range(3):
-                    rays[k, j] = origin[j]
-                for j in range(3):
-                    g = x * R[j, 0] + y * R[j, 1]
-                    g = g + R[j, 2]
-                    rays[k, 3 + j] = g * z - offset[j]
-                k += 1
+            if not u_col[c] * z >= fb:
+                seen[i] = 0
+                continue
+            x = col[c]
+            for j in range(3):
+                g = x * R[j, 0] + y * R[j, 1]
+                g = g + R[j, 2]
+                seg[j] = g * z - offset[j]
+            if np.float64(origin[2]) + s_max * np.float64(seg[2]) > plane:
+                cc = min(int(u_col[c] - fb / z) // cell, gw - 1)
+                lim = np.float64(near[cr, cc])
+                length2 = (np.float64(seg[0]) ** 2 + np.float64(seg[1]) ** 2
+                           + np.float64(seg[2]) ** 2)
+                if s_max * s_max * length2 < lim * lim:
+                    seen[i] = 2
+                    continue
+            seen[i] = 1
+            for j in range(3):
+                rays[k, j] = origin[j]
+                rays[k, 3 + j] = seg[j]
+            k += 1
     if split >= len(z_true):
         k_split, hits_split = k, hits
     return k, hits, k_split, hits_split
@@ -85,15 +103,16 @@ def measure(z_true: np.ndarray, seen: np.ndarray, blocked: np.ndarray,
             lo32: np.float32, hi32: np.float32, lo: float, hi: float,
             z_meas: np.ndarray, left_only: np.ndarray, start: int, stop: int,
             k: int, h: int) -> None:
-    """The seen pixels (``seen``) less those whose line of sight is ``blocked`` (one entry per
-    seen pixel, in order); the measured depth of each seen pixel inside the window into
-    ``z_meas`` (NaN elsewhere) and ``left_only``: a finite true depth inside the window that
-    the right camera does not see. ``deviates``: one standard normal per finite true depth.
-    Pixels ``start`` to ``stop``, before which ``k`` pixels were seen and ``h`` had a finite
-    true depth (:func:`sight_lines`): two ranges can run at once."""
+    """The seen pixels (``seen`` 1 or 2, :func:`sight_lines`) less those whose line of sight is
+    ``blocked`` (one entry per pixel marked 1, in order); the measured depth of each seen
+    pixel inside the window into ``z_meas`` (NaN elsewhere) and ``left_only``: a finite true
+    depth inside the window that the right camera does not see. ``deviates``: one standard
+    normal per finite true depth.
+    Pixels ``start`` to ``stop``, before which ``k`` lines of sight were cast and ``h`` pixels
+    had a finite true depth (:func:`sight_lines`): two ranges can run at once."""
     for i in range(start, stop):
-        s = seen[i]
-        if s:
+        s = seen[i] == 2
+        if seen[i] == 1:
             s = not blocked[k]
             k += 1
         z32 = z_true[i]
