@@ -10,13 +10,13 @@ Metrics: ``ms`` (median time of one frame with the Embree backend, the Open3D sc
 built; 20 frames), ``raw_cast_ms`` (median time of one bare Open3D ``cast_rays`` of the same
 frames' 307,200 left-camera rays, already built as one tensor; each cast just before its frame,
 so that both see the machine at the same speed, which drifts by tens of per cent within
-seconds on a shared virtual machine: the floor of a frame is about two such casts, the left
-rays and the right camera's line-of-sight test), ``ratio_vs_raw_cast`` = ``ms / raw_cast_ms``
+seconds on a shared virtual machine), ``ratio_vs_raw_cast`` = ``ms / raw_cast_ms``
 (target: 2.2 or less), ``ms_numpy`` (the same frames with the per-pixel passes in NumPy,
 ``DepthCamera(compiled=False)``: the same frames bit for bit), ``speedup_vs_bullet`` (median
 time of the same frames with the PyBullet ``rayTestBatch`` backend, in the same run, divided by
 ours just before and after), ``occlusion_ms`` (the frames' own line-of-sight tests alone, the
-Embree calls on rays already built, as timed inside the frames), ``noise_draw_ms`` (drawing the
+Embree calls on rays already built, as timed inside the frames: only the lines of sight the
+rocks' boxes cannot prove clear, ``roversim.sensors.clear_sight``), ``noise_draw_ms`` (drawing the
 stereo noise's standard normal deviates for a frame's hits, which the noise model cannot do
 without), ``floor_ratio`` = ``(raw_cast_ms + occlusion_ms + noise_draw_ms) / raw_cast_ms``
 (what the frame cannot go below, in casts, the same run), ``scene_build_s`` (building the

@@ -10,7 +10,9 @@ A frame (see ``roversim.sensors.camera`` for frames and conventions):
 4. **left-right check**: the point must also be seen by the right camera, i.e. project inside
    its image and have a clear line of sight from it (segment test, shortened by
    ``OCCLUSION_REL_EPS`` of its length, 0.25 mm at 0.5 m, 5 mm at 10 m, far above
-   float32 rounding); a point only the left camera sees has no depth (NaN).
+   float32 rounding); a point only the left camera sees has no depth (NaN). The compiled
+   passes cast only the lines of sight that the rocks' bounding boxes cannot prove clear
+   (``roversim.sensors.clear_sight``), with the same answers.
 
 The rover's own body never occludes: Embree casts against ``world.scene``, which holds only
 the ground and the rocks; the PyBullet backend skips hits on ``ignore_bodies``.
