@@ -178,3 +178,29 @@ def test_no_line_of_sight_proven_clear_is_occluded(rocky_world):
         proven_total += proven.sum()
         blocked_total += occluded.sum()
     assert proven_total > 0.5 * n and blocked_total > 100
+
+
+def test_rough_ground_casts_every_line_of_sight():
+    """On rolling ground (fBm relief) nothing is proven: the camera has no rock boxes, casts as
+    many lines of sight as the NumPy formulation and gives the same frame."""
+    from roversim.config import GroundConfig
+    from roversim.rng import generator
+
+    tc = TerrainConfig(site="surveyor_vii", area_m=(12.0, 12.0), max_diameter_m=1.0,
+                       ground=GroundConfig(type="fbm", rms_slope_deg=5.0))
+    w = build_world(generate_field(tc, 3))
+    try:
+        cfg = CameraConfig(noise=True, width_px=W, height_px=H, max_range_m=5.0)
+        cam = DepthCamera.from_config(cfg, w, backend="embree")
+        assert cam.rock_boxes is None
+        occluded, cast = cam.caster._occluded, []
+        cam.caster._occluded = lambda rays, s: (cast.append(len(rays)), occluded(rays, s))[1]
+        T = pose(6.0, 6.0, 0.4 + float(w.field.ground.height_at(6.0, 6.0)), 0.0, 0.0, 0.7)
+        frames = []
+        for compiled in (False, True):
+            cam.compiled = compiled
+            frames.append(cam.render(T, generator(5, "rough")))
+        assert cast[0] == cast[1] > 0
+        assert frames[0].depth.tobytes() == frames[1].depth.tobytes()
+    finally:
+        w.close()
