@@ -1,6 +1,6 @@
-"""The fast paths give what their plain NumPy forms give, bit for bit: column-wise row updates
-and image rays, zero-copy ray buffers, the dense-grid cell count of the station spacing, the
-remembered verdict normals and the k-d tree's array answers."""
+"""The fast paths give what their plain NumPy forms give, bit for bit: column-wise extremes and
+row updates and image rays, zero-copy ray buffers, the dense-grid cell count of the station
+spacing, the remembered verdict normals and the k-d tree's array answers."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from roversim.arrays import scale_rows, subtract_from_rows
+from roversim.arrays import col_max, col_min, scale_rows, subtract_from_rows
 from roversim.config import CameraConfig
 from roversim.geometry import rot_rpy
 from roversim.mapping.registration import api
@@ -34,6 +34,19 @@ def test_row_updates_equal_broadcasting(dtype):
     v = RNG.normal(size=3).astype(dtype)
     assert np.array_equal(scale_rows(a.copy(), s), a * s[:, None])
     assert np.array_equal(subtract_from_rows(a.copy(), v), a - v)
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64, np.int64])
+def test_column_extremes_equal_the_axis_reductions(dtype):
+    a = (RNG.normal(size=(2001, 3)) * 50).astype(dtype)
+    for view in (a, a[:, :2], a[::3, 1:]):
+        assert col_min(view).dtype == dtype
+        assert np.array_equal(col_min(view), view.min(axis=0))
+        assert np.array_equal(col_max(view), view.max(axis=0))
+    if dtype != np.int64:
+        a[17, 1] = np.nan  # a NaN wins a column's min and max, as in NumPy
+        assert np.array_equal(col_min(a), a.min(axis=0), equal_nan=True)
+        assert np.isnan(col_max(a)[1]) and not np.isnan(col_max(a)[[0, 2]]).any()
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])

@@ -27,6 +27,7 @@ from typing import TYPE_CHECKING
 import numpy as np
 
 from roversim._open3d import o3d
+from roversim.arrays import col_max, col_min
 from roversim.geometry import transform_points
 
 if TYPE_CHECKING:
@@ -188,7 +189,7 @@ class GrowingGridMap:
         pts = np.asarray(points_world, float)
         if len(pts) == 0:
             return
-        lo, hi = pts[:, :2].min(axis=0), pts[:, :2].max(axis=0)
+        lo, hi = col_min(pts[:, :2]), col_max(pts[:, :2])
         self.lo, self.hi = np.minimum(self.lo, lo), np.maximum(self.hi, hi)
         g = self.grid
         inside = False
@@ -220,8 +221,8 @@ def extent_of(point_sets: list[np.ndarray], poses: list[np.ndarray],
     for pts, T in zip(point_sets, poses):
         w = transform_points(np.asarray(T, float), np.asarray(pts, float))[:, :2]
         if len(w):
-            lo = np.minimum(lo, w.min(axis=0))
-            hi = np.maximum(hi, w.max(axis=0))
+            lo = np.minimum(lo, col_min(w))
+            hi = np.maximum(hi, col_max(w))
     return (lo[0] - margin, hi[0] + margin, lo[1] - margin, hi[1] + margin)
 
 

@@ -18,6 +18,7 @@ from typing import TYPE_CHECKING, Literal
 
 import numpy as np
 
+from roversim.arrays import col_max, col_min
 from roversim.geometry import invert, rot_z, transform_points, yaw_of
 
 if TYPE_CHECKING:
@@ -66,9 +67,9 @@ def elevation_grid(points: np.ndarray, resolution: float = 0.1, reducer: Reducer
     if len(pts) == 0:
         return ElevationGrid(0.0, 0.0, resolution, np.full((0, 0), np.nan), np.zeros((0, 0), int))
     ij = np.floor(pts[:, :2] / resolution).astype(np.int64)
-    lo = ij.min(axis=0)
+    lo = col_min(ij)
     ij -= lo
-    nx, ny = (ij.max(axis=0) + 1).tolist()
+    nx, ny = (col_max(ij) + 1).tolist()
     flat = ij[:, 1] * nx + ij[:, 0]
     counts = np.bincount(flat, minlength=nx * ny)
     if reducer == "max":

@@ -36,6 +36,7 @@ import numpy as np
 from pydantic import ValidationError
 
 from roversim import plugins
+from roversim.arrays import col_max, col_min
 from roversim.config import REGISTRATION_METHODS, RegistrationConfig
 from roversim.errors import ConfigError
 from roversim.geometry import rigid_pose
@@ -273,7 +274,7 @@ class TooFewPoints(ValueError):
 def _check_extent(points: np.ndarray, name: str) -> None:
     if not len(points):
         return
-    span = points.max(axis=0) - points.min(axis=0)
+    span = col_max(points) - col_min(points)
     if span[0] * span[1] > MAX_AREA_M2 or span[2] > MAX_HEIGHT_SPAN_M:
         raise ValueError(f"the {name} points span {span[0]:.4g} m x {span[1]:.4g} m and "
                          f"{span[2]:.4g} m in height; registration rasterises their extent and "
