@@ -122,8 +122,12 @@ class DepthCamera:
         # the scene's rock boxes over a level ground: the compiled passes cast only the lines
         # of sight these cannot prove clear (roversim.sensors.clear_sight); None: all
         self.rock_boxes = rock_boxes
-        cell = grid_cell_px(model.width)
-        self._near = np.empty((-(-model.height // cell), -(-model.width // cell)), np.float32)
+        # the proof's per-camera constants: grid cell (pixels), kappa, a line of sight's reach
+        self._cell = grid_cell_px(model.width)
+        self._kappa = corner_norm(model.f_px, model.cx, model.cy, model.width, model.height)
+        self._reach = CAST_MARGIN * model.max_range_m * self._kappa + model.baseline_m + 1.0
+        self._near = np.empty((-(-model.height // self._cell), -(-model.width // self._cell)),
+                              np.float32)
 
     @classmethod
     def from_config(cls, cfg: CameraConfig, world: World | None = None, *, scene: tuple | None = None,
@@ -285,9 +289,7 @@ class DepthCamera:
                  boxes.plane_z - float(self.caster.offset[2]) + PLANE_MARGIN_M)
         if origin_z <= plane + PLANE_MARGIN_M:   # no boxes, or the camera at the ground
             return np.zeros((1, 1), np.float32), m.width + m.height, np.inf
-        kappa = corner_norm(m.f_px, m.cx, m.cy, m.width, m.height)
-        reach = CAST_MARGIN * m.max_range_m * kappa + m.baseline_m + 1.0
-        cell = grid_cell_px(m.width)
         nearest_boxes(boxes.lo, boxes.hi, np.asarray(C_right, float), np.ascontiguousarray(R.T),
-                      m.f_px, m.cx, m.cy, m.width, m.height, kappa, reach, cell, self._near)
-        return self._near, cell, plane
+                      m.f_px, m.cx, m.cy, m.width, m.height, self._kappa, self._reach,
+                      self._cell, self._near)
+        return self._near, self._cell, plane
