@@ -178,6 +178,13 @@ class CameraConfig(Strict):
     the 6 m default keeps sigma_z = z^2 sigma_d / (f B) under 5 cm and makes the far edge of the
     footprint a range limit rather than the image's top row, which grazes the ground and moves a
     lot when the rover rolls on a rock.
+
+    ``pan_deg``: the mast head's pan angles (degrees from the heading, positive to the left) of
+    the frames one local map is made of, captured in this order. ``[0]`` is one frame along the
+    heading (the study's capture); ``[-36, 0, 36]`` is a three-frame fan stepped as a
+    navigation-camera panorama is (MER Navcam: 10 frames of 45 degrees per 360 degrees, Maki et
+    al. 2003 [P]), three times the ground a single frame covers. The station spacing for the
+    target overlap is computed for the whole fan.
     """
 
     mast_x_m: float = Field(0.35, ge=-5.0, le=5.0)
@@ -194,6 +201,16 @@ class CameraConfig(Strict):
     backend: Literal["embree", "bullet"] = "embree"
     noise: bool = True
     stabilized: bool = True
+    pan_deg: list[float] = Field(default_factory=lambda: [0.0], min_length=1, max_length=12)
+
+    @field_validator("pan_deg")
+    @classmethod
+    def _pans(cls, v: list[float]) -> list[float]:
+        if any(not -180.0 <= p <= 180.0 for p in v):
+            raise ValueError("each pan angle must lie in [-180, 180] degrees")
+        if len(set(v)) != len(v):
+            raise ValueError("pan angles must be distinct (a repeated frame adds nothing)")
+        return v
 
     @model_validator(mode="after")
     def _ranges(self) -> "CameraConfig":

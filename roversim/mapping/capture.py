@@ -7,6 +7,7 @@ with the previous map (``roversim.mapping.stations``). :meth:`StationCapture.wri
 
 - ``localmaps/NNN.ply``: the map's points in the rover's base frame at capture (metres);
 - ``localmaps/NNN_depth.png``: the depth image (viridis from min to max range, black = none);
+  with a mast pan (``camera.pan_deg``) one per frame, ``NNN_depth_K.png`` in pan order;
 - ``localmaps/poses.csv``: ``index, x_m, y_m, z_m, roll_rad, pitch_rad, yaw_rad`` (true base
   pose), ``odom_x_m, odom_y_m, odom_yaw_rad`` (odometry), ``overlap_prev`` (achieved overlap
   with the previous map, NaN for the first), ``odom_z_m, odom_roll_rad, odom_pitch_rad,
@@ -199,9 +200,13 @@ class StationCapture:
         d.mkdir(parents=True, exist_ok=True)
         m = self.sensor.model
         write_ply(d / f"{lm.index:03d}.ply", lm.points)
-        if lm.depth is not None:
+        if lm.depth is not None and lm.depth.ndim == 2:
             with atomic_writer(d / f"{lm.index:03d}_depth.png", "wb") as f:
                 f.write(depth_png_bytes(lm.depth, m.min_range_m, m.max_range_m))
+        elif lm.depth is not None:  # a mast pan: one image per frame, in pan order
+            for k, depth in enumerate(lm.depth):
+                with atomic_writer(d / f"{lm.index:03d}_depth_{k}.png", "wb") as f:
+                    f.write(depth_png_bytes(depth, m.min_range_m, m.max_range_m))
         self._written.add(id(lm))
 
     def summary(self) -> dict:

@@ -20,9 +20,9 @@ import numpy as np
 
 from roversim.arrays import col_max, col_min
 from roversim.geometry import invert, rot_z, transform_points, yaw_of
+from roversim.sensors.camera import View, Views
 
 if TYPE_CHECKING:
-    from roversim.sensors.camera import View
     from roversim.sensors.depth import DepthCamera
 
 Reducer = Literal["max", "mean"]
@@ -92,10 +92,10 @@ class LocalMap:
     T_world_base_true: np.ndarray
     T_world_base_odom: np.ndarray
     index: int = 0
-    depth: np.ndarray | None = None  # the depth image it came from (H, W), NaN = no data
+    depth: np.ndarray | None = None  # its depth image (H, W), or (frames, H, W) of a pan; NaN = none
     grid_resolution_m: float = 0.1
     grid_reducer: Reducer = "max"
-    view: View | None = field(default=None, compare=False)  # its frame's view, level frame
+    view: View | Views | None = field(default=None, compare=False)  # its frames' view, level frame
     _grid: ElevationGrid | None = field(default=None, repr=False, compare=False)
     _released: int | None = field(default=None, repr=False, compare=False)
 
@@ -156,7 +156,8 @@ def capture_local_map(sensor: DepthCamera, T_world_base_true: np.ndarray,
                       rng: np.random.Generator | None = None, *, index: int = 0,
                       grid_resolution_m: float = 0.1, grid_reducer: Reducer = "max",
                       keep_depth: bool = True) -> LocalMap:
-    """Capture a local map with ``sensor`` (a :class:`roversim.sensors.DepthCamera`).
+    """Capture a local map with ``sensor`` (a :class:`roversim.sensors.DepthCamera`): one frame
+    per pan angle of its model (``CameraModel.pans_rad``), in that order, the points joined.
 
     The frame is rendered from the **true** base pose ``T_world_base_true`` (4x4, world frame);
     the map is placed in the world by ``T_world_base_odom`` (defaults to the true pose, i.e.
@@ -173,8 +174,14 @@ def capture_local_map(sensor: DepthCamera, T_world_base_true: np.ndarray,
                          f"{grid_resolution_m!r}")
     if grid_reducer not in ("max", "mean"):
         raise ValueError(f"grid_reducer must be max or mean, got {grid_reducer!r}")
-    frame = sensor.render(T_true, rng, T_odom)
-    lm = LocalMap(frame.points_base(), T_true.copy(), T_odom.copy(), index,
-                  frame.depth if keep_depth else None, grid_resolution_m, grid_reducer)
-    lm.view = frame.view(lm.T_level_base)
+    frames = [sensor.render(T_true, rng, T_odom, pan) for pan in sensor.model.pans_rad]
+    if len(frames) == 1:
+        points, depth = frames[0].points_base(), frames[0].depth
+    else:
+        points = np.concatenate([f.points_base() for f in frames])
+        depth = np.stack([f.depth for f in frames])
+    lm = LocalMap(points, T_true.copy(), T_odom.copy(), index, depth if keep_depth else None,
+                  grid_resolution_m, grid_reducer)
+    views = [f.view(lm.T_level_base) for f in frames]
+    lm.view = views[0] if len(views) == 1 else Views(tuple(views))
     return lm

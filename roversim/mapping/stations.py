@@ -68,17 +68,21 @@ def flat_ground_points(model: CameraModel, base_height_m: float) -> np.ndarray:
     """Base-frame points the camera measures on flat ground ``base_height_m`` below the base.
 
     Exact pinhole rays, the matcher's depth window and the left-right image-border rule of
-    :class:`roversim.sensors.DepthCamera` (no occluders on flat ground), noise off.
+    :class:`roversim.sensors.DepthCamera` (no occluders on flat ground), noise off; one frame
+    per pan angle of the mast (``CameraModel.pans_rad``), joined.
     """
-    T = model.T_base_cam
-    dirs = model.pixel_dirs() @ T[:3, :3].T  # ray parameter = depth z
-    C = T[:3, 3]
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z = np.where(dirs[:, 2] < 0, (-base_height_m - C[2]) / dirs[:, 2], np.nan)
-        u_left = model.pixel_dirs()[:, 0] * model.f_px + model.cx
-        ok = ((z >= model.min_range_m) & (z <= model.max_range_m)
-              & (u_left - model.f_px * model.baseline_m / z >= 0.0))
-    return C + dirs[ok] * z[ok, None]
+    u_left = model.pixel_dirs()[:, 0] * model.f_px + model.cx
+    parts = []
+    for pan in model.pans_rad:
+        T = model.mount(None, pan)
+        dirs = model.pixel_dirs() @ T[:3, :3].T  # ray parameter = depth z
+        C = T[:3, 3]
+        with np.errstate(divide="ignore", invalid="ignore"):
+            z = np.where(dirs[:, 2] < 0, (-base_height_m - C[2]) / dirs[:, 2], np.nan)
+            ok = ((z >= model.min_range_m) & (z <= model.max_range_m)
+                  & (u_left - model.f_px * model.baseline_m / z >= 0.0))
+        parts.append(C + dirs[ok] * z[ok, None])
+    return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
 
 def predicted_overlap(model: CameraModel, base_height_m: float, spacing_m: float, resolution: float = 0.1,

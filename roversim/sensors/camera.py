@@ -69,6 +69,7 @@ class CameraModel:
     stabilized: bool = False
     mast_xyz: tuple[float, float, float] = (0.0, 0.0, 0.0)
     pitch_rad: float = 0.0
+    pans_rad: tuple[float, ...] = (0.0,)  # the mast's pan per frame of one local map
 
     def __post_init__(self) -> None:
         if self.cx < 0:
@@ -88,19 +89,28 @@ class CameraModel:
         return cls(cfg.width_px, cfg.height_px, f, cfg.baseline_m, cfg.min_range_m,
                    cfg.max_range_m, T, stabilized=bool(getattr(cfg, "stabilized", False)),
                    mast_xyz=(cfg.mast_x_m, 0.0, cfg.mast_height_m),
-                   pitch_rad=math.radians(cfg.pitch_deg))
+                   pitch_rad=math.radians(cfg.pitch_deg),
+                   pans_rad=tuple(math.radians(p) for p in getattr(cfg, "pan_deg", [0.0])))
 
-    def mount(self, R_world_base: np.ndarray | None = None) -> np.ndarray:
-        """Left camera optical frame in the base frame for a base attitude ``R_world_base``.
+    def mount(self, R_world_base: np.ndarray | None = None, pan_rad: float = 0.0) -> np.ndarray:
+        """Left camera optical frame in the base frame for a base attitude ``R_world_base``,
+        the mast head panned ``pan_rad`` to the left of the heading (one of :attr:`pans_rad`).
 
-        Fixed mounts (and ``R_world_base`` None) give :attr:`T_base_cam`. A stabilized head pans
-        and tilts so that the optical axis lies ``pitch_rad`` below the horizon along the
-        base's heading.
+        Unpanned, fixed mounts (and ``R_world_base`` None) give :attr:`T_base_cam`; a fixed mount
+        panned turns it about the mast head's vertical axis. A stabilized head pans and tilts so
+        that the optical axis lies ``pitch_rad`` below the horizon along the base's heading plus
+        ``pan_rad`` (level attitude when ``R_world_base`` is None).
         """
-        if not self.stabilized or R_world_base is None:
+        if pan_rad == 0.0 and (not self.stabilized or R_world_base is None):
             return self.T_base_cam
-        R = np.asarray(R_world_base, float)[:3, :3]
-        psi = math.atan2(R[1, 0], R[0, 0])
+        if not self.stabilized:
+            T = np.eye(4)
+            T[:3, :3] = rot_rpy(0.0, 0.0, pan_rad) @ self.T_base_cam[:3, :3]
+            T[:3, 3] = self.mast_xyz
+            T[:3, 3] -= T[:3, 0] * (self.baseline_m / 2.0)
+            return T
+        R = np.eye(3) if R_world_base is None else np.asarray(R_world_base, float)[:3, :3]
+        psi = math.atan2(R[1, 0], R[0, 0]) + pan_rad
         e = self.pitch_rad
         a = R.T @ np.array([math.cos(e) * math.cos(psi), math.cos(e) * math.sin(psi), -math.sin(e)])
         pan = math.atan2(a[1], a[0])
@@ -246,6 +256,21 @@ class View:
             v = self.f_px * q[:, 1] / z + self.cy
             return ((z >= self.min_range_m) & (z <= self.max_range_m) & (u < self.width)
                     & (v >= 0) & (v < self.height) & (u - self.f_px * self.baseline_m / z >= 0))
+
+
+@dataclass(frozen=True, eq=False)
+class Views:
+    """The space several frames of one local map (a mast pan) can put points in: the union of
+    their :class:`View` s."""
+
+    views: tuple[View, ...]
+
+    def contains(self, points: np.ndarray) -> np.ndarray:
+        """Mask of the ``(N, 3)`` points inside at least one of the views."""
+        inside = self.views[0].contains(points)
+        for v in self.views[1:]:
+            inside |= v.contains(points)
+        return inside
 
 
 def depth_to_points(depth: np.ndarray, model: CameraModel) -> tuple[np.ndarray, np.ndarray]:

@@ -175,11 +175,12 @@ class DepthCamera:
                           allowed="embree, bullet")
 
     def render(self, T_world_base: np.ndarray, rng: np.random.Generator | None = None,
-               T_world_base_believed: np.ndarray | None = None) -> DepthFrame:
+               T_world_base_believed: np.ndarray | None = None, pan_rad: float = 0.0) -> DepthFrame:
         """One frame with the rover's base at ``T_world_base`` (4x4); ``rng`` draws the noise.
 
         A stabilized head is pointed from the attitude of ``T_world_base_believed`` (what the
-        rover believes, e.g. its odometry pose), by default the true pose.
+        rover believes, e.g. its odometry pose), by default the true pose; ``pan_rad`` pans the
+        mast head left of the heading (``CameraModel.mount``).
 
         The pair is rectified: a left pixel (u, v) at depth z appears in the right image at
         (u - f B / z, v), so the right camera sees it only if ``u - f B / z >= 0`` and its line
@@ -190,7 +191,8 @@ class DepthCamera:
         if self.noise is not None and not isinstance(rng, np.random.Generator):
             raise ValueError("stereo noise is on: pass a numpy Generator (rng)")
         T_bc = m.mount((T_wb if T_world_base_believed is None else
-                        rigid_pose(T_world_base_believed, "T_world_base_believed"))[:3, :3])
+                        rigid_pose(T_world_base_believed, "T_world_base_believed"))[:3, :3],
+                       float(pan_rad))
         T_wc = T_wb @ T_bc
         R, C = T_wc[:3, :3], T_wc[:3, 3]
         if self.compiled and hasattr(self.caster, "ray_buffer"):
