@@ -1,8 +1,9 @@
 """What a level plain offers a registration: rocks both maps see, by rock height.
 
-``python tools/plain_ceiling.py SEED CONDITION [CONDITION ...]`` captures the condition matrix's
-pairs (``registration_matrix``: the same 40 stations, fields and stereo noise as
-``roversim sweep registration_matrix`` with that seed) and counts, per pair, the field's rocks
+``python tools/plain_ceiling.py [--scenario NAME] SEED CONDITION [CONDITION ...]`` captures the
+condition matrix's pairs (``registration_matrix`` unless ``--scenario`` names another, e.g.
+``registration_matrix_pan``: the same 40 stations, fields and stereo noise as ``roversim sweep
+NAME`` with that seed) and counts, per pair, the field's rocks
 that stand at least 5, 4, 3, 2 and 1 cm above the ground with at least 10 points of each map on
 them (``roversim.experiments.pairs.rocks_in_both``, taken from the truth). On a level plain two
 such rocks fix x, y and the heading and one fixes x and y only, so the share of pairs with two
@@ -25,9 +26,9 @@ from roversim.rng import generator
 HEIGHTS_M = (0.05, 0.04, 0.03, 0.02, 0.01)
 
 
-def counts(seed: int, condition: str) -> np.ndarray:
+def counts(seed: int, condition: str, scenario: str = "registration_matrix") -> np.ndarray:
     """(stations, heights): rocks both maps of each station's pair see, per height."""
-    scen = trials.condition_scenario(load_scenario("registration_matrix").model_copy(
+    scen = trials.condition_scenario(load_scenario(scenario).model_copy(
         update={"seed": seed}), condition)
     s = scen.study
     spacing = trials._spacing_3d(scen.camera.model_dump_json(), s.overlap)
@@ -46,14 +47,17 @@ def counts(seed: int, condition: str) -> np.ndarray:
 
 
 def main(argv: list[str]) -> int:
+    scenario = "registration_matrix"
+    if argv[:1] == ["--scenario"] and len(argv) > 1:
+        scenario, argv = argv[1], argv[2:]
     if len(argv) < 2:
-        print(__doc__.strip().splitlines()[2], file=sys.stderr)
+        print(" ".join(__doc__.strip().splitlines()[2:4]), file=sys.stderr)
         return 2
     seed = int(argv[0])
     print("| condition | rock height | none | one | two or more | mean |")
     print("|---|---|---|---|---|---|")
     for name in argv[1:]:
-        c = counts(seed, name)
+        c = counts(seed, name, scenario)
         for k, h in enumerate(HEIGHTS_M):
             n = c[:, k]
             print(f"| {name} | >= {h * 100:.0f} cm | {np.mean(n == 0):.0%} | {np.mean(n == 1):.0%} "

@@ -151,7 +151,8 @@ def estimate(scen: Scenario, command: str, *, capture: bool = False) -> Estimate
         dc = scen.drive
         capture = capture or command == "run"
         if capture:
-            pixels = scen.camera.width_px * scen.camera.height_px
+            # every frame of a map's mast pan (camera.pan_deg) is cast and kept
+            pixels = scen.camera.width_px * scen.camera.height_px * len(scen.camera.pan_deg)
             stations = _station_count(scen)
             # every map's points: a drive with capture keeps them all; the main job keeps only
             # the latest few (it maps while it drives) but its registration works on whole

@@ -1,17 +1,17 @@
-# Registration beyond the default terrain, on local maps from a three-frame mast pan: the
-# condition matrix of registration_matrix.yaml (the same sites, grounds, overlaps, attitude and
-# shapes) with each local map made of three stereo frames panned -36, 0 and +36 degrees from the
-# heading, as a navigation-camera panorama is stepped (camera.pan_deg), 2.5 times the ground one
+# Registration beyond the default terrain, on local maps from a mast pan: the condition matrix
+# of registration_matrix.yaml (the same sites, grounds, overlaps, attitude and shapes) with each
+# local map made of five stereo frames panned -72, -36, 0, +36 and +72 degrees from the heading,
+# the forward half of a navigation-camera panorama (camera.pan_deg), four times the ground one
 # frame overlaps. On the sparse level plains (Surveyor III, Chang'e-3) one frame's maps share
-# fewer than two rocks in most pairs, which leaves the heading unobservable whatever the method;
-# the fan's share two or more in nine of ten (docs/registration.md, "Local maps from a mast pan").
-# 18 conditions x 40 stations x 2 initial errors = 1,440 registrations (about 10 min on 2 cores).
-# The seed (seed: 5821) is held out: nothing was chosen on it; the fan's width was chosen on
-# seed 4242 (tuning).
+# fewer than two rocks in most pairs, which leaves the heading unobservable whatever the method
+# (docs/registration.md, "Local maps from a mast pan").
+# 18 conditions x 40 stations x 2 initial errors = 1,440 registrations (about 17 min on 2 cores).
+# The seed (seed: 6607) is held out: nothing was chosen on it. The fan was chosen on seed 4242
+# (tuning) after a three-frame fan, [-36, 0, 36], fell short on level Chang'e-3 at seed 5821.
 name: registration_matrix_pan
-seed: 5821
+seed: 6607
 camera:
-  pan_deg: [-36.0, 0.0, 36.0]
+  pan_deg: [-72.0, -36.0, 0.0, 36.0, 72.0]
 terrain:
   site: surveyor_vii
   area_m: [30.0, 30.0]      # stations lie within the central 10 m x 10 m (10 m margin)
