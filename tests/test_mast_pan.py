@@ -162,3 +162,34 @@ def test_the_shipped_pan_matrix_is_the_matrix_with_the_fan() -> None:
     assert fan.camera.pan_deg == SHIPPED_FAN and one.camera.pan_deg == [0.0]
     assert fan.study.conditions == one.study.conditions and fan.seed != one.seed
     assert fan.camera.model_copy(update={"pan_deg": [0.0]}) == one.camera
+
+
+@pytest.mark.heavy
+def test_on_a_sparse_plain_the_fans_maps_share_the_rocks_one_frames_lack() -> None:
+    """Level Chang'e-3 (0.2 rocks of 10 cm or more per m^2): one frame's pairs mostly share
+    fewer than two rocks, which leaves the heading free; the five-frame fan's share several,
+    and the default registration recovers the known transform on them."""
+    from roversim.config import Scenario
+    from roversim.experiments import registration_trials as rt
+    from roversim.experiments.trials import Task
+
+    study = {"kind": "registration", "terrains": 6, "stations_per_terrain": 1,
+             "errors_per_station": 1, "shapes": ["irregular"], "methods": ["default"],
+             "yaw_errors_deg": [-10.0, 10.0], "raw_maps": True, "attitude": "terrain",
+             "conditions": [{"name": "one", "terrain": {"site": "change3"}},
+                            {"name": "fan", "terrain": {"site": "change3"},
+                             "camera": {"pan_deg": SHIPPED_FAN}}]}
+    scen = Scenario.model_validate({"seed": 77, "terrain": {"area_m": [30.0, 30.0]},
+                                    "study": study})
+    rows: dict[str, list[dict]] = {"one": [], "fan": []}
+    specs = [rt.trial_spec(scen, i) for i in range(rt.trial_count(scen))]
+    for s in specs:
+        task = Task(scen.model_dump(mode="json"), s.shape, s.terrain_id, s.station_id, [s],
+                    condition=s.condition)
+        rows[s.condition] += rt.run_task(scen, task)
+    one = [int(r["rocks_in_both"]) for r in rows["one"]]
+    fan = [int(r["rocks_in_both"]) for r in rows["fan"]]
+    assert [r["station_x_m"] for r in rows["one"]] == [r["station_x_m"] for r in rows["fan"]]
+    assert sum(fan) >= 2 * sum(one) and sum(n >= 2 for n in fan) >= 5
+    assert sum(bool(int(r["success"])) for r in rows["fan"]) >= 5
+    assert all(bool(int(r["success"])) for r in rows["fan"] if r["verdict"] == "ok")

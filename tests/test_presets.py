@@ -70,9 +70,10 @@ def test_every_shipped_scenario_loads():
     from roversim.experiments import registration_trials, traversal_trials
 
     names = resources.shipped_scenarios()
-    assert len(names) == 15
+    assert len(names) == 16
     default_height = RegistrationConfig().obstacles.min_height_m
     assert load_scenario("registration_matrix").registration == RegistrationConfig()
+    assert load_scenario("registration_matrix_pan").registration == RegistrationConfig()
     for n in names:
         s = load_scenario(n)
         if s.study.kind != "slope":  # slope sweeps capture no maps
