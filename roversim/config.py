@@ -181,10 +181,11 @@ class CameraConfig(Strict):
 
     ``pan_deg``: the mast head's pan angles (degrees from the heading, positive to the left) of
     the frames one local map is made of, captured in this order. ``[0]`` is one frame along the
-    heading (the study's capture); ``[-36, 0, 36]`` is a three-frame fan stepped as a
-    navigation-camera panorama is (MER Navcam: 10 frames of 45 degrees per 360 degrees, Maki et
-    al. 2003 [P]), three times the ground a single frame covers. The station spacing for the
-    target overlap is computed for the whole fan.
+    heading (the study's capture); rover navigation cameras on a pan-tilt mast image panoramas
+    at a stop (MER Navcam, 45 degrees per frame, Maki et al. 2003 [P]), and ``[-72, -36, 0, 36,
+    72]`` is a fan of five frames 36 degrees apart (9 degrees of overlap between neighbours, a
+    choice made here), 189 degrees wide, four times the ground a single frame covers. The
+    station spacing for the target overlap is computed for the whole fan.
     """
 
     mast_x_m: float = Field(0.35, ge=-5.0, le=5.0)

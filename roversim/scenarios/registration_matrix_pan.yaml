@@ -1,11 +1,11 @@
 # Registration beyond the default terrain, on local maps from a mast pan: the condition matrix
 # of registration_matrix.yaml (the same sites, grounds, overlaps, attitude and shapes) with each
 # local map made of five stereo frames panned -72, -36, 0, +36 and +72 degrees from the heading,
-# the forward half of a navigation-camera panorama (camera.pan_deg), four times the ground one
+# a 189 deg fan of a mast panorama (camera.pan_deg), four times the ground one
 # frame overlaps. On the sparse level plains (Surveyor III, Chang'e-3) one frame's maps share
 # fewer than two rocks in most pairs, which leaves the heading unobservable whatever the method
 # (docs/registration.md, "Local maps from a mast pan").
-# 18 conditions x 40 stations x 2 initial errors = 1,440 registrations (about 17 min on 2 cores).
+# 18 conditions x 40 stations x 2 initial errors = 1,440 registrations (about 19 min on 2 cores).
 # The seed (seed: 6607) is held out: nothing was chosen on it. The fan was chosen on seed 4242
 # (tuning) after a three-frame fan, [-36, 0, 36], fell short on level Chang'e-3 at seed 5821.
 name: registration_matrix_pan
