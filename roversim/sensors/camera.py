@@ -104,19 +104,20 @@ class CameraModel:
         if pan_rad == 0.0 and (not self.stabilized or R_world_base is None):
             return self.T_base_cam
         if not self.stabilized:
-            T = np.eye(4)
-            T[:3, :3] = rot_rpy(0.0, 0.0, pan_rad) @ self.T_base_cam[:3, :3]
-            T[:3, 3] = self.mast_xyz
-            T[:3, 3] -= T[:3, 0] * (self.baseline_m / 2.0)
-            return T
+            return self._left_camera(rot_rpy(0.0, 0.0, pan_rad) @ self.T_base_cam[:3, :3])
         R = np.eye(3) if R_world_base is None else np.asarray(R_world_base, float)[:3, :3]
         psi = math.atan2(R[1, 0], R[0, 0]) + pan_rad
         e = self.pitch_rad
         a = R.T @ np.array([math.cos(e) * math.cos(psi), math.cos(e) * math.sin(psi), -math.sin(e)])
         pan = math.atan2(a[1], a[0])
         tilt = math.atan2(-a[2], math.hypot(a[0], a[1]))
+        return self._left_camera(rot_rpy(0.0, 0.0, pan) @ rot_rpy(0.0, tilt, 0.0) @ R_BODY_OPTICAL)
+
+    def _left_camera(self, R_base_optical: np.ndarray) -> np.ndarray:
+        """The left camera's frame for a mast head turned to ``R_base_optical``: B/2 to the
+        left of the mast head along the optical x."""
         T = np.eye(4)
-        T[:3, :3] = rot_rpy(0.0, 0.0, pan) @ rot_rpy(0.0, tilt, 0.0) @ R_BODY_OPTICAL
+        T[:3, :3] = R_base_optical
         T[:3, 3] = self.mast_xyz
         T[:3, 3] -= T[:3, 0] * (self.baseline_m / 2.0)
         return T
