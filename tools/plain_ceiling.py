@@ -18,6 +18,7 @@ import sys
 import numpy as np
 
 from roversim.config import load_scenario
+from roversim.errors import ConfigError
 from roversim.experiments import registration_trials as trials
 from roversim.experiments.pairs import make_pair, rocks_in_both
 from roversim.experiments.trials import Task
@@ -50,10 +51,21 @@ def main(argv: list[str]) -> int:
     scenario = "registration_matrix"
     if argv[:1] == ["--scenario"] and len(argv) > 1:
         scenario, argv = argv[1], argv[2:]
-    if len(argv) < 2:
-        print(" ".join(__doc__.strip().splitlines()[2:4]), file=sys.stderr)
+    if len(argv) < 2 or not argv[0].isdigit():
+        print("usage: python tools/plain_ceiling.py [--scenario NAME] SEED CONDITION "
+              "[CONDITION ...] (SEED: a non-negative integer)", file=sys.stderr)
         return 2
     seed = int(argv[0])
+    try:
+        names = [c.name for c in load_scenario(scenario).study.conditions]
+    except ConfigError as e:
+        print(f"plain_ceiling: {e}", file=sys.stderr)
+        return 2
+    unknown = [n for n in argv[1:] if n not in names]
+    if unknown:
+        print(f"plain_ceiling: {scenario}: study.conditions: unknown condition {unknown[0]!r}; "
+              f"allowed: {', '.join(names)}", file=sys.stderr)
+        return 2
     print("| condition | rock height | none | one | two or more | mean |")
     print("|---|---|---|---|---|---|")
     for name in argv[1:]:
